@@ -1,0 +1,13 @@
+#pragma once
+// Each subcommand registers its options and a callback; the callback sets the exit code.
+#include <CLI/CLI.hpp>
+
+namespace interlock::app {
+
+/// Exit code of the subcommand that ran (0 unless it reported an error).
+int exitCode();
+void setExitCode(int code);
+
+void registerShape(CLI::App& app);
+
+}  // namespace interlock::app

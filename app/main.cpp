@@ -1,0 +1,20 @@
+// interlock: command-line entry point. Parses options and calls the library; no physics here.
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <iostream>
+
+#include "app_commands.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"interlock: random packings of nonconvex grains under tapping "
+               "(Ludewig & Vandewalle, PRE 85, 051307, 2012)"};
+  app.set_version_flag("--version", std::string(INTERLOCK_VERSION " (" INTERLOCK_GIT_HASH ")"));
+  app.require_subcommand(1);
+  interlock::app::registerShape(app);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  return interlock::app::exitCode();
+}
