@@ -5,3 +5,22 @@ add_library(interlock_geometry
   geometry/grain.cpp)
 target_include_directories(interlock_geometry PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(interlock_geometry PUBLIC Eigen3::Eigen PRIVATE interlock_warnings)
+
+add_library(interlock_contact
+  contact/contact_law.cpp)
+target_include_directories(interlock_contact PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(interlock_contact PUBLIC Eigen3::Eigen PRIVATE interlock_warnings)
+
+# The engine interface and what every engine shares (time-step estimate).
+add_library(interlock_engine_core
+  engine/time_step.cpp)
+target_link_libraries(interlock_engine_core PUBLIC interlock_geometry interlock_contact PRIVATE interlock_warnings)
+
+add_library(interlock_engine_dem
+  engine/dem/dem_engine.cpp)
+target_link_libraries(interlock_engine_dem PUBLIC interlock_engine_core PRIVATE OpenMP::OpenMP_CXX interlock_warnings)
+
+# The factory: the one place that knows every engine.
+add_library(interlock_engines
+  engine/factory.cpp)
+target_link_libraries(interlock_engines PUBLIC interlock_engine_core PRIVATE interlock_engine_dem interlock_warnings)

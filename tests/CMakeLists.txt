@@ -4,3 +4,8 @@ include(GoogleTest)
 add_executable(test_geometry geometry_test.cpp)
 target_link_libraries(test_geometry PRIVATE interlock_geometry GTest::gtest_main interlock_warnings)
 gtest_discover_tests(test_geometry DISCOVERY_TIMEOUT 60)
+
+# Tier 2: engine-level physical checks, for every engine.
+add_executable(test_engine_physics engine_physics_test.cpp)
+target_link_libraries(test_engine_physics PRIVATE interlock_engines GTest::gtest_main interlock_warnings)
+gtest_discover_tests(test_engine_physics DISCOVERY_TIMEOUT 60)

@@ -1,0 +1,397 @@
+#include "engine/dem/dem_engine.hpp"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <stdexcept>
+
+namespace interlock::engine {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double secondsSince(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+// Cell key of a point for a grid of spacing h: three 21-bit signed coordinates.
+std::uint64_t cellKey(long ix, long iy, long iz) {
+  constexpr long kOffset = 1L << 20;
+  constexpr std::uint64_t kMask = (1ULL << 21) - 1;
+  return ((static_cast<std::uint64_t>(ix + kOffset) & kMask) << 42) |
+         ((static_cast<std::uint64_t>(iy + kOffset) & kMask) << 21) |
+         (static_cast<std::uint64_t>(iz + kOffset) & kMask);
+}
+
+}  // namespace
+
+DemEngine::DemEngine(const WorldSpec& spec) {
+  const geometry::GrainShape& shape = spec.shape;
+  if (shape.childCenters.empty()) throw std::invalid_argument("dem: the grain shape has no children");
+  mass_ = spec.density * shape.volume;
+  if (!(mass_ > 0.0)) throw std::invalid_argument("dem: grain mass must be positive (density, volume)");
+
+  // Principal frame: diagonalise the union's inertia (isotropic for this family, but the
+  // integrator does not rely on it).
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(shape.inertiaOverMass * mass_);
+  Eigen::Matrix3d axes = eig.eigenvectors();
+  if (axes.determinant() < 0) axes.col(2) *= -1.0;
+  principalInertia_ = eig.eigenvalues();
+  principalToBody_ = Quat(axes);
+  childrenPerGrain_ = static_cast<int>(shape.childCenters.size());
+  for (std::size_t c = 0; c < shape.childCenters.size(); ++c) {
+    bodyChildren_.push_back(axes.transpose() * shape.childCenters[c]);
+    childRadius_.push_back(shape.childRadii[c]);
+    maxChildRadius_ = std::max(maxChildRadius_, shape.childRadii[c]);
+  }
+  skin_ = spec.verletSkin * *std::min_element(childRadius_.begin(), childRadius_.end());
+  if (!(skin_ > 0.0)) throw std::invalid_argument("dem: the Verlet skin must be positive");
+
+  grainLaw_ = contact::makePairLaw(0.5 * mass_, spec.law);
+  wallLaw_ = contact::makePairLaw(mass_, spec.law);
+  friction_ = spec.friction;
+  container_ = spec.container;
+  if (container_) counters_.wallObjects = container_->lidZ ? 3 : 2;
+  if (spec.gravity) {
+    gravity_ = *spec.gravity;
+    counters_.gravity = true;
+  }
+  threads_ = std::max(1, spec.threads);
+  setGrains(spec.grains);
+}
+
+GrainState DemEngine::grain(std::size_t i) const {
+  GrainState s;
+  s.position = position_[i];
+  s.orientation = (orientation_[i] * principalToBody_.conjugate()).normalized();
+  s.velocity = velocity_[i];
+  s.angularVelocity = angularVelocity_[i];
+  return s;
+}
+
+void DemEngine::setGrains(const std::vector<GrainState>& grains) {
+  const std::size_t n = grains.size();
+  position_.resize(n);
+  velocity_.resize(n);
+  angularMomentum_.resize(n);
+  angularVelocity_.resize(n);
+  force_.assign(n, Vec3::Zero());
+  torque_.assign(n, Vec3::Zero());
+  orientation_.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    position_[i] = grains[i].position;
+    velocity_[i] = grains[i].velocity;
+    orientation_[i] = (grains[i].orientation.normalized() * principalToBody_).normalized();
+    const Eigen::Matrix3d r = orientation_[i].toRotationMatrix();
+    angularMomentum_[i] = r * principalInertia_.asDiagonal() * r.transpose() * grains[i].angularVelocity;
+    angularVelocity_[i] = grains[i].angularVelocity;
+  }
+  predictedVelocity_ = velocity_;
+  predictedAngularVelocity_ = angularVelocity_;
+  childWorld_.resize(n * static_cast<std::size_t>(childrenPerGrain_));
+  wallResults_.assign(childWorld_.size(), {});
+  updateChildPositions();
+  rebuildNeighbourList();
+  computeForces();
+}
+
+void DemEngine::setContainerDrive(ContainerDrive drive) {
+  drive_ = std::move(drive);
+  counters_.drive = static_cast<bool>(drive_);
+  if (!drive_) pose_ = {};
+}
+
+void DemEngine::refreshAngularVelocity(std::size_t i) {
+  const Vec3 lb = orientation_[i].conjugate() * angularMomentum_[i];
+  angularVelocity_[i] = orientation_[i] * lb.cwiseQuotient(principalInertia_);
+}
+
+void DemEngine::rotateFreely(std::size_t i, double dt) {
+  // DLM splitting of the free rotor about the principal axes: x(h/2) y(h/2) z(h) y(h/2) x(h/2).
+  Quat& q = orientation_[i];
+  Vec3 lb = q.conjugate() * angularMomentum_[i];
+  static constexpr int kAxis[5] = {0, 1, 2, 1, 0};
+  static constexpr double kShare[5] = {0.5, 0.5, 1.0, 0.5, 0.5};
+  for (int s = 0; s < 5; ++s) {
+    const int k = kAxis[s];
+    const double angle = kShare[s] * dt * lb[k] / principalInertia_[k];
+    if (angle == 0.0) continue;
+    const Eigen::AngleAxisd rotation(angle, Vec3::Unit(k));
+    q = q * Quat(rotation);
+    lb = rotation.inverse() * lb;
+  }
+  q.normalize();
+}
+
+void DemEngine::kick(double halfDt) {
+  const long n = static_cast<long>(position_.size());
+  const double invMass = 1.0 / mass_;
+#pragma omp parallel for schedule(static) num_threads(threads_)
+  for (long i = 0; i < n; ++i) {
+    velocity_[i] += (force_[i] * invMass + gravity_) * halfDt;
+    angularMomentum_[i] += torque_[i] * halfDt;
+  }
+}
+
+void DemEngine::predictVelocities(double halfDt) {
+  // The dashpot and the tangential law need the velocity at t + dt, where the positions are;
+  // the Verlet state holds it at t + dt/2. Extrapolating with the previous step's forces
+  // makes the velocity-dependent forces second order as well (the restitution error falls
+  // as dt² instead of dt; see the head-on convergence test).
+  const long n = static_cast<long>(position_.size());
+  const double invMass = 1.0 / mass_;
+#pragma omp parallel for schedule(static) num_threads(threads_)
+  for (long i = 0; i < n; ++i) {
+    predictedVelocity_[i] = velocity_[i] + (force_[i] * invMass + gravity_) * halfDt;
+    const Vec3 lb = orientation_[i].conjugate() * (angularMomentum_[i] + torque_[i] * halfDt);
+    predictedAngularVelocity_[i] = orientation_[i] * lb.cwiseQuotient(principalInertia_);
+  }
+}
+
+void DemEngine::step(double dt) {
+  auto start = Clock::now();
+  kick(0.5 * dt);
+  const long n = static_cast<long>(position_.size());
+#pragma omp parallel for schedule(static) num_threads(threads_)
+  for (long i = 0; i < n; ++i) {
+    position_[i] += velocity_[i] * dt;
+    rotateFreely(static_cast<std::size_t>(i), dt);
+    refreshAngularVelocity(static_cast<std::size_t>(i));
+  }
+  time_ += dt;
+  if (drive_) pose_ = drive_(time_);
+  updateChildPositions();
+  predictVelocities(0.5 * dt);
+  profile_.integration += secondsSince(start);
+
+  if (listIsStale()) {
+    start = Clock::now();
+    rebuildNeighbourList();
+    profile_.broadphase += secondsSince(start);
+  }
+  computeForces();
+
+  start = Clock::now();
+  kick(0.5 * dt);
+#pragma omp parallel for schedule(static) num_threads(threads_)
+  for (long i = 0; i < n; ++i) refreshAngularVelocity(static_cast<std::size_t>(i));
+  profile_.integration += secondsSince(start);
+  ++counters_.steps;
+}
+
+void DemEngine::updateChildPositions() {
+  const long n = static_cast<long>(position_.size());
+  const int k = childrenPerGrain_;
+#pragma omp parallel for schedule(static) num_threads(threads_)
+  for (long i = 0; i < n; ++i) {
+    const Eigen::Matrix3d r = orientation_[i].toRotationMatrix();
+    for (int c = 0; c < k; ++c) childWorld_[i * k + c] = position_[i] + r * bodyChildren_[c];
+  }
+}
+
+bool DemEngine::listIsStale() const {
+  const double limit2 = 0.25 * skin_ * skin_;
+  for (std::size_t c = 0; c < childWorld_.size(); ++c) {
+    if ((childWorld_[c] - childAtBuild_[c]).squaredNorm() > limit2) return true;
+  }
+  return false;
+}
+
+void DemEngine::rebuildNeighbourList() {
+  ++counters_.neighbourRebuilds;
+  childAtBuild_ = childWorld_;
+  pairs_.clear();
+  const int k = childrenPerGrain_;
+  const std::size_t children = childWorld_.size();
+  const double h = 2.0 * maxChildRadius_ + skin_;
+  std::vector<std::pair<std::uint64_t, int>> keyed(children);
+  std::vector<std::array<long, 3>> cell(children);
+  for (std::size_t c = 0; c < children; ++c) {
+    for (int d = 0; d < 3; ++d) cell[c][d] = static_cast<long>(std::floor(childWorld_[c][d] / h));
+    keyed[c] = {cellKey(cell[c][0], cell[c][1], cell[c][2]), static_cast<int>(c)};
+  }
+  std::sort(keyed.begin(), keyed.end());
+  for (std::size_t c = 0; c < children; ++c) {
+    const int grainC = static_cast<int>(c) / k;
+    for (long dx = -1; dx <= 1; ++dx)
+      for (long dy = -1; dy <= 1; ++dy)
+        for (long dz = -1; dz <= 1; ++dz) {
+          const std::uint64_t key = cellKey(cell[c][0] + dx, cell[c][1] + dy, cell[c][2] + dz);
+          auto it = std::lower_bound(keyed.begin(), keyed.end(), std::pair<std::uint64_t, int>{key, -1});
+          for (; it != keyed.end() && it->first == key; ++it) {
+            const int other = it->second;
+            if (other <= static_cast<int>(c) || other / k == grainC) continue;
+            const double reach = childRadius_[c % k] + childRadius_[other % k] + skin_;
+            if ((childWorld_[c] - childWorld_[other]).squaredNorm() < reach * reach)
+              pairs_.push_back({static_cast<int>(c), other});
+          }
+        }
+  }
+  // Fixed order: by first child, then second. Independent of the grid and of threads.
+  std::sort(pairs_.begin(), pairs_.end(),
+            [](const ChildPair& x, const ChildPair& y) { return x.a != y.a ? x.a < y.a : x.b < y.b; });
+  pairResults_.assign(pairs_.size(), {});
+
+  const std::size_t grains = position_.size();
+  std::vector<int> count(grains + 1, 0);
+  for (const ChildPair& p : pairs_) {
+    ++count[static_cast<std::size_t>(p.a / k)];
+    ++count[static_cast<std::size_t>(p.b / k)];
+  }
+  grainPairStart_.assign(grains + 1, 0);
+  for (std::size_t g = 0; g < grains; ++g) grainPairStart_[g + 1] = grainPairStart_[g] + count[g];
+  grainPairEntries_.assign(static_cast<std::size_t>(grainPairStart_[grains]), 0);
+  std::vector<int> fill(grainPairStart_.begin(), grainPairStart_.end() - 1);
+  for (std::size_t p = 0; p < pairs_.size(); ++p) {
+    grainPairEntries_[static_cast<std::size_t>(fill[static_cast<std::size_t>(pairs_[p].a / k)]++)] =
+        static_cast<int>(p << 1);
+    grainPairEntries_[static_cast<std::size_t>(fill[static_cast<std::size_t>(pairs_[p].b / k)]++)] =
+        static_cast<int>((p << 1) | 1);
+  }
+}
+
+void DemEngine::computeForces() {
+  auto start = Clock::now();
+  const int k = childrenPerGrain_;
+  const long pairCount = static_cast<long>(pairs_.size());
+  long tangentialCalls = 0, normalCalls = 0;
+
+  // Pass 1: each child pair, into its own slot.
+#pragma omp parallel for schedule(static) num_threads(threads_) reduction(+ : normalCalls, tangentialCalls)
+  for (long p = 0; p < pairCount; ++p) {
+    const ChildPair& pair = pairs_[p];
+    PairResult& out = pairResults_[p];
+    const Vec3 d = childWorld_[pair.a] - childWorld_[pair.b];
+    const double ra = childRadius_[pair.a % k], rb = childRadius_[pair.b % k];
+    const double dist2 = d.squaredNorm();
+    if (dist2 >= (ra + rb) * (ra + rb)) {
+      out.active = false;
+      continue;
+    }
+    const double dist = std::sqrt(dist2);
+    const int ga = pair.a / k, gb = pair.b / k;
+    out.active = true;
+    out.overlap = ra + rb - dist;
+    out.normal = d / dist;
+    out.point = childWorld_[pair.b] + out.normal * (rb - 0.5 * out.overlap);
+    const Vec3 va = predictedVelocity_[ga] + predictedAngularVelocity_[ga].cross(out.point - position_[ga]);
+    const Vec3 vb = predictedVelocity_[gb] + predictedAngularVelocity_[gb].cross(out.point - position_[gb]);
+    const Vec3 relative = va - vb;
+    out.normalForce = contact::normalForce(grainLaw_, out.overlap, relative.dot(out.normal));
+    ++normalCalls;
+    out.force = out.normalForce * out.normal;
+    if (friction_) {
+      out.tangential = contact::tangentialForce(grainLaw_, out.normalForce, relative, out.normal);
+      out.force += out.tangential;
+      ++tangentialCalls;
+    }
+  }
+  profile_.narrowphase += secondsSince(start);
+  start = Clock::now();
+
+  // Pass 2: each grain sums its pair slots in a fixed order, then meets the walls.
+  const long grains = static_cast<long>(position_.size());
+  const bool walls = container_.has_value();
+  const double cylinderRadius = walls ? container_->radius : 0.0;
+  const double floorZ = walls ? container_->floorZ + pose_.offset : 0.0;
+  const bool lid = walls && container_->lidZ.has_value();
+  const double lidZ = lid ? *container_->lidZ + pose_.offset : 0.0;
+  const Vec3 wallVelocity(0.0, 0.0, pose_.velocity);
+#pragma omp parallel for schedule(static) num_threads(threads_) reduction(+ : normalCalls, tangentialCalls)
+  for (long g = 0; g < grains; ++g) {
+    Vec3 f = Vec3::Zero(), t = Vec3::Zero();
+    for (int e = grainPairStart_[g]; e < grainPairStart_[g + 1]; ++e) {
+      const int entry = grainPairEntries_[e];
+      const PairResult& r = pairResults_[entry >> 1];
+      if (!r.active) continue;
+      const Vec3 fg = (entry & 1) ? Vec3(-r.force) : r.force;
+      f += fg;
+      t += (r.point - position_[g]).cross(fg);
+    }
+    if (walls) {
+      for (int c = 0; c < k; ++c) {
+        const std::size_t child = static_cast<std::size_t>(g * k + c);
+        const Vec3& p = childWorld_[child];
+        const double radius = childRadius_[c];
+        std::array<PairResult, 3>& out = wallResults_[child];
+        // Overlap and inward normal for each wall, exactly (no faceting).
+        const double rho = std::hypot(p.x(), p.y());
+        const double overlaps[3] = {rho + radius - cylinderRadius, floorZ - (p.z() - radius),
+                                    lid ? p.z() + radius - lidZ : -1.0};
+        for (int w = 0; w < 3; ++w) {
+          PairResult& r = out[w];
+          if (!(overlaps[w] > 0.0)) {
+            r.active = false;
+            continue;
+          }
+          r.active = true;
+          r.overlap = overlaps[w];
+          if (w == 0) {
+            r.normal = rho > 0.0 ? Vec3(-p.x() / rho, -p.y() / rho, 0.0) : Vec3::UnitX();
+          } else {
+            r.normal = Vec3(0.0, 0.0, w == 1 ? 1.0 : -1.0);
+          }
+          r.point = p - r.normal * (radius - 0.5 * r.overlap);
+          const Vec3 relative =
+              predictedVelocity_[g] + predictedAngularVelocity_[g].cross(r.point - position_[g]) - wallVelocity;
+          r.normalForce = contact::normalForce(wallLaw_, r.overlap, relative.dot(r.normal));
+          ++normalCalls;
+          r.force = r.normalForce * r.normal;
+          if (friction_) {
+            r.tangential = contact::tangentialForce(wallLaw_, r.normalForce, relative, r.normal);
+            r.force += r.tangential;
+            ++tangentialCalls;
+          }
+          f += r.force;
+          t += (r.point - position_[g]).cross(r.force);
+        }
+      }
+    }
+    force_[g] = f;
+    torque_[g] = t;
+  }
+  counters_.normalKernelCalls += normalCalls;
+  counters_.tangentialKernelCalls += tangentialCalls;
+  profile_.forces += secondsSince(start);
+}
+
+void DemEngine::forEachContact(const std::function<void(const ContactRecord&)>& visit) const {
+  const int k = childrenPerGrain_;
+  for (std::size_t p = 0; p < pairs_.size(); ++p) {
+    const PairResult& r = pairResults_[p];
+    if (!r.active) continue;
+    ContactRecord c;
+    c.grainA = pairs_[p].a / k;
+    c.childA = pairs_[p].a % k;
+    c.grainB = pairs_[p].b / k;
+    c.childB = pairs_[p].b % k;
+    c.overlap = r.overlap;
+    c.normal = r.normal;
+    c.point = r.point;
+    c.normalForce = r.normalForce;
+    c.tangentialForce = r.tangential;
+    visit(c);
+  }
+  if (!container_) return;
+  static constexpr int kWall[3] = {kCylinderWall, kFloor, kLid};
+  for (std::size_t child = 0; child < wallResults_.size(); ++child) {
+    for (int w = 0; w < 3; ++w) {
+      const PairResult& r = wallResults_[child][w];
+      if (!r.active) continue;
+      ContactRecord c;
+      c.grainA = static_cast<int>(child) / k;
+      c.childA = static_cast<int>(child) % k;
+      c.grainB = kWall[w];
+      c.childB = -1;
+      c.overlap = r.overlap;
+      c.normal = r.normal;
+      c.point = r.point;
+      c.normalForce = r.normalForce;
+      c.tangentialForce = r.tangential;
+      visit(c);
+    }
+  }
+}
+
+}  // namespace interlock::engine

@@ -1,0 +1,110 @@
+#pragma once
+// The custom soft-sphere DEM: rigid clumps of spheres, the shared contact law, an analytic
+// container. It is the reference the Bullet engine is validated against.
+//
+// Step (velocity Verlet, forces from the previous step):
+//   1. kick    v += (F/m + g) dt/2,  L += T dt/2           (L: world angular momentum)
+//   2. drift   x += v dt;  free-rotor rotation of q by dt   (DLM splitting, below)
+//   3. collide child positions; rebuild the child-pair Verlet list if a child moved > skin/2
+//   4. forces  the contact law on every child pair and child-wall pair, summed per grain;
+//              velocities in the dashpots are extrapolated to t + dt with the old forces
+//   5. kick    v += (F/m + g) dt/2,  L += T dt/2
+//
+// Why these schemes: velocity Verlet is second order and time-reversible for position-
+// dependent forces; the dashpot uses the half-step velocity, which is what LAMMPS and YADE do,
+// and its effect on the restitution is measured in the tests (it falls with dt). For the
+// rotation, the free-rotor splitting of Dullweber, Leimkuhler & McLachlan (1997) rotates about
+// the body's principal axes in the sequence x(h/2) y(h/2) z(h) y(h/2) x(h/2): it is second
+// order, symplectic and correct for any inertia tensor, keeps |L| exactly, and is exact for
+// the isotropic grains of this family. An Euler update of ω with an ad-hoc gyroscopic term
+// (what Bullet and many DEM codes do) is first order for anisotropic bodies.
+//
+// Determinism: the pair pass writes each pair's force into its own slot; a second pass sums
+// the slots of each grain in a fixed order. The result is the same for every thread count.
+
+#include <array>
+#include <vector>
+
+#include "engine/engine.hpp"
+
+namespace interlock::engine {
+
+class DemEngine final : public Engine {
+ public:
+  explicit DemEngine(const WorldSpec& spec);
+
+  std::string name() const override { return "dem"; }
+  void step(double dt) override;
+  double time() const override { return time_; }
+  void setTime(double time) override { time_ = time; }
+  std::size_t grainCount() const override { return position_.size(); }
+  GrainState grain(std::size_t index) const override;
+  void setGrains(const std::vector<GrainState>& grains) override;
+  void setContainerDrive(ContainerDrive drive) override;
+  ContainerPose containerPose() const override { return pose_; }
+  void forEachContact(const std::function<void(const ContactRecord&)>& visit) const override;
+  EngineCounters counters() const override { return counters_; }
+  StepProfile profile() const override { return profile_; }
+
+  /// Candidate child pairs in the current Verlet list (for tests and benchmarks).
+  std::size_t candidatePairs() const { return pairs_.size(); }
+
+ private:
+  struct ChildPair {
+    int a = 0, b = 0;  // global child indices, a < b, different grains
+  };
+  struct PairResult {
+    Vec3 force = Vec3::Zero();  // on the grain of child a
+    Vec3 point = Vec3::Zero();
+    Vec3 normal = Vec3::UnitZ();
+    Vec3 tangential = Vec3::Zero();
+    double overlap = 0.0;
+    double normalForce = 0.0;
+    bool active = false;
+  };
+
+  void updateChildPositions();
+  bool listIsStale() const;
+  void rebuildNeighbourList();
+  void computeForces();
+  void rotateFreely(std::size_t grain, double dt);
+  void refreshAngularVelocity(std::size_t grain);
+  void kick(double halfDt);
+  void predictVelocities(double halfDt);
+
+  // Shape, in the principal frame.
+  int childrenPerGrain_ = 1;
+  std::vector<Vec3> bodyChildren_;
+  std::vector<double> childRadius_;
+  double maxChildRadius_ = 0.0;
+  double skin_ = 0.0;
+  Vec3 principalInertia_ = Vec3::Ones();
+  Quat principalToBody_ = Quat::Identity();
+
+  contact::PairLaw grainLaw_, wallLaw_;
+  bool friction_ = true;
+  std::optional<ContainerSpec> container_;
+  Vec3 gravity_ = Vec3::Zero();
+  ContainerDrive drive_;
+  ContainerPose pose_;
+  int threads_ = 1;
+
+  // Hot state, one entry per grain. q_ is the principal frame's orientation.
+  std::vector<Vec3> position_, velocity_, angularMomentum_, angularVelocity_, force_, torque_;
+  std::vector<Quat> orientation_;
+  std::vector<Vec3> predictedVelocity_, predictedAngularVelocity_;  // at t + dt, for the dashpots
+  std::vector<Vec3> childWorld_, childAtBuild_;
+
+  // Neighbour list and per-pair results; per-grain CSR of (pair << 1 | side).
+  std::vector<ChildPair> pairs_;
+  std::vector<PairResult> pairResults_;
+  std::vector<int> grainPairStart_, grainPairEntries_;
+  // Wall contacts per child and wall (cylinder, floor, lid).
+  std::vector<std::array<PairResult, 3>> wallResults_;
+
+  double time_ = 0.0;
+  EngineCounters counters_;
+  StepProfile profile_;
+};
+
+}  // namespace interlock::engine

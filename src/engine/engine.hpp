@@ -1,0 +1,138 @@
+#pragma once
+// One small interface that both engines implement (custom DEM, Bullet). Analysis, output and
+// the protocol use only this: they never know which engine produced a state.
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <functional>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "contact/contact_law.hpp"
+#include "geometry/grain.hpp"
+
+namespace interlock::engine {
+
+using Vec3 = Eigen::Vector3d;
+using Quat = Eigen::Quaterniond;
+
+/// Kinematic state of one grain. Orientation rotates body-frame vectors (the frame in which
+/// GrainShape::childCenters are given) into the world frame.
+struct GrainState {
+  Vec3 position = Vec3::Zero();         ///< centroid (unit: m)
+  Quat orientation = Quat::Identity();  ///< body to world, unit quaternion
+  Vec3 velocity = Vec3::Zero();         ///< (unit: m/s)
+  Vec3 angularVelocity = Vec3::Zero();  ///< world frame (unit: rad/s)
+};
+
+/// An upright cylinder of axis z through the origin with a flat floor (and an optional lid).
+/// The cylinder wall extends without bound above the floor.
+struct ContainerSpec {
+  double radius = 0.05;                 ///< inner radius (unit: m)
+  double floorZ = 0.0;                  ///< floor height at rest (unit: m)
+  std::optional<double> lidZ;           ///< lid height at rest (unit: m), if closed
+};
+
+/// Vertical displacement and velocity of the container at a time (kinematic drive).
+struct ContainerPose {
+  double offset = 0.0;    ///< (unit: m)
+  double velocity = 0.0;  ///< (unit: m/s)
+};
+using ContainerDrive = std::function<ContainerPose(double time)>;
+
+/// Everything an engine is built from. Absent optionals are effects the scene did not ask
+/// for: the engine does not construct them (no wall object, no gravity, no tangential kernel).
+struct WorldSpec {
+  geometry::GrainShape shape;
+  double density = 2500.0;              ///< (unit: kg/m³)
+  std::vector<GrainState> grains;
+  std::optional<ContainerSpec> container;
+  std::optional<Vec3> gravity;          ///< (unit: m/s²)
+  contact::ContactLawSettings law;
+  bool friction = true;                 ///< false: the tangential kernel is never called
+  int threads = 1;                      ///< worker threads (results depend only on this count)
+  /// Verlet skin of the neighbour list in units of the small-sphere radius (dimensionless).
+  double verletSkin = 0.5;
+};
+
+/// Identifiers of wall "bodies" in contact records (grainB < 0).
+enum WallId : int { kCylinderWall = -1, kFloor = -2, kLid = -3 };
+
+/// One contact with real overlap, as the last force evaluation saw it.
+struct ContactRecord {
+  int grainA = 0;
+  int grainB = 0;        ///< other grain, or a WallId (< 0)
+  int childA = 0;
+  int childB = 0;        ///< other child, or -1 for a wall
+  double overlap = 0.0;  ///< δ > 0 (unit: m)
+  Vec3 normal = Vec3::UnitZ();  ///< unit, from B to A
+  Vec3 point = Vec3::Zero();    ///< (unit: m)
+  double normalForce = 0.0;     ///< F_n on A along normal (unit: N)
+  Vec3 tangentialForce = Vec3::Zero();  ///< on A (unit: N)
+};
+
+/// What an engine constructed and did, for the "effects" tests and the run log.
+struct EngineCounters {
+  int wallObjects = 0;          ///< wall surfaces constructed (cylinder, floor, lid)
+  bool gravity = false;         ///< a gravity field was constructed
+  bool drive = false;           ///< a container drive is attached
+  long normalKernelCalls = 0;
+  long tangentialKernelCalls = 0;
+  long steps = 0;
+  long neighbourRebuilds = 0;
+};
+
+/// Wall-clock seconds spent per phase since construction.
+struct StepProfile {
+  double broadphase = 0.0;
+  double narrowphase = 0.0;
+  double forces = 0.0;
+  double integration = 0.0;
+};
+
+class Engine {
+ public:
+  virtual ~Engine() = default;
+  virtual std::string name() const = 0;
+
+  /// Advance the world by dt (unit: s).
+  virtual void step(double dt) = 0;
+  virtual double time() const = 0;
+  /// Reset the clock (resume from a checkpoint).
+  virtual void setTime(double time) = 0;
+
+  virtual std::size_t grainCount() const = 0;
+  virtual GrainState grain(std::size_t index) const = 0;
+  /// Replace every grain's state (resume, tests); contacts are recomputed.
+  virtual void setGrains(const std::vector<GrainState>& grains) = 0;
+
+  /// Attach (or, with an empty function, detach) the container's kinematic drive.
+  virtual void setContainerDrive(ContainerDrive drive) = 0;
+  virtual ContainerPose containerPose() const = 0;
+
+  /// Visit every contact with real overlap of the last force evaluation, in a deterministic order.
+  virtual void forEachContact(const std::function<void(const ContactRecord&)>& visit) const = 0;
+
+  virtual EngineCounters counters() const = 0;
+  virtual StepProfile profile() const = 0;
+
+  double grainMass() const { return mass_; }
+
+ protected:
+  double mass_ = 0.0;
+};
+
+/// Engine names accepted by makeEngine.
+std::vector<std::string> engineNames();
+/// Build the engine called `name` ("dem" or "bullet") from `spec`. Throws std::invalid_argument.
+std::unique_ptr<Engine> makeEngine(const std::string& name, const WorldSpec& spec);
+
+/// Time step of dt = t_c / fraction for this world (unit: s), t_c of the smallest effective
+/// mass an off-centre grain-grain contact can have (contact::smallestEffectiveMass).
+double stableTimeStep(const WorldSpec& spec, double fraction);
+/// The critical contact time itself (unit: s).
+double criticalContactTime(const WorldSpec& spec);
+
+}  // namespace interlock::engine

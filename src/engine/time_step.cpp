@@ -1,0 +1,22 @@
+#include <Eigen/Eigenvalues>
+#include <stdexcept>
+
+#include "engine/engine.hpp"
+
+namespace interlock::engine {
+
+double criticalContactTime(const WorldSpec& spec) {
+  const double mass = spec.density * spec.shape.volume;
+  const double smallestMoment =
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(spec.shape.inertiaOverMass * mass).eigenvalues().minCoeff();
+  const double grainGrain =
+      contact::smallestEffectiveMass(mass, smallestMoment, spec.shape.maxChildOffset, /*wall=*/false);
+  return contact::contactTime(grainGrain, spec.law);
+}
+
+double stableTimeStep(const WorldSpec& spec, double fraction) {
+  if (!(fraction > 0.0)) throw std::invalid_argument("time-step fraction n of dt = t_c/n must be positive");
+  return criticalContactTime(spec) / fraction;
+}
+
+}  // namespace interlock::engine

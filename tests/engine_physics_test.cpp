@@ -1,0 +1,235 @@
+// Tier 2: engine-level physical checks against closed forms, run for every engine with the
+// same bodies and tolerances (issues: contact law and DEM; Bullet engine).
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "contact/contact_law.hpp"
+#include "engine_fixtures.hpp"
+
+using namespace interlock;
+using namespace interlock::testing;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+class EnginePhysics : public ::testing::TestWithParam<std::string> {
+ protected:
+  std::unique_ptr<engine::Engine> make(const WorldSpec& w) { return engine::makeEngine(GetParam(), w); }
+};
+
+// Two equal spheres approaching head-on at ±v along x, no gravity, no container.
+WorldSpec headOn(double v, const contact::ContactLawSettings& law = {}) {
+  WorldSpec w = emptyWorld(1.0);
+  w.law = law;
+  w.friction = false;
+  GrainState a, b;
+  a.position = Vec3(-0.0051, 0, 0);
+  a.velocity = Vec3(v, 0, 0);
+  b.position = Vec3(0.0051, 0, 0);
+  b.velocity = Vec3(-v, 0, 0);
+  w.grains = {a, b};
+  return w;
+}
+
+double sphereGap(const engine::Engine& e) {
+  return kDiameter - (e.grain(0).position - e.grain(1).position).norm();
+}
+
+struct HeadOnErrors {
+  double restitution, contactTime;
+};
+
+HeadOnErrors headOnErrors(const std::string& engineName, double fraction) {
+  const WorldSpec w = headOn(1.0);
+  const double tc = contact::contactTime(0.5 * mass(w), w.law);
+  auto e = engine::makeEngine(engineName, w);
+  const CollisionResult r = collide(*e, tc / fraction, 0, sphereGap);
+  const double restitution = -r.velocityOut.x() / 1.0;
+  return {std::abs(restitution / w.law.restitution - 1.0), std::abs(r.contactTime / tc - 1.0)};
+}
+
+}  // namespace
+
+TEST_P(EnginePhysics, HeadOnRestitutionAndContactTimeMatchTheSpringDashpot) {
+  // Issue: restitution within 0.5% and contact time within 1% at dt = t_c/50.
+  const HeadOnErrors e = headOnErrors(GetParam(), 50);
+  EXPECT_LT(e.restitution, 0.005);
+  EXPECT_LT(e.contactTime, 0.01);
+}
+
+TEST_P(EnginePhysics, HeadOnErrorShrinksWithTheTimeStep) {
+  // The scheme is first order in the dashpot (half-step velocity), so halving dt must at
+  // least about halve the restitution error: demand a factor > 1.6 per halving, and the
+  // observed order is printed.
+  double previous = headOnErrors(GetParam(), 25).restitution;
+  for (double fraction : {50.0, 100.0, 200.0}) {
+    const double current = headOnErrors(GetParam(), fraction).restitution;
+    std::printf("  dt = t_c/%-4.0f  restitution error %.3e  observed order %.2f\n", fraction, current,
+                std::log2(previous / current));
+    EXPECT_GT(previous / current, 1.6) << "fraction " << fraction;
+    previous = current;
+  }
+}
+
+TEST_P(EnginePhysics, SphereThrownAtTheFloorReboundsWithTheWallLaw) {
+  // No gravity (so that the only impulse is the contact's), wall m_eff = m.
+  WorldSpec w = emptyWorld(1.0);
+  w.friction = false;
+  w.container = engine::ContainerSpec{0.05, 0.0, std::nullopt};
+  GrainState s;
+  s.position = Vec3(0, 0, 0.0052);
+  s.velocity = Vec3(0, 0, -1.0);
+  w.grains = {s};
+  const double tc = contact::contactTime(mass(w), w.law);
+  auto e = make(w);
+  const CollisionResult r = collide(*e, tc / 50, 0, [](const engine::Engine& en) {
+    return 0.005 - en.grain(0).position.z();
+  });
+  EXPECT_LT(std::abs(r.velocityOut.z() / w.law.restitution - 1.0), 0.005);
+  EXPECT_LT(std::abs(r.contactTime / tc - 1.0), 0.01);
+}
+
+TEST_P(EnginePhysics, GrainAtRestOnTheFloorSinksByItsWeightOverTheStiffness) {
+  // Static overlap m g / k_n within 0.1%: a sphere, and a grain standing on one arm.
+  for (double phi : {1.0, 0.798}) {
+    WorldSpec w = emptyWorld(phi);
+    w.container = engine::ContainerSpec{0.05, 0.0, std::nullopt};
+    w.gravity = Vec3(0, 0, -9.81);
+    GrainState s;
+    const double lowest = phi == 1.0 ? 0.005 : -w.shape.childCenters[6].z() + w.shape.childRadii[6];
+    s.position = Vec3(0, 0, lowest + 1e-6);
+    w.grains = {s};
+    auto e = make(w);
+    const double dt = engine::stableTimeStep(w, 20);
+    for (double t = 0; t < 0.05; t += dt) e->step(dt);
+    const double expected = mass(w) * 9.81 / w.law.normalStiffness;
+    EXPECT_NEAR(totalOverlap(*e) / expected, 1.0, 1e-3) << "phi = " << phi;
+  }
+}
+
+TEST_P(EnginePhysics, ElasticFrictionlessCollisionConservesKineticEnergy) {
+  // ε = 1, μ = 0: off-centre collision of two clumps, translation and rotation; 1e-4 at t_c/100.
+  contact::ContactLawSettings law;
+  law.restitution = 1.0;
+  WorldSpec w = emptyWorld(0.621);
+  w.law = law;
+  w.friction = false;
+  GrainState a, b;
+  a.position = Vec3(-0.008, 0.002, 0.001);
+  a.velocity = Vec3(1.0, 0, 0);
+  a.orientation = engine::Quat(Eigen::AngleAxisd(0.3, Vec3(1, 2, 3).normalized()));
+  b.position = Vec3(0.008, -0.002, 0);
+  b.velocity = Vec3(-1.0, 0, 0);
+  w.grains = {a, b};
+  auto e = make(w);
+  const double before = kineticEnergy(*e, w);
+  const double dt = engine::stableTimeStep(w, 100);
+  int touched = 0;
+  for (int s = 0; s < 20000; ++s) {
+    e->step(dt);
+    int contacts = 0;
+    e->forEachContact([&](const engine::ContactRecord&) { ++contacts; });
+    if (contacts > 0) ++touched;
+    if (touched > 0 && contacts == 0) break;
+  }
+  ASSERT_GT(touched, 10) << "the grains never collided";
+  EXPECT_NEAR(kineticEnergy(*e, w) / before, 1.0, 1e-4);
+}
+
+TEST_P(EnginePhysics, FreelySpinningClumpKeepsItsAngularMomentum) {
+  // An anisotropic clump (two overlapping spheres, exact union inertia) spinning about a
+  // non-principal axis: L is conserved to rounding, the energy stays bounded (symplectic).
+  WorldSpec w;
+  geometry::GrainShape& g = w.shape;
+  const std::vector<geometry::Sphere> spheres = {{Vec3(-0.003, 0, 0), 0.004}, {Vec3(0.003, 0, 0), 0.004}};
+  const geometry::UnionProperties p = geometry::unionProperties(spheres);
+  for (const auto& s : spheres) {
+    g.childCenters.push_back(s.center - p.centroid);
+    g.childRadii.push_back(s.radius);
+  }
+  g.volume = p.volume;
+  g.inertiaOverMass = p.inertiaPerDensity / p.volume;
+  g.maxChildOffset = 0.003;
+  g.diameter = 2 * std::cbrt(3 * p.volume / (4 * kPi));
+  w.friction = false;
+  GrainState s;
+  s.angularVelocity = Vec3(30.0, 20.0, 5.0);
+  w.grains = {s};
+  auto e = make(w);
+  const Vec3 l0 = angularMomentum(*e, w);
+  const double k0 = kineticEnergy(*e, w);
+  const double dt = 1e-5;
+  double worstEnergy = 0.0;
+  for (int i = 0; i < 20000; ++i) {
+    e->step(dt);
+    worstEnergy = std::max(worstEnergy, std::abs(kineticEnergy(*e, w) / k0 - 1.0));
+  }
+  EXPECT_LT((angularMomentum(*e, w) - l0).norm() / l0.norm(), 1e-10);
+  EXPECT_LT(worstEnergy, 1e-3);
+  // The body really tumbles: ω is not constant for an anisotropic body.
+  EXPECT_GT((e->grain(0).angularVelocity - s.angularVelocity).norm(), 1.0);
+}
+
+TEST_P(EnginePhysics, OffCentreClumpCollisionConservesMomenta) {
+  WorldSpec w = emptyWorld(0.494);
+  GrainState a, b;
+  a.position = Vec3(-0.009, 0.003, -0.002);
+  a.velocity = Vec3(1.5, 0, 0.1);
+  a.angularVelocity = Vec3(10, -20, 5);
+  b.position = Vec3(0.009, -0.003, 0.001);
+  b.velocity = Vec3(-1.0, 0.2, 0);
+  b.orientation = engine::Quat(Eigen::AngleAxisd(0.7, Vec3(0, 1, 1).normalized()));
+  w.grains = {a, b};
+  auto e = make(w);
+  const Vec3 p0 = linearMomentum(*e, w), l0 = angularMomentum(*e, w);
+  const double dt = engine::stableTimeStep(w, 50);
+  long contactSteps = 0;
+  for (int s = 0; s < 6000; ++s) {
+    e->step(dt);
+    e->forEachContact([&](const engine::ContactRecord&) { ++contactSteps; });
+  }
+  ASSERT_GT(contactSteps, 20) << "the grains never collided";
+  EXPECT_LT((linearMomentum(*e, w) - p0).norm() / p0.norm(), 1e-10);
+  EXPECT_LT((angularMomentum(*e, w) - l0).norm() / l0.norm(), 1e-10);
+}
+
+TEST_P(EnginePhysics, ObliqueSlidingImpactMatchesCoulomb) {
+  // Chung & Ooi (2011) tests 4 and 6 in spirit: a sphere hits the floor at v_n = 1 m/s with
+  // v_t = 5 m/s. The slip stays large, so |F_t| = μ|F_n| throughout: the tangential impulse is
+  // μ ∫|F_n| dt, with ∫|F_n| dt from the closed-form spring-dashpot (attractive tail counted
+  // by its magnitude, as the law bounds F_t by μ|F_n|). At dt = t_c/100 (at t_c/50 the kink
+  // of |F_n| where the dashpot turns it attractive costs 0.6%; the error falls with dt).
+  WorldSpec w = emptyWorld(1.0);
+  w.container = engine::ContainerSpec{0.05, 0.0, std::nullopt};
+  GrainState s;
+  s.position = Vec3(0, 0, 0.0051);
+  s.velocity = Vec3(5.0, 0, -1.0);
+  w.grains = {s};
+  const double m = mass(w), r = 0.005, k = w.law.normalStiffness;
+  const double gamma = contact::normalDamping(m, w.law);
+  const double tc = contact::contactTime(m, w.law);
+  // Closed form: δ(t) = (v/ω_d) e^{-βt} sin(ω_d t), β = γ/2m, |F| = |k δ + γ δ'|.
+  const double beta = gamma / (2 * m), omegaD = kPi / tc;
+  double absImpulse = 0.0;
+  const int n = 200000;
+  for (int i = 0; i < n; ++i) {
+    const double t = (i + 0.5) * tc / n;
+    const double delta = std::exp(-beta * t) * std::sin(omegaD * t) / omegaD;
+    const double rate = std::exp(-beta * t) * (std::cos(omegaD * t) - beta / omegaD * std::sin(omegaD * t));
+    absImpulse += std::abs(k * delta + gamma * rate) * tc / n;
+  }
+  const double dvt = w.law.friction * absImpulse / m;
+  auto e = make(w);
+  const CollisionResult c = collide(*e, tc / 100, 0, [](const engine::Engine& en) {
+    return 0.005 - en.grain(0).position.z();
+  });
+  EXPECT_NEAR((5.0 - c.velocityOut.x()) / dvt, 1.0, 0.005);
+  // Spin from the tangential impulse at the contact point: ω_y r = (5/2) Δv_t for a solid sphere.
+  EXPECT_NEAR(c.angularVelocityOut.y() * r / (2.5 * dvt), 1.0, 0.005);
+  EXPECT_NEAR(c.velocityOut.z() / w.law.restitution, 1.0, 0.005);
+}
+
+INSTANTIATE_TEST_SUITE_P(AllEngines, EnginePhysics, ::testing::ValuesIn(engine::engineNames()),
+                         [](const ::testing::TestParamInfo<std::string>& p) { return p.param; });
