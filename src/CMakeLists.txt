@@ -24,3 +24,11 @@ target_link_libraries(interlock_engine_dem PUBLIC interlock_engine_core PRIVATE 
 add_library(interlock_engines
   engine/factory.cpp)
 target_link_libraries(interlock_engines PUBLIC interlock_engine_core PRIVATE interlock_engine_dem interlock_warnings)
+
+add_library(interlock_protocol
+  protocol/placement.cpp)
+target_link_libraries(interlock_protocol PUBLIC interlock_engine_core PRIVATE interlock_warnings)
+
+add_library(interlock_analysis
+  analysis/coordination.cpp)
+target_link_libraries(interlock_analysis PUBLIC interlock_engine_core PRIVATE interlock_warnings)

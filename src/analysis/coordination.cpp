@@ -1,0 +1,73 @@
+#include "analysis/coordination.hpp"
+
+#include <algorithm>
+#include <utility>
+
+namespace interlock::analysis {
+
+Coordination coordination(std::size_t grainCount, const std::vector<engine::ContactRecord>& contacts) {
+  Coordination c;
+  if (grainCount == 0) return c;
+  std::vector<std::pair<int, int>> pairs;
+  std::vector<int> perGrain(grainCount, 0);
+  long wall = 0;
+  for (const engine::ContactRecord& r : contacts) {
+    if (r.grainB < 0) {
+      ++wall;
+      continue;
+    }
+    ++c.contactCount;
+    pairs.emplace_back(std::min(r.grainA, r.grainB), std::max(r.grainA, r.grainB));
+    ++perGrain[static_cast<std::size_t>(r.grainA)];
+    ++perGrain[static_cast<std::size_t>(r.grainB)];
+  }
+  std::sort(pairs.begin(), pairs.end());
+  pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
+  c.neighbourPairs = static_cast<long>(pairs.size());
+  const double n = static_cast<double>(grainCount);
+  c.meanC = 2.0 * static_cast<double>(c.contactCount) / n;
+  c.meanZ = 2.0 * static_cast<double>(c.neighbourPairs) / n;
+  c.rattlerFraction = static_cast<double>(std::count(perGrain.begin(), perGrain.end(), 0)) / n;
+  c.meanWallContacts = static_cast<double>(wall) / n;
+  return c;
+}
+
+std::vector<engine::ContactRecord> bruteForceContacts(const geometry::GrainShape& shape,
+                                                      const std::vector<engine::GrainState>& grains) {
+  std::vector<std::vector<engine::Vec3>> world(grains.size());
+  for (std::size_t i = 0; i < grains.size(); ++i) {
+    const Eigen::Matrix3d r = grains[i].orientation.normalized().toRotationMatrix();
+    for (const engine::Vec3& c : shape.childCenters) world[i].push_back(grains[i].position + r * c);
+  }
+  std::vector<engine::ContactRecord> out;
+  const std::size_t k = shape.childCenters.size();
+  for (std::size_t i = 0; i < grains.size(); ++i) {
+    for (std::size_t j = i + 1; j < grains.size(); ++j) {
+      for (std::size_t a = 0; a < k; ++a) {
+        for (std::size_t b = 0; b < k; ++b) {
+          const engine::Vec3 d = world[i][a] - world[j][b];
+          const double reach = shape.childRadii[a] + shape.childRadii[b];
+          if (d.squaredNorm() < reach * reach) {
+            engine::ContactRecord rec;
+            rec.grainA = static_cast<int>(i);
+            rec.grainB = static_cast<int>(j);
+            rec.childA = static_cast<int>(a);
+            rec.childB = static_cast<int>(b);
+            rec.overlap = reach - d.norm();
+            rec.normal = d.normalized();
+            out.push_back(rec);
+          }
+        }
+      }
+    }
+  }
+  return out;
+}
+
+std::vector<engine::ContactRecord> contactsOf(const engine::Engine& engine) {
+  std::vector<engine::ContactRecord> out;
+  engine.forEachContact([&](const engine::ContactRecord& c) { out.push_back(c); });
+  return out;
+}
+
+}  // namespace interlock::analysis

@@ -1,0 +1,106 @@
+// Engine-level checks on many-grain packings, for every engine: determinism across runs and
+// thread counts, and contact lists equal to an independent brute-force recount.
+#include <gtest/gtest.h>
+
+#include <cstring>
+#include <set>
+#include <tuple>
+
+#include "analysis/coordination.hpp"
+#include "engine_fixtures.hpp"
+#include "protocol/placement.hpp"
+
+using namespace interlock;
+using namespace interlock::testing;
+
+namespace {
+
+WorldSpec pileWorld(double phi, std::size_t n, int threads, double radius = 0.035, double speed = 0.5) {
+  WorldSpec w = emptyWorld(phi);
+  w.container = engine::ContainerSpec{radius, 0.0, std::nullopt};
+  w.gravity = Vec3(0, 0, -9.81);
+  w.threads = threads;
+  protocol::PlacementSettings p;
+  p.grains = n;
+  p.columnRadius = radius - w.shape.boundingRadius;
+  p.baseHeight = w.shape.boundingRadius * 1.05;
+  p.clearance = 0.01;
+  p.seed = 7;
+  w.grains = protocol::randomColumn(w.shape, p);
+  // Start them moving down, so the pile forms in few steps.
+  for (auto& g : w.grains) g.velocity = Vec3(0, 0, -speed);
+  return w;
+}
+
+std::vector<double> flatState(const engine::Engine& e) {
+  std::vector<double> out;
+  for (std::size_t i = 0; i < e.grainCount(); ++i) {
+    const GrainState s = e.grain(i);
+    for (double v : {s.position.x(), s.position.y(), s.position.z(), s.orientation.w(), s.orientation.x(),
+                     s.orientation.y(), s.orientation.z(), s.velocity.x(), s.velocity.y(), s.velocity.z(),
+                     s.angularVelocity.x(), s.angularVelocity.y(), s.angularVelocity.z()})
+      out.push_back(v);
+  }
+  return out;
+}
+
+std::vector<double> runPile(const std::string& name, int threads, int steps) {
+  const WorldSpec w = pileWorld(0.621, 120, threads);
+  auto e = engine::makeEngine(name, w);
+  const double dt = engine::stableTimeStep(w, 20);
+  for (int s = 0; s < steps; ++s) e->step(dt);
+  return flatState(*e);
+}
+
+bool bitIdentical(const std::vector<double>& a, const std::vector<double>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(double)) == 0;
+}
+
+class EnginePacking : public ::testing::TestWithParam<std::string> {};
+
+}  // namespace
+
+TEST_P(EnginePacking, SameSceneSameThreadsGivesSameBits) {
+  const auto first = runPile(GetParam(), 1, 3000);
+  const auto second = runPile(GetParam(), 1, 3000);
+  EXPECT_TRUE(bitIdentical(first, second));
+}
+
+TEST_P(EnginePacking, TwoThreadsGiveTheSameBitsAsOne) {
+  // Stronger than the requirement (same bits for the same thread count): each contact's force
+  // is written to its own slot and summed per grain in a fixed order.
+  const auto one = runPile(GetParam(), 1, 3000);
+  const auto two = runPile(GetParam(), 2, 3000);
+  EXPECT_TRUE(bitIdentical(one, two));
+}
+
+TEST_P(EnginePacking, ContactsEqualABruteForceRecount) {
+  // 200 grains of the most interlocked shape, dropped and let collide into a loose pile;
+  // the engine's contact list must equal the O(N² K²) recount from positions and orientations.
+  WorldSpec w = pileWorld(0.494, 200, 2, 0.05, 2.0);
+  auto e = engine::makeEngine(GetParam(), w);
+  const double dt = engine::stableTimeStep(w, 20);
+  for (int s = 0; s < 30000; ++s) e->step(dt);
+  std::vector<GrainState> states;
+  for (std::size_t i = 0; i < e->grainCount(); ++i) states.push_back(e->grain(i));
+  using Key = std::tuple<int, int, int, int>;
+  auto keyOf = [](const engine::ContactRecord& c) {
+    return c.grainA < c.grainB ? Key{c.grainA, c.childA, c.grainB, c.childB} : Key{c.grainB, c.childB, c.grainA, c.childA};
+  };
+  std::set<Key> engineSet, bruteSet;
+  for (const auto& c : analysis::contactsOf(*e))
+    if (c.grainB >= 0) engineSet.insert(keyOf(c));
+  for (const auto& c : analysis::bruteForceContacts(w.shape, states)) bruteSet.insert(keyOf(c));
+  ASSERT_GT(bruteSet.size(), 200u) << "the pile is too loose to test anything";
+  EXPECT_EQ(engineSet, bruteSet);
+  const auto fromEngine = analysis::coordination(states.size(), analysis::contactsOf(*e));
+  const auto fromBrute = analysis::coordination(states.size(), analysis::bruteForceContacts(w.shape, states));
+  EXPECT_EQ(fromEngine.contactCount, fromBrute.contactCount);
+  EXPECT_EQ(fromEngine.neighbourPairs, fromBrute.neighbourPairs);
+  EXPECT_GT(fromEngine.meanC, fromEngine.meanZ) << "interlocked grains touch at several child pairs";
+  std::printf("  %zu grains: Z = %.3f, C = %.3f, rattlers %.3f\n", states.size(), fromEngine.meanZ, fromEngine.meanC,
+              fromEngine.rattlerFraction);
+}
+
+INSTANTIATE_TEST_SUITE_P(AllEngines, EnginePacking, ::testing::ValuesIn(engine::engineNames()),
+                         [](const ::testing::TestParamInfo<std::string>& p) { return p.param; });
