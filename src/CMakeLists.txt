@@ -20,10 +20,16 @@ add_library(interlock_engine_dem
   engine/dem/dem_engine.cpp)
 target_link_libraries(interlock_engine_dem PUBLIC interlock_engine_core PRIVATE OpenMP::OpenMP_CXX interlock_warnings)
 
+add_library(interlock_engine_bullet
+  engine/bullet/container_shape.cpp
+  engine/bullet/bullet_engine.cpp)
+target_link_libraries(interlock_engine_bullet PUBLIC interlock_engine_core PkgConfig::BULLET PRIVATE interlock_warnings)
+
 # The factory: the one place that knows every engine.
 add_library(interlock_engines
   engine/factory.cpp)
-target_link_libraries(interlock_engines PUBLIC interlock_engine_core PRIVATE interlock_engine_dem interlock_warnings)
+target_link_libraries(interlock_engines PUBLIC interlock_engine_core
+  PRIVATE interlock_engine_dem interlock_engine_bullet interlock_warnings)
 
 add_library(interlock_protocol
   protocol/placement.cpp)

@@ -11,6 +11,6 @@ target_link_libraries(test_engine_physics PRIVATE interlock_engines GTest::gtest
 gtest_discover_tests(test_engine_physics DISCOVERY_TIMEOUT 60)
 
 add_executable(test_engine_packing engine_packing_test.cpp)
-target_link_libraries(test_engine_packing PRIVATE interlock_engines interlock_analysis interlock_protocol
+target_link_libraries(test_engine_packing PRIVATE interlock_engines interlock_engine_bullet interlock_analysis interlock_protocol
   GTest::gtest_main interlock_warnings)
 gtest_discover_tests(test_engine_packing DISCOVERY_TIMEOUT 60)

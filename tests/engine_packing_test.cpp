@@ -7,6 +7,7 @@
 #include <tuple>
 
 #include "analysis/coordination.hpp"
+#include "engine/bullet/bullet_engine.hpp"
 #include "engine_fixtures.hpp"
 #include "protocol/placement.hpp"
 
@@ -74,13 +75,29 @@ TEST_P(EnginePacking, TwoThreadsGiveTheSameBitsAsOne) {
   EXPECT_TRUE(bitIdentical(one, two));
 }
 
+// A loose random pile of 200 grains of the most interlocked shape, built once with the DEM
+// (dropped at 2 m/s into a 10 D cylinder, 30000 steps): the same packing for every engine.
+const std::vector<GrainState>& randomPile() {
+  static const std::vector<GrainState> pile = [] {
+    WorldSpec w = pileWorld(0.494, 200, 2, 0.05, 2.0);
+    auto e = engine::makeEngine("dem", w);
+    const double dt = engine::stableTimeStep(w, 20);
+    for (int s = 0; s < 30000; ++s) e->step(dt);
+    std::vector<GrainState> out;
+    for (std::size_t i = 0; i < e->grainCount(); ++i) out.push_back(e->grain(i));
+    return out;
+  }();
+  return pile;
+}
+
 TEST_P(EnginePacking, ContactsEqualABruteForceRecount) {
-  // 200 grains of the most interlocked shape, dropped and let collide into a loose pile;
-  // the engine's contact list must equal the O(N² K²) recount from positions and orientations.
+  // The engine takes the pile and moves it for 300 steps; its contact list (and, for Bullet,
+  // its manifolds) must then equal the O(N² K²) recount from positions and orientations.
   WorldSpec w = pileWorld(0.494, 200, 2, 0.05, 2.0);
+  w.grains = randomPile();
   auto e = engine::makeEngine(GetParam(), w);
   const double dt = engine::stableTimeStep(w, 20);
-  for (int s = 0; s < 30000; ++s) e->step(dt);
+  for (int s = 0; s < 300; ++s) e->step(dt);
   std::vector<GrainState> states;
   for (std::size_t i = 0; i < e->grainCount(); ++i) states.push_back(e->grain(i));
   using Key = std::tuple<int, int, int, int>;
@@ -90,14 +107,21 @@ TEST_P(EnginePacking, ContactsEqualABruteForceRecount) {
   std::set<Key> engineSet, bruteSet;
   for (const auto& c : analysis::contactsOf(*e))
     if (c.grainB >= 0) engineSet.insert(keyOf(c));
-  for (const auto& c : analysis::bruteForceContacts(w.shape, states)) bruteSet.insert(keyOf(c));
+  const auto brute = analysis::bruteForceContacts(w.shape, states);
+  for (const auto& c : brute) bruteSet.insert(keyOf(c));
   ASSERT_GT(bruteSet.size(), 200u) << "the pile is too loose to test anything";
   EXPECT_EQ(engineSet, bruteSet);
   const auto fromEngine = analysis::coordination(states.size(), analysis::contactsOf(*e));
-  const auto fromBrute = analysis::coordination(states.size(), analysis::bruteForceContacts(w.shape, states));
+  const auto fromBrute = analysis::coordination(states.size(), brute);
   EXPECT_EQ(fromEngine.contactCount, fromBrute.contactCount);
   EXPECT_EQ(fromEngine.neighbourPairs, fromBrute.neighbourPairs);
   EXPECT_GT(fromEngine.meanC, fromEngine.meanZ) << "interlocked grains touch at several child pairs";
+  if (auto* b = dynamic_cast<engine::bullet::BulletEngine*>(e.get())) {
+    // Z and C straight from Bullet's manifolds: one manifold per child pair.
+    const engine::bullet::ManifoldCounts m = b->manifoldCounts();
+    EXPECT_EQ(m.contactManifolds, fromBrute.contactCount);
+    EXPECT_EQ(m.neighbourPairs, fromBrute.neighbourPairs);
+  }
   std::printf("  %zu grains: Z = %.3f, C = %.3f, rattlers %.3f\n", states.size(), fromEngine.meanZ, fromEngine.meanC,
               fromEngine.rattlerFraction);
 }

@@ -1,15 +1,17 @@
 #include <stdexcept>
 
+#include "engine/bullet/bullet_engine.hpp"
 #include "engine/dem/dem_engine.hpp"
 #include "engine/engine.hpp"
 
 namespace interlock::engine {
 
-std::vector<std::string> engineNames() { return {"dem"}; }
+std::vector<std::string> engineNames() { return {"dem", "bullet"}; }
 
 std::unique_ptr<Engine> makeEngine(const std::string& name, const WorldSpec& spec) {
   if (name == "dem") return std::make_unique<DemEngine>(spec);
-  throw std::invalid_argument("unknown engine '" + name + "' (known: dem)");
+  if (name == "bullet") return std::make_unique<bullet::BulletEngine>(spec);
+  throw std::invalid_argument("unknown engine '" + name + "' (known: dem, bullet)");
 }
 
 }  // namespace interlock::engine

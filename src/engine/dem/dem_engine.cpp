@@ -39,6 +39,7 @@ DemEngine::DemEngine(const WorldSpec& spec) {
   if (axes.determinant() < 0) axes.col(2) *= -1.0;
   principalInertia_ = eig.eigenvalues();
   principalToBody_ = Quat(axes);
+  isotropic_ = (principalInertia_.maxCoeff() - principalInertia_.minCoeff()) <= 1e-9 * principalInertia_.maxCoeff();
   childrenPerGrain_ = static_cast<int>(shape.childCenters.size());
   for (std::size_t c = 0; c < shape.childCenters.size(); ++c) {
     bodyChildren_.push_back(axes.transpose() * shape.childCenters[c]);
@@ -110,6 +111,13 @@ void DemEngine::refreshAngularVelocity(std::size_t i) {
 void DemEngine::rotateFreely(std::size_t i, double dt) {
   // DLM splitting of the free rotor about the principal axes: x(h/2) y(h/2) z(h) y(h/2) x(h/2).
   Quat& q = orientation_[i];
+  if (isotropic_) {
+    // Isotropic inertia: ω = L/I is constant and the free rotor is an exact rotation about it.
+    const Vec3 omega = angularMomentum_[i] / principalInertia_[0];
+    const double angle = omega.norm() * dt;
+    if (angle > 0.0) q = (Quat(Eigen::AngleAxisd(angle, omega / omega.norm())) * q).normalized();
+    return;
+  }
   Vec3 lb = q.conjugate() * angularMomentum_[i];
   static constexpr int kAxis[5] = {0, 1, 2, 1, 0};
   static constexpr double kShare[5] = {0.5, 0.5, 1.0, 0.5, 0.5};

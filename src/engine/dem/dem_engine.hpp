@@ -15,8 +15,9 @@
 // and its effect on the restitution is measured in the tests (it falls with dt). For the
 // rotation, the free-rotor splitting of Dullweber, Leimkuhler & McLachlan (1997) rotates about
 // the body's principal axes in the sequence x(h/2) y(h/2) z(h) y(h/2) x(h/2): it is second
-// order, symplectic and correct for any inertia tensor, keeps |L| exactly, and is exact for
-// the isotropic grains of this family. An Euler update of ω with an ad-hoc gyroscopic term
+// order, symplectic and correct for any inertia tensor, and keeps |L| exactly. For an
+// isotropic body (every grain of this family) ω = L/I is constant between kicks and the
+// rotation by |ω| dt about ω is exact, so that case skips the splitting. An Euler update of ω with an ad-hoc gyroscopic term
 // (what Bullet and many DEM codes do) is first order for anisotropic bodies.
 //
 // Determinism: the pair pass writes each pair's force into its own slot; a second pass sums
@@ -80,6 +81,7 @@ class DemEngine final : public Engine {
   double skin_ = 0.0;
   Vec3 principalInertia_ = Vec3::Ones();
   Quat principalToBody_ = Quat::Identity();
+  bool isotropic_ = false;  // every grain of the paper's family: exact free rotation
 
   contact::PairLaw grainLaw_, wallLaw_;
   bool friction_ = true;

@@ -1,0 +1,94 @@
+#pragma once
+// The Bullet engine: every grain a btRigidBody with a btCompoundShape of sphere children, the
+// container a kinematic body with an analytic shape, and the shared contact law applied to
+// Bullet's own manifolds (docs/bullet.md).
+//
+// Step (btDiscreteDynamicsWorld::internalSingleStepSimulation, Bullet 3.24):
+//   saveKinematicState -> applyGravity -> predictUnconstraintMotion -> collision detection
+//   -> solveConstraints [our override: contact forces from the fresh manifolds, then Bullet's
+//   solver integrates v += F/m dt, ω += I⁻¹ T dt] -> integrateTransforms (x += v dt, rotation
+//   by the exponential map).
+// Bullet's own contact response is off (CF_NO_CONTACT_RESPONSE), so the solver sees no contacts.
+
+#include <memory>
+#include <vector>
+
+#include "engine/engine.hpp"
+
+class btRigidBody;
+class btCompoundShape;
+class btSphereShape;
+class btCollisionShape;
+class btDefaultMotionState;
+
+namespace interlock::engine::bullet {
+
+class ContainerShape;
+class World;
+struct Infrastructure;
+
+/// Per body pair, the manifolds holding at least one point of real overlap.
+struct ManifoldCounts {
+  long contactManifolds = 0;  ///< C·N/2: grain-grain manifolds with a point at distance < 0
+  long neighbourPairs = 0;    ///< Z·N/2: grain pairs with at least one such manifold
+  long wallManifolds = 0;
+};
+
+class BulletEngine final : public Engine {
+ public:
+  explicit BulletEngine(const WorldSpec& spec);
+  ~BulletEngine() override;
+
+  std::string name() const override { return "bullet"; }
+  void step(double dt) override;
+  double time() const override { return time_; }
+  void setTime(double time) override { time_ = time; }
+  std::size_t grainCount() const override { return bodies_.size(); }
+  GrainState grain(std::size_t index) const override;
+  void setGrains(const std::vector<GrainState>& grains) override;
+  void setContainerDrive(ContainerDrive drive) override;
+  ContainerPose containerPose() const override { return pose_; }
+  void forEachContact(const std::function<void(const ContactRecord&)>& visit) const override;
+  EngineCounters counters() const override { return counters_; }
+  StepProfile profile() const override { return profile_; }
+
+  /// Z and C counted from Bullet's manifolds at the current positions.
+  ManifoldCounts manifoldCounts() const;
+
+  /// Called from the world's solveConstraints: the contact law on every manifold point.
+  void applyContactForces(double dt);
+
+ private:
+  void placeContainer();
+  void refreshContacts() const;  // collision detection at the current positions
+  void evaluateContacts(double dt, bool apply) const;
+
+  std::unique_ptr<Infrastructure> infra_;
+  std::vector<std::unique_ptr<btSphereShape>> childShapes_;
+  std::unique_ptr<btCompoundShape> grainShape_;
+  std::vector<std::unique_ptr<btRigidBody>> bodies_;
+  std::unique_ptr<ContainerShape> containerShape_;
+  std::unique_ptr<btDefaultMotionState> containerMotion_;
+  std::unique_ptr<btRigidBody> containerBody_;
+
+  Quat principalToBody_ = Quat::Identity();
+  Vec3 principalInertia_ = Vec3::Ones();
+  std::vector<double> childRadius_;
+  contact::PairLaw grainLaw_, wallLaw_;
+  bool friction_ = true;
+  Vec3 gravity_ = Vec3::Zero();
+  ContainerDrive drive_;
+  ContainerPose pose_;
+  double time_ = 0.0;
+
+  // Forces of the previous step (for the velocity extrapolation of the dashpots) and the
+  // contact records of the last evaluation.
+  mutable std::vector<Vec3> force_, torque_;
+  mutable std::vector<ContactRecord> records_;
+  mutable bool recordsFresh_ = false;
+  mutable EngineCounters counters_;
+  StepProfile profile_;
+  double lastDt_ = 0.0;
+};
+
+}  // namespace interlock::engine::bullet
