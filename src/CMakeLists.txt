@@ -13,7 +13,7 @@ target_link_libraries(interlock_contact PUBLIC Eigen3::Eigen PRIVATE interlock_w
 
 # The engine interface and what every engine shares (time-step estimate).
 add_library(interlock_engine_core
-  engine/time_step.cpp)
+  engine/engine_common.cpp)
 target_link_libraries(interlock_engine_core PUBLIC interlock_geometry interlock_contact PRIVATE interlock_warnings)
 
 add_library(interlock_engine_dem

@@ -129,6 +129,14 @@ std::vector<std::string> engineNames();
 /// Build the engine called `name` ("dem" or "bullet") from `spec`. Throws std::invalid_argument.
 std::unique_ptr<Engine> makeEngine(const std::string& name, const WorldSpec& spec);
 
+/// Principal axes (columns, a proper rotation from the principal to the body frame) and
+/// principal moments (unit: kg m²) of a grain of mass `mass` (unit: kg).
+struct PrincipalFrame {
+  Eigen::Matrix3d axes = Eigen::Matrix3d::Identity();
+  Vec3 moments = Vec3::Ones();
+};
+PrincipalFrame principalFrame(const geometry::GrainShape& shape, double mass);
+
 /// Time step of dt = t_c / fraction for this world (unit: s), t_c of the smallest effective
 /// mass an off-centre grain-grain contact can have (contact::smallestEffectiveMass).
 double stableTimeStep(const WorldSpec& spec, double fraction);

@@ -95,10 +95,9 @@ BulletEngine::BulletEngine(const WorldSpec& spec) {
 
   // Mass and inertia from the geometry module, in the principal frame; never
   // calculatePrincipalAxisTransform, which sums the overlapping spheres.
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(shape.inertiaOverMass * mass_);
-  Eigen::Matrix3d axes = eig.eigenvectors();
-  if (axes.determinant() < 0) axes.col(2) *= -1.0;
-  principalInertia_ = eig.eigenvalues();
+  const PrincipalFrame frame = principalFrame(shape, mass_);
+  const Eigen::Matrix3d axes = frame.axes;
+  principalInertia_ = frame.moments;
   principalToBody_ = Quat(axes);
   grainShape_ = std::make_unique<btCompoundShape>(true, static_cast<int>(shape.childCenters.size()));
   std::map<double, btSphereShape*> byRadius;  // one shape per distinct radius, shared by all grains

@@ -34,10 +34,9 @@ DemEngine::DemEngine(const WorldSpec& spec) {
 
   // Principal frame: diagonalise the union's inertia (isotropic for this family, but the
   // integrator does not rely on it).
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(shape.inertiaOverMass * mass_);
-  Eigen::Matrix3d axes = eig.eigenvectors();
-  if (axes.determinant() < 0) axes.col(2) *= -1.0;
-  principalInertia_ = eig.eigenvalues();
+  const PrincipalFrame frame = principalFrame(shape, mass_);
+  const Eigen::Matrix3d axes = frame.axes;
+  principalInertia_ = frame.moments;
   principalToBody_ = Quat(axes);
   isotropic_ = (principalInertia_.maxCoeff() - principalInertia_.minCoeff()) <= 1e-9 * principalInertia_.maxCoeff();
   childrenPerGrain_ = static_cast<int>(shape.childCenters.size());
@@ -364,22 +363,26 @@ void DemEngine::computeForces() {
   profile_.forces += secondsSince(start);
 }
 
+ContactRecord DemEngine::toRecord(const PairResult& r, int grainA, int childA, int grainB, int childB) {
+  ContactRecord c;
+  c.grainA = grainA;
+  c.childA = childA;
+  c.grainB = grainB;
+  c.childB = childB;
+  c.overlap = r.overlap;
+  c.normal = r.normal;
+  c.point = r.point;
+  c.normalForce = r.normalForce;
+  c.tangentialForce = r.tangential;
+  return c;
+}
+
 void DemEngine::forEachContact(const std::function<void(const ContactRecord&)>& visit) const {
   const int k = childrenPerGrain_;
   for (std::size_t p = 0; p < pairs_.size(); ++p) {
     const PairResult& r = pairResults_[p];
     if (!r.active) continue;
-    ContactRecord c;
-    c.grainA = pairs_[p].a / k;
-    c.childA = pairs_[p].a % k;
-    c.grainB = pairs_[p].b / k;
-    c.childB = pairs_[p].b % k;
-    c.overlap = r.overlap;
-    c.normal = r.normal;
-    c.point = r.point;
-    c.normalForce = r.normalForce;
-    c.tangentialForce = r.tangential;
-    visit(c);
+    visit(toRecord(r, pairs_[p].a / k, pairs_[p].a % k, pairs_[p].b / k, pairs_[p].b % k));
   }
   if (!container_) return;
   static constexpr int kWall[3] = {kCylinderWall, kFloor, kLid};
@@ -387,17 +390,7 @@ void DemEngine::forEachContact(const std::function<void(const ContactRecord&)>& 
     for (int w = 0; w < 3; ++w) {
       const PairResult& r = wallResults_[child][w];
       if (!r.active) continue;
-      ContactRecord c;
-      c.grainA = static_cast<int>(child) / k;
-      c.childA = static_cast<int>(child) % k;
-      c.grainB = kWall[w];
-      c.childB = -1;
-      c.overlap = r.overlap;
-      c.normal = r.normal;
-      c.point = r.point;
-      c.normalForce = r.normalForce;
-      c.tangentialForce = r.tangential;
-      visit(c);
+      visit(toRecord(r, static_cast<int>(child) / k, static_cast<int>(child) % k, kWall[w], -1));
     }
   }
 }

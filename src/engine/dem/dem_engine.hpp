@@ -64,6 +64,7 @@ class DemEngine final : public Engine {
     bool active = false;
   };
 
+  static ContactRecord toRecord(const PairResult& r, int grainA, int childA, int grainB, int childB);
   void updateChildPositions();
   bool listIsStale() const;
   void rebuildNeighbourList();

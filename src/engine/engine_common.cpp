@@ -5,6 +5,15 @@
 
 namespace interlock::engine {
 
+PrincipalFrame principalFrame(const geometry::GrainShape& shape, double mass) {
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(shape.inertiaOverMass * mass);
+  PrincipalFrame frame;
+  frame.axes = eig.eigenvectors();
+  if (frame.axes.determinant() < 0) frame.axes.col(2) *= -1.0;
+  frame.moments = eig.eigenvalues();
+  return frame;
+}
+
 double criticalContactTime(const WorldSpec& spec) {
   const double mass = spec.density * spec.shape.volume;
   const double smallestMoment =
