@@ -38,3 +38,7 @@ target_link_libraries(interlock_protocol PUBLIC interlock_engine_core PRIVATE in
 add_library(interlock_analysis
   analysis/coordination.cpp)
 target_link_libraries(interlock_analysis PUBLIC interlock_engine_core PRIVATE interlock_warnings)
+
+add_library(interlock_scene
+  scene/scene.cpp)
+target_link_libraries(interlock_scene PUBLIC interlock_contact PRIVATE toml11::toml11 interlock_warnings)

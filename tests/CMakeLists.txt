@@ -14,3 +14,8 @@ add_executable(test_engine_packing engine_packing_test.cpp)
 target_link_libraries(test_engine_packing PRIVATE interlock_engines interlock_engine_bullet interlock_analysis interlock_protocol
   GTest::gtest_main interlock_warnings)
 gtest_discover_tests(test_engine_packing DISCOVERY_TIMEOUT 60)
+
+add_executable(test_scene scene_test.cpp)
+target_link_libraries(test_scene PRIVATE interlock_scene GTest::gtest_main interlock_warnings)
+target_compile_definitions(test_scene PRIVATE INTERLOCK_TEST_SCENES="${CMAKE_CURRENT_SOURCE_DIR}/scenes")
+gtest_discover_tests(test_scene DISCOVERY_TIMEOUT 60)

@@ -1,0 +1,328 @@
+#include "scene/scene.hpp"
+
+#include <toml.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <functional>
+#include <limits>
+#include <map>
+#include <sstream>
+
+namespace interlock::scene {
+namespace {
+
+using Value = toml::basic_value<toml::discard_comments, std::map, std::vector>;
+
+std::string where(const Value& v) {
+  const toml::source_location loc = v.location();
+  return loc.file_name() + ":" + std::to_string(loc.line());
+}
+
+std::size_t editDistance(const std::string& a, const std::string& b) {
+  std::vector<std::size_t> row(b.size() + 1);
+  for (std::size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    std::size_t diagonal = row[0];
+    row[0] = i;
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      const std::size_t up = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (a[i - 1] == b[j - 1] ? 0 : 1)});
+      diagonal = up;
+    }
+  }
+  return row[b.size()];
+}
+
+std::string suggestion(const std::string& key, const std::vector<std::string>& known) {
+  std::string best;
+  std::size_t bestDistance = 3;  // suggest only close matches (at most 2 edits)
+  for (const std::string& k : known) {
+    const std::size_t d = editDistance(key, k);
+    if (d < bestDistance) {
+      bestDistance = d;
+      best = k;
+    }
+  }
+  return best.empty() ? "" : " (did you mean '" + best + "'?)";
+}
+
+std::string joined(const std::vector<std::string>& items) {
+  std::string out;
+  for (const std::string& s : items) out += (out.empty() ? "" : ", ") + s;
+  return out;
+}
+
+/// Reads one section, checking each key's type and range and, at the end, that no key is unknown.
+class SectionReader {
+ public:
+  SectionReader(const Value& table, std::string section) : table_(table), section_(std::move(section)) {}
+
+  ~SectionReader() noexcept(false) {
+    if (std::uncaught_exceptions() > 0) return;
+    for (const auto& [key, value] : table_.as_table()) {
+      if (std::find(known_.begin(), known_.end(), key) == known_.end()) {
+        throw SceneError(where(value) + ": [" + section_ + "] unknown key '" + key + "'" + suggestion(key, known_) +
+                         "; known keys: " + joined(known_));
+      }
+    }
+  }
+
+  /// A real number in [lo, hi] (open at the ends named open*). Integers are accepted.
+  void real(const std::string& key, double& out, double lo, double hi, const std::string& unit,
+            bool openLo = false, bool openHi = false) {
+    known_.push_back(key);
+    const Value* v = find(key);
+    if (!v) return;
+    double x = 0.0;
+    if (v->is_floating()) {
+      x = v->as_floating();
+    } else if (v->is_integer()) {
+      x = static_cast<double>(v->as_integer());
+    } else {
+      fail(*v, key, "expects a number" + (unit.empty() ? std::string() : " (unit: " + unit + ")") +
+                        ", got a " + typeName(*v));
+    }
+    const bool below = openLo ? !(x > lo) : !(x >= lo);
+    const bool above = openHi ? !(x < hi) : !(x <= hi);
+    if (!std::isfinite(x) || below || above) {
+      std::ostringstream os;
+      os << "value " << x << " is out of range " << (openLo ? "(" : "[") << lo << ", " << hi << (openHi ? ")" : "]");
+      if (!unit.empty()) os << " (unit: " << unit << ")";
+      fail(*v, key, os.str());
+    }
+    out = x;
+  }
+
+  void real(const std::string& key, std::optional<double>& out, double lo, double hi, const std::string& unit,
+            bool openLo = false, bool openHi = false) {
+    double x = 0.0;
+    const bool present = find(key) != nullptr;
+    real(key, x, lo, hi, unit, openLo, openHi);
+    if (present) out = x;
+  }
+
+  void integer(const std::string& key, std::int64_t& out, std::int64_t lo, std::int64_t hi) {
+    known_.push_back(key);
+    const Value* v = find(key);
+    if (!v) return;
+    if (!v->is_integer()) fail(*v, key, "expects an integer, got a " + typeName(*v));
+    const std::int64_t x = v->as_integer();
+    if (x < lo || x > hi) fail(*v, key, "value " + std::to_string(x) + " is out of range [" + std::to_string(lo) + ", " +
+                                            std::to_string(hi) + "]");
+    out = x;
+  }
+
+  void boolean(const std::string& key, bool& out) {
+    known_.push_back(key);
+    const Value* v = find(key);
+    if (!v) return;
+    if (!v->is_boolean()) fail(*v, key, "expects true or false, got a " + typeName(*v));
+    out = v->as_boolean();
+  }
+
+  void choice(const std::string& key, std::string& out, const std::vector<std::string>& allowed) {
+    known_.push_back(key);
+    const Value* v = find(key);
+    if (!v) return;
+    if (!v->is_string()) fail(*v, key, "expects a string, got a " + typeName(*v));
+    const std::string s = v->as_string();
+    if (std::find(allowed.begin(), allowed.end(), s) == allowed.end())
+      fail(*v, key, "'" + s + "' is not one of: " + joined(allowed) + suggestion(s, allowed));
+    out = s;
+  }
+
+  [[noreturn]] void fail(const Value& v, const std::string& key, const std::string& what) const {
+    throw SceneError(where(v) + ": [" + section_ + "] " + key + ": " + what);
+  }
+
+ private:
+  const Value* find(const std::string& key) const {
+    const auto& t = table_.as_table();
+    const auto it = t.find(key);
+    return it == t.end() ? nullptr : &it->second;
+  }
+  static std::string typeName(const Value& v) {
+    std::ostringstream os;
+    os << v.type();
+    return os.str();
+  }
+
+  const Value& table_;
+  std::string section_;
+  std::vector<std::string> known_;
+};
+
+const std::vector<std::string> kSections = {"grain", "fill", "container", "gravity", "contact", "friction",
+                                            "tapping", "relax", "integration", "run"};
+
+void applyOverride(Value& data, const std::string& assignment) {
+  const std::string origin = "--set " + assignment;
+  const auto equals = assignment.find('=');
+  const auto dot = assignment.find('.');
+  if (equals == std::string::npos || dot == std::string::npos || dot > equals) {
+    throw SceneError(origin + ": expected section.key=value");
+  }
+  std::string section = assignment.substr(0, dot);
+  std::string key = assignment.substr(dot + 1, equals - dot - 1);
+  auto trim = [](std::string& s) {
+    s.erase(0, s.find_first_not_of(" \t"));
+    s.erase(s.find_last_not_of(" \t") + 1);
+  };
+  trim(section);
+  trim(key);
+  std::istringstream snippet(key + " = " + assignment.substr(equals + 1) + "\n");
+  Value parsed;
+  try {
+    parsed = toml::parse<toml::discard_comments, std::map, std::vector>(snippet, origin);
+  } catch (const toml::syntax_error& e) {
+    throw SceneError(origin + ": not a TOML value: " + std::string(e.what()));
+  }
+  if (std::find(kSections.begin(), kSections.end(), section) == kSections.end()) {
+    throw SceneError(origin + ": unknown section [" + section + "]" + suggestion(section, kSections) +
+                     "; known sections: " + joined(kSections));
+  }
+  if (!data.contains(section)) data.as_table()[section] = Value(toml::table{});
+  Value& target = data.as_table()[section];
+  if (!target.is_table()) throw SceneError(origin + ": [" + section + "] is not a table in the scene");
+  target.as_table()[key] = parsed.as_table().at(key);
+}
+
+Scene readScene(Value data, const std::string& name, const std::string& originalText, bool overridden) {
+  Scene s;
+  s.fileName = name;
+  for (const auto& [section, value] : data.as_table()) {
+    if (std::find(kSections.begin(), kSections.end(), section) == kSections.end()) {
+      throw SceneError(where(value) + ": unknown section [" + section + "]" + suggestion(section, kSections) +
+                       "; known sections: " + joined(kSections));
+    }
+    if (!value.is_table()) throw SceneError(where(value) + ": '" + section + "' must be a section ([" + section + "])");
+  }
+  auto section = [&](const std::string& key) -> const Value* {
+    return data.contains(key) ? &data.at(key) : nullptr;
+  };
+  const double inf = std::numeric_limits<double>::infinity();
+
+  if (const Value* t = section("grain")) {
+    SectionReader r(*t, "grain");
+    r.real("sphericity", s.grain.sphericity, 0.0, 1.0, "", true, false);
+    r.real("arm_ratio", s.grain.armRatio, 0.0, 1.5, "", false, true);
+    r.real("diameter", s.grain.diameter, 0.0, inf, "m", true, true);
+    r.real("density", s.grain.density, 0.0, inf, "kg/m^3", true, true);
+    if (s.grain.sphericity && s.grain.armRatio)
+      r.fail(t->at("arm_ratio"), "arm_ratio", "give sphericity or arm_ratio, not both");
+  }
+  if (!s.grain.sphericity && !s.grain.armRatio) s.grain.sphericity = 0.798;
+  if (const Value* t = section("fill")) {
+    FillSection f;
+    SectionReader r(*t, "fill");
+    r.integer("count", f.count, 1, 1000000);
+    r.real("clearance", f.clearance, 0.0, 10.0, "bounding diameters");
+    s.fill = f;
+  }
+  if (const Value* t = section("container")) {
+    ContainerSection c;
+    SectionReader r(*t, "container");
+    r.real("radius", c.radius, 0.0, inf, "m", true, true);
+    r.real("floor_z", c.floorZ, -inf, inf, "m", true, true);
+    r.real("lid_z", c.lidZ, -inf, inf, "m", true, true);
+    if (c.lidZ && *c.lidZ <= c.floorZ) r.fail(t->at("lid_z"), "lid_z", "the lid must be above the floor");
+    s.container = c;
+  }
+  if (const Value* t = section("gravity")) {
+    GravitySection g;
+    SectionReader r(*t, "gravity");
+    r.real("acceleration", g.acceleration, 0.0, inf, "m/s^2", false, true);
+    s.gravity = g;
+  }
+  if (const Value* t = section("contact")) {
+    SectionReader r(*t, "contact");
+    r.real("normal_stiffness", s.contact.normalStiffness, 0.0, inf, "N/m", true, true);
+    r.real("restitution", s.contact.restitution, 0.0, 1.0, "", true, false);
+    r.boolean("clamp_attractive", s.contact.clampAttractiveNormalForce);
+  }
+  if (const Value* t = section("friction")) {
+    FrictionSection f;
+    SectionReader r(*t, "friction");
+    r.real("coefficient", f.coefficient, 0.0, inf, "", false, true);
+    r.real("tangential_damping", f.tangentialDamping, 0.0, inf, "N s/m", false, true);
+    s.friction = f;
+    s.contact.friction = f.coefficient;
+    s.contact.tangentialDamping = f.tangentialDamping;
+  }
+  if (const Value* t = section("tapping")) {
+    TappingSection tap;
+    SectionReader r(*t, "tapping");
+    r.integer("taps", tap.taps, 0, 100000000);
+    r.real("gamma", tap.gamma, 0.0, inf, "", true, true);
+    r.real("frequency", tap.frequency, 0.0, inf, "Hz", true, true);
+    s.tapping = tap;
+  }
+  if (const Value* t = section("relax")) {
+    SectionReader r(*t, "relax");
+    r.real("kinetic_energy", s.relax.kineticEnergy, 0.0, inf, "J", true, true);
+    r.real("max_speed", s.relax.maxSpeed, 0.0, inf, "m/s", true, true);
+    r.real("min_duration", s.relax.minDuration, 0.0, inf, "s", false, true);
+    r.real("max_time", s.relax.maxTime, 0.0, inf, "s", true, true);
+  }
+  if (const Value* t = section("integration")) {
+    SectionReader r(*t, "integration");
+    // Below n = 2 the step exceeds the stability limit of the explicit scheme (ω dt > 2 for
+    // the stiffest contact): refused here rather than run into NaNs.
+    r.real("dt_fraction", s.integration.dtFraction, 2.0, 1e6, "", true, false);
+    r.integer("threads", s.integration.threads, 1, 256);
+    r.real("verlet_skin", s.integration.verletSkin, 0.0, 10.0, "smallest child radii", true, false);
+  }
+  if (const Value* t = section("run")) {
+    SectionReader r(*t, "run");
+    r.choice("engine", s.run.engine, {"dem", "bullet"});
+    std::int64_t seed = 1;
+    r.integer("seed", seed, 0, std::numeric_limits<std::int64_t>::max());
+    s.run.seed = static_cast<std::uint64_t>(seed);
+    r.real("duration", s.run.duration, 0.0, inf, "s", true, true);
+  }
+  if (!s.fill && !s.run.duration) {
+    throw SceneError(name + ": the scene needs a [fill] section (the tapping protocol) or [run] duration");
+  }
+  s.text = overridden ? toml::format(data) : originalText;
+  return s;
+}
+
+}  // namespace
+
+std::vector<std::string> Scene::effects() const {
+  std::vector<std::string> e;
+  if (container) e.push_back(container->lidZ ? "container(cylinder, floor, lid)" : "container(cylinder, floor)");
+  if (gravity) e.push_back("gravity");
+  if (friction) e.push_back("friction");
+  if (tapping) e.push_back("tapping");
+  if (fill) e.push_back("fill");
+  return e;
+}
+
+Scene parseScene(const std::string& text, const std::string& name, const std::vector<std::string>& overrides) {
+  Value data;
+  std::istringstream in(text);
+  try {
+    data = toml::parse<toml::discard_comments, std::map, std::vector>(in, name);
+  } catch (const toml::syntax_error& e) {
+    throw SceneError(name + ": TOML syntax error: " + std::string(e.what()));
+  }
+  for (const std::string& o : overrides) applyOverride(data, o);
+  try {
+    return readScene(data, name, text, !overrides.empty());
+  } catch (const toml::exception& e) {
+    throw SceneError(name + ": " + std::string(e.what()));
+  }
+}
+
+Scene loadScene(const std::string& path, const std::vector<std::string>& overrides) {
+  std::ifstream in(path);
+  if (!in) throw SceneError(path + ": cannot open the scene file");
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  return parseScene(buffer.str(), path, overrides);
+}
+
+}  // namespace interlock::scene

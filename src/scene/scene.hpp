@@ -1,0 +1,110 @@
+#pragma once
+// Scene files (TOML). Each section is an effect: a scene simulates only what it declares.
+// Every key has a unit and a default (the paper's value, or NOTES §3 where the paper is
+// silent); unknown keys, wrong types and out-of-range values are SceneErrors that name
+// file:line, the section and the key.
+
+#include <cstdint>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "contact/contact_law.hpp"
+
+namespace interlock::scene {
+
+/// A bad scene: the message reads "file:line: [section] key: what is wrong".
+class SceneError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// [grain]: the shape and material of every grain.
+struct GrainSection {
+  std::optional<double> sphericity;  ///< φ in (0.4362, 1] (dimensionless); default 0.798 if no arm_ratio
+  std::optional<double> armRatio;    ///< a = d/R in [0, 1.5) (dimensionless), instead of sphericity
+  double diameter = 0.01;            ///< volume-equivalent diameter D (unit: m); NOTES §3
+  double density = 2500.0;           ///< (unit: kg/m³); assumption: glass (NOTES §3)
+};
+
+/// [fill]: N grains placed at random in a column, then free fall and relaxation.
+struct FillSection {
+  std::int64_t count = 1000;   ///< number of grains (paper: 1000)
+  double clearance = 0.05;     ///< gap between bounding spheres at placement (units of the bounding diameter)
+};
+
+/// [container]: an upright cylinder with a floor.
+struct ContainerSection {
+  double radius = 0.05;          ///< inner radius (unit: m); assumption: 10 D diameter (NOTES §3)
+  double floorZ = 0.0;           ///< (unit: m)
+  std::optional<double> lidZ;    ///< lid height (unit: m); absent: open top
+};
+
+/// [gravity]: a uniform field along -z.
+struct GravitySection {
+  double acceleration = 9.81;  ///< g (unit: m/s²)
+};
+
+/// [friction]: the tangential law (paper eq. 3). Absent: the tangential kernel is never called.
+struct FrictionSection {
+  double coefficient = 0.4;         ///< μ (dimensionless); paper
+  double tangentialDamping = 20.0;  ///< k_t (unit: N s/m); docs/physics.md
+};
+
+/// [tapping]: z = A sin(ωt) for one period per tap, A = Γ g / ω².
+struct TappingSection {
+  std::int64_t taps = 500;   ///< paper: 500
+  double gamma = 4.0;        ///< Γ = A ω² / g (dimensionless); paper
+  double frequency = 25.0;   ///< f = ω / 2π (unit: Hz); paper
+};
+
+/// [relax]: the pile is at rest when, for min_duration, the kinetic energy per grain is below
+/// kinetic_energy and no grain moves faster than max_speed. max_time ends a relaxation that
+/// does not reach rest; the run reports it.
+struct RelaxSection {
+  double kineticEnergy = 1e-8;  ///< per grain (unit: J): 1e-8 J ~ 1.3 g at 4 mm/s
+  double maxSpeed = 0.01;       ///< (unit: m/s)
+  double minDuration = 0.02;    ///< (unit: s)
+  double maxTime = 2.0;         ///< (unit: s)
+};
+
+/// [integration]: time step and engine knobs.
+struct IntegrationSection {
+  double dtFraction = 20.0;   ///< n in dt = t_c / n (dimensionless), t_c of the smallest effective mass
+  std::int64_t threads = 1;   ///< DEM worker threads
+  double verletSkin = 0.5;    ///< units of the smallest child radius (dimensionless)
+};
+
+/// [run]
+struct RunSection {
+  std::string engine = "dem";    ///< "dem" or "bullet"
+  std::uint64_t seed = 1;
+  std::optional<double> duration;  ///< for scenes without a protocol: simulated time (unit: s)
+};
+
+struct Scene {
+  std::string fileName;
+  std::string text;  ///< the scene as TOML after --set overrides (recorded in the output)
+  GrainSection grain;
+  std::optional<FillSection> fill;
+  std::optional<ContainerSection> container;
+  std::optional<GravitySection> gravity;
+  contact::ContactLawSettings contact;  ///< [contact]: k_n, ε, clamp (always present)
+  std::optional<FrictionSection> friction;
+  std::optional<TappingSection> tapping;
+  RelaxSection relax;
+  IntegrationSection integration;
+  RunSection run;
+
+  /// The effects this scene simulates, e.g. "container gravity friction tapping".
+  std::vector<std::string> effects() const;
+};
+
+/// Parse and check a scene file; `overrides` are "section.key=value" (TOML values), checked
+/// like the file. Throws SceneError.
+Scene loadScene(const std::string& path, const std::vector<std::string>& overrides = {});
+/// The same from text (for tests); `name` stands for the file name in messages.
+Scene parseScene(const std::string& text, const std::string& name, const std::vector<std::string>& overrides = {});
+
+}  // namespace interlock::scene
