@@ -3,19 +3,19 @@ include(GoogleTest)
 # Tier 1: closed-form unit tests of the pure kernels.
 add_executable(test_geometry geometry_test.cpp)
 target_link_libraries(test_geometry PRIVATE interlock_geometry GTest::gtest_main interlock_warnings)
-gtest_discover_tests(test_geometry DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(test_geometry DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")
 
 # Tier 2: engine-level physical checks, for every engine.
 add_executable(test_engine_physics engine_physics_test.cpp)
 target_link_libraries(test_engine_physics PRIVATE interlock_engines GTest::gtest_main interlock_warnings)
-gtest_discover_tests(test_engine_physics DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(test_engine_physics DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")
 
 add_executable(test_engine_packing engine_packing_test.cpp)
 target_link_libraries(test_engine_packing PRIVATE interlock_engines interlock_engine_bullet interlock_analysis interlock_protocol
   GTest::gtest_main interlock_warnings)
-gtest_discover_tests(test_engine_packing DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(test_engine_packing DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")
 
 add_executable(test_scene scene_test.cpp)
 target_link_libraries(test_scene PRIVATE interlock_scene GTest::gtest_main interlock_warnings)
 target_compile_definitions(test_scene PRIVATE INTERLOCK_TEST_SCENES="${CMAKE_CURRENT_SOURCE_DIR}/scenes")
-gtest_discover_tests(test_scene DISCOVERY_TIMEOUT 60)
+gtest_discover_tests(test_scene DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")

@@ -108,6 +108,12 @@ class Engine {
   /// Replace every grain's state (resume, tests); contacts are recomputed.
   virtual void setGrains(const std::vector<GrainState>& grains) = 0;
 
+  /// The engine's complete dynamic state, bit for bit (including the previous step's forces
+  /// that the next step uses), as an opaque vector: a checkpoint restored with restoreState
+  /// continues exactly as the uninterrupted run would.
+  virtual std::vector<double> saveState() const = 0;
+  virtual void restoreState(const std::vector<double>& state) = 0;
+
   /// Attach (or, with an empty function, detach) the container's kinematic drive.
   virtual void setContainerDrive(ContainerDrive drive) = 0;
   virtual ContainerPose containerPose() const = 0;

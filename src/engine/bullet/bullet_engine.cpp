@@ -25,6 +25,13 @@ Quat fromBt(const btQuaternion& q) { return Quat(q.w(), q.x(), q.y(), q.z()); }
 
 constexpr int kContainerIndex = -1;  // user index of the container body
 
+// Grain pairs by (A, B, child A, child B), wall contacts after them.
+bool canonicalOrder(const ContactRecord& x, const ContactRecord& y) {
+  const bool wx = x.grainB < 0, wy = y.grainB < 0;
+  if (wx != wy) return wy;
+  return std::tie(x.grainA, x.grainB, x.childA, x.childB) < std::tie(y.grainA, y.grainB, y.childA, y.childB);
+}
+
 }  // namespace
 
 /// Bullet's world with the two hooks the engine needs: forces where manifolds are fresh, and
@@ -188,6 +195,52 @@ void BulletEngine::setGrains(const std::vector<GrainState>& grains) {
   recordsFresh_ = false;
 }
 
+// Layout per body: origin(3) basis(9, row-major) v(3) ω(3) F(3) T(3) = 24, then time and pose.
+std::vector<double> BulletEngine::saveState() const {
+  std::vector<double> out;
+  for (std::size_t i = 0; i < bodies_.size(); ++i) {
+    const btTransform& t = bodies_[i]->getWorldTransform();
+    for (int k = 0; k < 3; ++k) out.push_back(t.getOrigin()[k]);
+    for (int r = 0; r < 3; ++r)
+      for (int k = 0; k < 3; ++k) out.push_back(t.getBasis()[r][k]);
+    for (int k = 0; k < 3; ++k) out.push_back(bodies_[i]->getLinearVelocity()[k]);
+    for (int k = 0; k < 3; ++k) out.push_back(bodies_[i]->getAngularVelocity()[k]);
+    for (int k = 0; k < 3; ++k) out.push_back(force_[i][k]);
+    for (int k = 0; k < 3; ++k) out.push_back(torque_[i][k]);
+  }
+  out.push_back(time_);
+  out.push_back(pose_.offset);
+  out.push_back(pose_.velocity);
+  return out;
+}
+
+void BulletEngine::restoreState(const std::vector<double>& state) {
+  const std::size_t n = bodies_.size();
+  if (state.size() != n * 24 + 3) throw std::invalid_argument("bullet: checkpoint does not match this world");
+  for (std::size_t i = 0; i < n; ++i) {
+    const double* s = &state[i * 24];
+    btTransform t;
+    t.setOrigin(btVector3(s[0], s[1], s[2]));
+    t.setBasis(btMatrix3x3(s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10], s[11]));
+    btRigidBody& b = *bodies_[i];
+    b.setWorldTransform(t);
+    b.setInterpolationWorldTransform(t);
+    b.setLinearVelocity(btVector3(s[12], s[13], s[14]));
+    b.setAngularVelocity(btVector3(s[15], s[16], s[17]));
+    b.setInterpolationLinearVelocity(b.getLinearVelocity());
+    b.setInterpolationAngularVelocity(b.getAngularVelocity());
+    b.clearForces();
+    b.updateInertiaTensor();
+    force_[i] = Vec3(s[18], s[19], s[20]);
+    torque_[i] = Vec3(s[21], s[22], s[23]);
+  }
+  time_ = state[n * 24];
+  pose_ = {state[n * 24 + 1], state[n * 24 + 2]};
+  placeContainer();
+  infra_->world->updateAabbs();
+  recordsFresh_ = false;
+}
+
 void BulletEngine::setContainerDrive(ContainerDrive drive) {
   drive_ = std::move(drive);
   counters_.drive = static_cast<bool>(drive_);
@@ -280,21 +333,34 @@ void BulletEngine::evaluateContacts(double dt, bool apply) const {
         law = &grainLaw_;
       }
       c.normalForce = contact::normalForce(*law, c.overlap, relative.dot(normal));
-      Vec3 f = c.normalForce * normal;
       if (apply) ++counters_.normalKernelCalls;
       if (friction_) {
         c.tangentialForce = contact::tangentialForce(*law, c.normalForce, relative, normal);
-        f += c.tangentialForce;
         if (apply) ++counters_.tangentialKernelCalls;
       }
-      force[a] += f;
-      torque[a] += (c.point - position[a]).cross(f);
-      if (c.grainB >= 0) {
-        const std::size_t b = static_cast<std::size_t>(c.grainB);
-        force[b] -= f;
-        torque[b] -= (c.point - position[b]).cross(f);
+      if (c.grainB >= 0 && c.grainA > c.grainB) {
+        // Lower grain index first, as in the DEM: A and B swap, the normal and the force on A flip.
+        std::swap(c.grainA, c.grainB);
+        std::swap(c.childA, c.childB);
+        c.normal = -c.normal;
+        c.tangentialForce = -c.tangentialForce;
       }
       records_.push_back(c);
+    }
+  }
+  // Sum in a canonical order, not in the dispatcher's manifold order (which depends on the
+  // broadphase's history): a run restored from a checkpoint then adds the same forces in the
+  // same order as the uninterrupted run, bit for bit.
+  std::sort(records_.begin(), records_.end(), canonicalOrder);
+  for (const ContactRecord& c : records_) {
+    const Vec3 f = c.normalForce * c.normal + c.tangentialForce;
+    const std::size_t a = static_cast<std::size_t>(c.grainA);
+    force[a] += f;
+    torque[a] += (c.point - position[a]).cross(f);
+    if (c.grainB >= 0) {
+      const std::size_t b = static_cast<std::size_t>(c.grainB);
+      force[b] -= f;
+      torque[b] -= (c.point - position[b]).cross(f);
     }
   }
   recordsFresh_ = true;
@@ -316,14 +382,7 @@ void BulletEngine::refreshContacts() const {
 
 void BulletEngine::forEachContact(const std::function<void(const ContactRecord&)>& visit) const {
   if (!recordsFresh_) refreshContacts();
-  std::vector<ContactRecord> sorted = records_;
-  // A deterministic, engine-independent order: grain pairs, then children, walls last.
-  std::sort(sorted.begin(), sorted.end(), [](const ContactRecord& x, const ContactRecord& y) {
-    const bool wx = x.grainB < 0, wy = y.grainB < 0;
-    if (wx != wy) return wy;
-    return std::tie(x.grainA, x.grainB, x.childA, x.childB) < std::tie(y.grainA, y.grainB, y.childA, y.childB);
-  });
-  for (const ContactRecord& c : sorted) visit(c);
+  for (const ContactRecord& c : records_) visit(c);
 }
 
 ManifoldCounts BulletEngine::manifoldCounts() const {

@@ -96,6 +96,50 @@ void DemEngine::setGrains(const std::vector<GrainState>& grains) {
   computeForces();
 }
 
+// Layout per grain: x(3) q(4: w x y z) v(3) L(3) F(3) T(3) = 19 doubles, then time and pose.
+std::vector<double> DemEngine::saveState() const {
+  std::vector<double> out;
+  out.reserve(position_.size() * 19 + 3);
+  for (std::size_t i = 0; i < position_.size(); ++i) {
+    const Quat& q = orientation_[i];
+    for (double v : {position_[i].x(), position_[i].y(), position_[i].z(), q.w(), q.x(), q.y(), q.z(),
+                     velocity_[i].x(), velocity_[i].y(), velocity_[i].z(), angularMomentum_[i].x(),
+                     angularMomentum_[i].y(), angularMomentum_[i].z(), force_[i].x(), force_[i].y(), force_[i].z(),
+                     torque_[i].x(), torque_[i].y(), torque_[i].z()})
+      out.push_back(v);
+  }
+  out.push_back(time_);
+  out.push_back(pose_.offset);
+  out.push_back(pose_.velocity);
+  return out;
+}
+
+void DemEngine::restoreState(const std::vector<double>& state) {
+  const std::size_t n = position_.size();
+  if (state.size() != n * 19 + 3) throw std::invalid_argument("dem: checkpoint does not match this world");
+  for (std::size_t i = 0; i < n; ++i) {
+    const double* s = &state[i * 19];
+    position_[i] = Vec3(s[0], s[1], s[2]);
+    orientation_[i] = Quat(s[3], s[4], s[5], s[6]);
+    velocity_[i] = Vec3(s[7], s[8], s[9]);
+    angularMomentum_[i] = Vec3(s[10], s[11], s[12]);
+    force_[i] = Vec3(s[13], s[14], s[15]);
+    torque_[i] = Vec3(s[16], s[17], s[18]);
+    refreshAngularVelocity(i);
+  }
+  time_ = state[n * 19];
+  pose_ = {state[n * 19 + 1], state[n * 19 + 2]};
+  predictedVelocity_ = velocity_;
+  predictedAngularVelocity_ = angularVelocity_;
+  updateChildPositions();
+  rebuildNeighbourList();
+  // Contact records of this state, without touching the forces the next step starts from.
+  const std::vector<Vec3> force = force_, torque = torque_;
+  computeForces();
+  force_ = force;
+  torque_ = torque;
+}
+
 void DemEngine::setContainerDrive(ContainerDrive drive) {
   drive_ = std::move(drive);
   counters_.drive = static_cast<bool>(drive_);

@@ -41,6 +41,8 @@ class DemEngine final : public Engine {
   std::size_t grainCount() const override { return position_.size(); }
   GrainState grain(std::size_t index) const override;
   void setGrains(const std::vector<GrainState>& grains) override;
+  std::vector<double> saveState() const override;
+  void restoreState(const std::vector<double>& state) override;
   void setContainerDrive(ContainerDrive drive) override;
   ContainerPose containerPose() const override { return pose_; }
   void forEachContact(const std::function<void(const ContactRecord&)>& visit) const override;
