@@ -9,5 +9,6 @@ int exitCode();
 void setExitCode(int code);
 
 void registerShape(CLI::App& app);
+void registerRun(CLI::App& app);
 
 }  // namespace interlock::app

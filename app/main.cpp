@@ -11,6 +11,7 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", std::string(INTERLOCK_VERSION " (" INTERLOCK_GIT_HASH ")"));
   app.require_subcommand(1);
   interlock::app::registerShape(app);
+  interlock::app::registerRun(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -32,13 +32,27 @@ target_link_libraries(interlock_engines PUBLIC interlock_engine_core
   PRIVATE interlock_engine_dem interlock_engine_bullet interlock_warnings)
 
 add_library(interlock_protocol
-  protocol/placement.cpp)
-target_link_libraries(interlock_protocol PUBLIC interlock_engine_core PRIVATE interlock_warnings)
+  protocol/placement.cpp
+  protocol/world_builder.cpp
+  protocol/protocol.cpp)
+target_link_libraries(interlock_protocol PUBLIC interlock_engine_core interlock_scene PRIVATE interlock_warnings)
 
 add_library(interlock_analysis
-  analysis/coordination.cpp)
+  analysis/coordination.cpp
+  analysis/observables.cpp)
 target_link_libraries(interlock_analysis PUBLIC interlock_engine_core PRIVATE interlock_warnings)
 
 add_library(interlock_scene
   scene/scene.cpp)
 target_link_libraries(interlock_scene PUBLIC interlock_contact PRIVATE toml11::toml11 interlock_warnings)
+
+add_library(interlock_io
+  io/run_file.cpp)
+target_include_directories(interlock_io PRIVATE ${HDF5_INCLUDE_DIRS})
+target_link_libraries(interlock_io PUBLIC interlock_engine_core PRIVATE ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES} interlock_warnings)
+
+# A whole run: scene, engine, protocol, observables and output together.
+add_library(interlock_runner
+  runner/runner.cpp)
+target_link_libraries(interlock_runner PUBLIC interlock_scene
+  PRIVATE interlock_engines interlock_protocol interlock_analysis interlock_io interlock_warnings)

@@ -59,7 +59,7 @@ TEST(Scene, DefaultsAreThePapersValues) {
 }
 
 TEST(Scene, AbsentSectionsAreAbsentEffects) {
-  const Scene s = parseScene("[run]\nduration = 0.01\n", "bare.toml");
+  const Scene s = parseScene("[[grains]]\nposition = [0, 0, 0]\n[run]\nduration = 0.01\n", "bare.toml");
   EXPECT_FALSE(s.container);
   EXPECT_FALSE(s.gravity);
   EXPECT_FALSE(s.friction);

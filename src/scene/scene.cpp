@@ -133,6 +133,41 @@ class SectionReader {
     out = s;
   }
 
+  template <std::size_t N>
+  void vector(const std::string& key, std::array<double, N>& out, const std::string& unit) {
+    known_.push_back(key);
+    const Value* v = find(key);
+    if (!v) return;
+    if (!v->is_array() || v->as_array().size() != N)
+      fail(*v, key, "expects an array of " + std::to_string(N) + " numbers (unit: " + unit + ")");
+    for (std::size_t i = 0; i < N; ++i) {
+      const Value& e = v->as_array()[i];
+      if (e.is_floating()) {
+        out[i] = e.as_floating();
+      } else if (e.is_integer()) {
+        out[i] = static_cast<double>(e.as_integer());
+      } else {
+        fail(*v, key, "expects an array of " + std::to_string(N) + " numbers (unit: " + unit + ")");
+      }
+      if (!std::isfinite(out[i])) fail(*v, key, "has a non-finite entry");
+    }
+  }
+
+  void names(const std::string& key, std::vector<std::string>& out, const std::vector<std::string>& allowed) {
+    known_.push_back(key);
+    const Value* v = find(key);
+    if (!v) return;
+    if (!v->is_array()) fail(*v, key, "expects an array of names");
+    out.clear();
+    for (const Value& e : v->as_array()) {
+      if (!e.is_string()) fail(e, key, "expects an array of names");
+      const std::string name = e.as_string();
+      if (std::find(allowed.begin(), allowed.end(), name) == allowed.end())
+        fail(e, key, "'" + name + "' is not one of: " + joined(allowed) + suggestion(name, allowed));
+      out.push_back(name);
+    }
+  }
+
   [[noreturn]] void fail(const Value& v, const std::string& key, const std::string& what) const {
     throw SceneError(where(v) + ": [" + section_ + "] " + key + ": " + what);
   }
@@ -154,8 +189,8 @@ class SectionReader {
   std::vector<std::string> known_;
 };
 
-const std::vector<std::string> kSections = {"grain", "fill", "container", "gravity", "contact", "friction",
-                                            "tapping", "relax", "integration", "run"};
+const std::vector<std::string> kSections = {"grain", "fill",  "container",   "gravity", "contact", "friction",
+                                            "tapping", "relax", "integration", "run",     "grains",  "output"};
 
 void applyOverride(Value& data, const std::string& assignment) {
   const std::string origin = "--set " + assignment;
@@ -196,6 +231,10 @@ Scene readScene(Value data, const std::string& name, const std::string& original
     if (std::find(kSections.begin(), kSections.end(), section) == kSections.end()) {
       throw SceneError(where(value) + ": unknown section [" + section + "]" + suggestion(section, kSections) +
                        "; known sections: " + joined(kSections));
+    }
+    if (section == "grains") {
+      if (!value.is_array()) throw SceneError(where(value) + ": 'grains' must be an array of tables ([[grains]])");
+      continue;
     }
     if (!value.is_table()) throw SceneError(where(value) + ": '" + section + "' must be a section ([" + section + "])");
   }
@@ -281,6 +320,36 @@ Scene readScene(Value data, const std::string& name, const std::string& original
     r.integer("seed", seed, 0, std::numeric_limits<std::int64_t>::max());
     s.run.seed = static_cast<std::uint64_t>(seed);
     r.real("duration", s.run.duration, 0.0, inf, "s", true, true);
+    r.real("dt", s.run.dt, 0.0, inf, "s", true, true);
+  }
+  if (const Value* list = section("grains")) {
+    for (const Value& entry : list->as_array()) {
+      if (!entry.is_table()) throw SceneError(where(entry) + ": each [[grains]] entry must be a table");
+      ExplicitGrain g;
+      SectionReader r(entry, "grains");
+      r.vector("position", g.position, "m");
+      r.vector("orientation", g.orientation, "quaternion w, x, y, z");
+      r.vector("velocity", g.velocity, "m/s");
+      r.vector("angular_velocity", g.angularVelocity, "rad/s");
+      const double norm = std::sqrt(g.orientation[0] * g.orientation[0] + g.orientation[1] * g.orientation[1] +
+                                    g.orientation[2] * g.orientation[2] + g.orientation[3] * g.orientation[3]);
+      if (!(norm > 0.0)) r.fail(entry.at("orientation"), "orientation", "the quaternion must not be zero");
+      for (double& q : g.orientation) q /= norm;
+      s.grains.push_back(g);
+    }
+    if (s.fill) throw SceneError(where(*list) + ": give [fill] or [[grains]], not both");
+  }
+  if (const Value* t = section("output")) {
+    SectionReader r(*t, "output");
+    r.integer("snapshot_every", s.output.snapshotEvery, 0, 100000000);
+    r.integer("trajectory_every", s.output.trajectoryEvery, 0, 100000000);
+    r.names("observables", s.output.observables, knownObservables());
+  }
+  if (!s.fill && s.grains.empty()) {
+    throw SceneError(name + ": the scene has no grains: give a [fill] section or [[grains]] entries");
+  }
+  if (s.tapping && !s.container) {
+    throw SceneError(name + ": [tapping] drives the container, but the scene has no [container]");
   }
   if (!s.fill && !s.run.duration) {
     throw SceneError(name + ": the scene needs a [fill] section (the tapping protocol) or [run] duration");
@@ -291,6 +360,15 @@ Scene readScene(Value data, const std::string& name, const std::string& original
 
 }  // namespace
 
+const std::vector<std::string>& knownObservables() {
+  static const std::vector<std::string> names = {"eta", "eta_bulk", "Z", "C", "mu_r", "forces"};
+  return names;
+}
+
+bool Scene::observes(const std::string& name) const {
+  return std::find(output.observables.begin(), output.observables.end(), name) != output.observables.end();
+}
+
 std::vector<std::string> Scene::effects() const {
   std::vector<std::string> e;
   if (container) e.push_back(container->lidZ ? "container(cylinder, floor, lid)" : "container(cylinder, floor)");
@@ -298,6 +376,7 @@ std::vector<std::string> Scene::effects() const {
   if (friction) e.push_back("friction");
   if (tapping) e.push_back("tapping");
   if (fill) e.push_back("fill");
+  if (output.trajectoryEvery > 0) e.push_back("trajectory");
   return e;
 }
 

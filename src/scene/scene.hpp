@@ -4,6 +4,7 @@
 // silent); unknown keys, wrong types and out-of-range values are SceneErrors that name
 // file:line, the section and the key.
 
+#include <array>
 #include <cstdint>
 #include <optional>
 #include <stdexcept>
@@ -81,7 +82,27 @@ struct RunSection {
   std::string engine = "dem";    ///< "dem" or "bullet"
   std::uint64_t seed = 1;
   std::optional<double> duration;  ///< for scenes without a protocol: simulated time (unit: s)
+  std::optional<double> dt;        ///< explicit time step (unit: s) instead of dt_fraction
 };
+
+/// [[grains]]: one explicitly placed grain (collision scenes), instead of [fill].
+struct ExplicitGrain {
+  std::array<double, 3> position{};         ///< centroid (unit: m)
+  std::array<double, 4> orientation{1, 0, 0, 0};  ///< quaternion w, x, y, z (body to world; normalised)
+  std::array<double, 3> velocity{};         ///< (unit: m/s)
+  std::array<double, 3> angularVelocity{};  ///< (unit: rad/s)
+};
+
+/// [output]
+struct OutputSection {
+  std::int64_t snapshotEvery = 0;    ///< snapshot every k taps (0: only after the fill and the last tap)
+  std::int64_t trajectoryEvery = 0;  ///< trajectory sample every k steps (0: none)
+  /// Observables computed at each rest state; only these are computed.
+  std::vector<std::string> observables = {"eta", "eta_bulk", "Z", "C", "mu_r", "forces"};
+};
+
+/// Every observable name [output] observables accepts.
+const std::vector<std::string>& knownObservables();
 
 struct Scene {
   std::string fileName;
@@ -96,6 +117,10 @@ struct Scene {
   RelaxSection relax;
   IntegrationSection integration;
   RunSection run;
+  std::vector<ExplicitGrain> grains;  ///< [[grains]], empty when [fill] places them
+  OutputSection output;
+
+  bool observes(const std::string& name) const;
 
   /// The effects this scene simulates, e.g. "container gravity friction tapping".
   std::vector<std::string> effects() const;

@@ -1,0 +1,316 @@
+#include "io/run_file.hpp"
+
+#include <H5Cpp.h>
+
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+namespace interlock::io {
+namespace {
+
+void writeArray(H5::Group& g, const std::string& name, const std::vector<double>& data, std::vector<hsize_t> dims) {
+  if (dims.empty()) dims = {data.size()};
+  H5::DataSpace space(static_cast<int>(dims.size()), dims.data());
+  H5::DataSet ds = g.createDataSet(name, H5::PredType::NATIVE_DOUBLE, space);
+  if (!data.empty()) ds.write(data.data(), H5::PredType::NATIVE_DOUBLE);
+}
+
+std::vector<double> readArray(const H5::Group& g, const std::string& name, std::vector<hsize_t>* dimsOut = nullptr) {
+  H5::DataSet ds = g.openDataSet(name);
+  H5::DataSpace space = ds.getSpace();
+  std::vector<hsize_t> dims(static_cast<std::size_t>(space.getSimpleExtentNdims()));
+  space.getSimpleExtentDims(dims.data());
+  hsize_t total = 1;
+  for (hsize_t d : dims) total *= d;
+  std::vector<double> out(total);
+  if (total > 0) ds.read(out.data(), H5::PredType::NATIVE_DOUBLE);
+  if (dimsOut) *dimsOut = dims;
+  return out;
+}
+
+void writeString(H5::H5Object& o, const std::string& name, const std::string& value) {
+  H5::StrType type(H5::PredType::C_S1, H5T_VARIABLE);
+  H5::Attribute a = o.createAttribute(name, type, H5::DataSpace(H5S_SCALAR));
+  a.write(type, value);
+}
+std::string readString(const H5::H5Object& o, const std::string& name) {
+  H5::StrType type(H5::PredType::C_S1, H5T_VARIABLE);
+  std::string value;
+  o.openAttribute(name).read(type, value);
+  return value;
+}
+void writeNumber(H5::H5Object& o, const std::string& name, double value) {
+  H5::Attribute a = o.createAttribute(name, H5::PredType::NATIVE_DOUBLE, H5::DataSpace(H5S_SCALAR));
+  a.write(H5::PredType::NATIVE_DOUBLE, &value);
+}
+double readNumber(const H5::H5Object& o, const std::string& name) {
+  double v = 0.0;
+  o.openAttribute(name).read(H5::PredType::NATIVE_DOUBLE, &v);
+  return v;
+}
+
+std::string snapshotName(long tap) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "%05ld", tap);
+  return buf;
+}
+
+// Grains as flat arrays: positions N×3, orientations N×4 (w x y z), velocities, angular velocities.
+void writeGrains(H5::Group& g, const std::vector<engine::GrainState>& grains) {
+  std::vector<double> p, q, v, w;
+  for (const auto& s : grains) {
+    p.insert(p.end(), {s.position.x(), s.position.y(), s.position.z()});
+    q.insert(q.end(), {s.orientation.w(), s.orientation.x(), s.orientation.y(), s.orientation.z()});
+    v.insert(v.end(), {s.velocity.x(), s.velocity.y(), s.velocity.z()});
+    w.insert(w.end(), {s.angularVelocity.x(), s.angularVelocity.y(), s.angularVelocity.z()});
+  }
+  const hsize_t n = grains.size();
+  writeArray(g, "position", p, {n, 3});
+  writeArray(g, "orientation", q, {n, 4});
+  writeArray(g, "velocity", v, {n, 3});
+  writeArray(g, "angular_velocity", w, {n, 3});
+}
+
+std::vector<engine::GrainState> readGrains(const H5::Group& g) {
+  const auto p = readArray(g, "position"), q = readArray(g, "orientation"), v = readArray(g, "velocity"),
+             w = readArray(g, "angular_velocity");
+  std::vector<engine::GrainState> out(p.size() / 3);
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    out[i].position = engine::Vec3(p[3 * i], p[3 * i + 1], p[3 * i + 2]);
+    out[i].orientation = engine::Quat(q[4 * i], q[4 * i + 1], q[4 * i + 2], q[4 * i + 3]);
+    out[i].velocity = engine::Vec3(v[3 * i], v[3 * i + 1], v[3 * i + 2]);
+    out[i].angularVelocity = engine::Vec3(w[3 * i], w[3 * i + 1], w[3 * i + 2]);
+  }
+  return out;
+}
+
+std::string baseName(const std::string& path) {
+  const auto slash = path.find_last_of('/');
+  return slash == std::string::npos ? path : path.substr(slash + 1);
+}
+
+// ParaView opens FILE.xdmf: each snapshot as points at the child sphere centres with their
+// radius, to be drawn with a sphere glyph scaled by "radius".
+void writeXdmf(const std::string& path, const RunRecord& r) {
+  const std::size_t k = r.childCenters.size();
+  std::ostringstream x;
+  x << "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n<Domain>\n"
+    << "<Grid Name=\"snapshots\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
+  for (const Snapshot& s : r.snapshots) {
+    const std::size_t points = s.grains.size() * k;
+    const std::string group = baseName(path) + ":/snapshots/" + snapshotName(s.tap);
+    x << "<Grid Name=\"tap " << s.tap << "\" GridType=\"Uniform\">\n<Time Value=\"" << s.tap << "\"/>\n"
+      << "<Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << points << "\"/>\n"
+      << "<Geometry GeometryType=\"XYZ\"><DataItem Dimensions=\"" << points
+      << " 3\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">" << group << "/child_position</DataItem></Geometry>\n"
+      << "<Attribute Name=\"radius\" AttributeType=\"Scalar\" Center=\"Node\"><DataItem Dimensions=\"" << points
+      << "\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">" << group << "/child_radius</DataItem></Attribute>\n"
+      << "<Attribute Name=\"grain\" AttributeType=\"Scalar\" Center=\"Node\"><DataItem Dimensions=\"" << points
+      << "\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">" << group << "/child_grain</DataItem></Attribute>\n"
+      << "</Grid>\n";
+  }
+  x << "</Grid>\n</Domain>\n</Xdmf>\n";
+  const std::string xdmf = path.substr(0, path.find_last_of('.')) + ".xdmf";
+  const std::string tmp = xdmf + ".tmp";
+  std::ofstream(tmp) << x.str();
+  std::rename(tmp.c_str(), xdmf.c_str());
+}
+
+}  // namespace
+
+void RunRecord::addTap(const std::map<std::string, double>& values) {
+  const std::size_t before = tapCount();
+  for (const auto& [name, value] : values) {
+    if (!taps.count(name)) {
+      tapNames.push_back(name);
+      taps[name] = std::vector<double>(before, std::numeric_limits<double>::quiet_NaN());
+    }
+    taps[name].push_back(value);
+  }
+  for (auto& [name, column] : taps) column.resize(before + 1, std::numeric_limits<double>::quiet_NaN());
+}
+
+std::size_t RunRecord::tapCount() const { return taps.empty() ? 0 : taps.begin()->second.size(); }
+
+void writeRun(const std::string& path, const RunRecord& r) {
+  const std::string tmp = path + ".tmp";
+  {
+    H5::H5File file(tmp, H5F_ACC_TRUNC);
+    H5::Group root = file.openGroup("/");
+    writeString(root, "scene", r.sceneText);
+    writeString(root, "scene_file", r.sceneFile);
+    writeString(root, "engine", r.engine);
+    writeString(root, "version", r.version);
+    writeString(root, "effects", r.effects);
+    writeNumber(root, "seed", static_cast<double>(r.seed));
+    writeNumber(root, "dt", r.dt);
+    writeNumber(root, "threads", static_cast<double>(r.threads));
+    writeNumber(root, "complete", r.complete ? 1.0 : 0.0);
+
+    H5::Group grain = file.createGroup("/grain");
+    std::vector<double> centers;
+    for (const auto& c : r.childCenters) centers.insert(centers.end(), {c.x(), c.y(), c.z()});
+    writeArray(grain, "child_centers", centers, {r.childCenters.size(), 3});
+    writeArray(grain, "child_radii", r.childRadii, {});
+    writeArray(grain, "mass", {r.mass}, {1});
+    std::vector<double> inertia(r.inertia.data(), r.inertia.data() + 9);
+    writeArray(grain, "inertia", inertia, {3, 3});
+    writeNumber(grain, "sphericity", r.sphericity);
+    writeNumber(grain, "diameter", r.diameter);
+
+    if (r.container) {
+      H5::Group c = file.createGroup("/container");
+      writeArray(c, "radius", {r.container->radius}, {1});
+      writeArray(c, "floor_z", {r.container->floorZ}, {1});
+      if (r.container->lidZ) writeArray(c, "lid_z", {*r.container->lidZ}, {1});
+    }
+
+    H5::Group taps = file.createGroup("/taps");
+    for (const std::string& name : r.tapNames) writeArray(taps, name, r.taps.at(name), {});
+
+    H5::Group snapshots = file.createGroup("/snapshots");
+    H5::Group forces = file.createGroup("/forces");
+    const std::size_t k = r.childCenters.size();
+    for (const Snapshot& s : r.snapshots) {
+      H5::Group g = snapshots.createGroup(snapshotName(s.tap));
+      writeGrains(g, s.grains);
+      // Child sphere centres and radii, for the XDMF view.
+      std::vector<double> cp, cr, cg;
+      for (std::size_t i = 0; i < s.grains.size(); ++i) {
+        const Eigen::Matrix3d rot = s.grains[i].orientation.toRotationMatrix();
+        for (std::size_t c = 0; c < k; ++c) {
+          const engine::Vec3 p = s.grains[i].position + rot * r.childCenters[c];
+          cp.insert(cp.end(), {p.x(), p.y(), p.z()});
+          cr.push_back(r.childRadii[c]);
+          cg.push_back(static_cast<double>(i));
+        }
+      }
+      writeArray(g, "child_position", cp, {s.grains.size() * k, 3});
+      writeArray(g, "child_radius", cr, {});
+      writeArray(g, "child_grain", cg, {});
+      if (s.forcesObserved) {
+        H5::Group f = forces.createGroup(snapshotName(s.tap));
+        writeArray(f, "normal_over_mg", s.normalForcesOverWeight, {});
+      }
+    }
+
+    if (!r.trajectory.time.empty()) {
+      H5::Group t = file.createGroup("/trajectory");
+      writeArray(t, "time", r.trajectory.time, {});
+      std::vector<double> p, q, v, w;
+      for (const auto& sample : r.trajectory.samples)
+        for (const auto& s : sample) {
+          p.insert(p.end(), {s.position.x(), s.position.y(), s.position.z()});
+          q.insert(q.end(), {s.orientation.w(), s.orientation.x(), s.orientation.y(), s.orientation.z()});
+          v.insert(v.end(), {s.velocity.x(), s.velocity.y(), s.velocity.z()});
+          w.insert(w.end(), {s.angularVelocity.x(), s.angularVelocity.y(), s.angularVelocity.z()});
+        }
+      const hsize_t samples = r.trajectory.samples.size();
+      const hsize_t n = samples ? r.trajectory.samples.front().size() : 0;
+      writeArray(t, "position", p, {samples, n, 3});
+      writeArray(t, "orientation", q, {samples, n, 4});
+      writeArray(t, "velocity", v, {samples, n, 3});
+      writeArray(t, "angular_velocity", w, {samples, n, 3});
+    }
+
+    if (r.checkpoint) {
+      H5::Group c = file.createGroup("/checkpoint");
+      writeArray(c, "engine_state", r.checkpoint->engineState, {});
+      writeNumber(c, "taps_done", static_cast<double>(r.checkpoint->tapsDone));
+      writeNumber(c, "steps", static_cast<double>(r.checkpoint->steps));
+      H5::Group last = c.createGroup("last_rest");
+      writeGrains(last, r.checkpoint->lastRest);
+    }
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) throw std::runtime_error("cannot rename " + tmp + " to " + path);
+  writeXdmf(path, r);
+}
+
+RunRecord readRun(const std::string& path) {
+  H5::Exception::dontPrint();
+  RunRecord r;
+  try {
+    H5::H5File file(path, H5F_ACC_RDONLY);
+    H5::Group root = file.openGroup("/");
+    r.sceneText = readString(root, "scene");
+    r.sceneFile = readString(root, "scene_file");
+    r.engine = readString(root, "engine");
+    r.version = readString(root, "version");
+    r.effects = readString(root, "effects");
+    r.seed = static_cast<std::uint64_t>(readNumber(root, "seed"));
+    r.dt = readNumber(root, "dt");
+    r.threads = static_cast<long>(readNumber(root, "threads"));
+    r.complete = readNumber(root, "complete") != 0.0;
+    H5::Group grain = file.openGroup("/grain");
+    const auto centers = readArray(grain, "child_centers");
+    for (std::size_t i = 0; i + 2 < centers.size(); i += 3) r.childCenters.emplace_back(centers[i], centers[i + 1], centers[i + 2]);
+    r.childRadii = readArray(grain, "child_radii");
+    r.mass = readArray(grain, "mass").at(0);
+    const auto inertia = readArray(grain, "inertia");
+    r.inertia = Eigen::Map<const Eigen::Matrix3d>(inertia.data());
+    r.sphericity = readNumber(grain, "sphericity");
+    r.diameter = readNumber(grain, "diameter");
+    if (file.nameExists("/container")) {
+      H5::Group c = file.openGroup("/container");
+      engine::ContainerSpec spec;
+      spec.radius = readArray(c, "radius").at(0);
+      spec.floorZ = readArray(c, "floor_z").at(0);
+      if (c.nameExists("lid_z")) spec.lidZ = readArray(c, "lid_z").at(0);
+      r.container = spec;
+    }
+    H5::Group taps = file.openGroup("/taps");
+    for (hsize_t i = 0; i < taps.getNumObjs(); ++i) {
+      const std::string name = taps.getObjnameByIdx(i);
+      r.tapNames.push_back(name);
+      r.taps[name] = readArray(taps, name);
+    }
+    H5::Group snapshots = file.openGroup("/snapshots");
+    for (hsize_t i = 0; i < snapshots.getNumObjs(); ++i) {
+      const std::string name = snapshots.getObjnameByIdx(i);
+      Snapshot s;
+      s.tap = std::stol(name);
+      s.grains = readGrains(snapshots.openGroup(name));
+      const std::string forces = "/forces/" + name;
+      if (file.nameExists(forces)) {
+        s.forcesObserved = true;
+        s.normalForcesOverWeight = readArray(file.openGroup(forces), "normal_over_mg");
+      }
+      r.snapshots.push_back(s);
+    }
+    if (file.nameExists("/trajectory")) {
+      H5::Group t = file.openGroup("/trajectory");
+      r.trajectory.time = readArray(t, "time");
+      std::vector<hsize_t> dims;
+      const auto p = readArray(t, "position", &dims), q = readArray(t, "orientation"), v = readArray(t, "velocity"),
+                 w = readArray(t, "angular_velocity");
+      const std::size_t n = dims.size() == 3 ? dims[1] : 0;
+      for (std::size_t s = 0; s < r.trajectory.time.size(); ++s) {
+        std::vector<engine::GrainState> sample(n);
+        for (std::size_t i = 0; i < n; ++i) {
+          const std::size_t a = s * n + i;
+          sample[i].position = engine::Vec3(p[3 * a], p[3 * a + 1], p[3 * a + 2]);
+          sample[i].orientation = engine::Quat(q[4 * a], q[4 * a + 1], q[4 * a + 2], q[4 * a + 3]);
+          sample[i].velocity = engine::Vec3(v[3 * a], v[3 * a + 1], v[3 * a + 2]);
+          sample[i].angularVelocity = engine::Vec3(w[3 * a], w[3 * a + 1], w[3 * a + 2]);
+        }
+        r.trajectory.samples.push_back(sample);
+      }
+    }
+    if (file.nameExists("/checkpoint")) {
+      H5::Group c = file.openGroup("/checkpoint");
+      Checkpoint cp;
+      cp.engineState = readArray(c, "engine_state");
+      cp.tapsDone = static_cast<long>(readNumber(c, "taps_done"));
+      cp.steps = static_cast<long>(readNumber(c, "steps"));
+      cp.lastRest = readGrains(c.openGroup("last_rest"));
+      r.checkpoint = cp;
+    }
+  } catch (const H5::Exception& e) {
+    throw std::runtime_error(path + ": not a readable interlock run file (" + e.getDetailMsg() + ")");
+  }
+  return r;
+}
+
+}  // namespace interlock::io

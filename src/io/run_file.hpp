@@ -1,0 +1,67 @@
+#pragma once
+// One HDF5 file per run (layout: docs/output.md), written whole to FILE.tmp and renamed over
+// FILE after every rest state: a kill at any instant leaves the previous complete file, never
+// a half-written one. The file also holds the checkpoint that `interlock run --resume` reads.
+
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "engine/engine.hpp"
+
+namespace interlock::io {
+
+struct Snapshot {
+  long tap = 0;
+  std::vector<engine::GrainState> grains;
+  bool forcesObserved = false;
+  std::vector<double> normalForcesOverWeight;  ///< grain-grain contacts, F_n / (m g), if forcesObserved
+};
+
+struct Trajectory {
+  std::vector<double> time;                              ///< (unit: s)
+  std::vector<std::vector<engine::GrainState>> samples;  ///< samples × grains
+};
+
+/// What a resumed run needs to continue bit for bit.
+struct Checkpoint {
+  std::vector<double> engineState;                ///< Engine::saveState()
+  long tapsDone = 0;
+  long steps = 0;
+  std::vector<engine::GrainState> lastRest;       ///< for μr of the next tap
+};
+
+struct RunRecord {
+  // Root attributes.
+  std::string sceneText, sceneFile, engine, version, effects;
+  std::uint64_t seed = 0;
+  double dt = 0.0;
+  long threads = 1;
+  bool complete = false;
+  // /grain and /container.
+  std::vector<engine::Vec3> childCenters;
+  std::vector<double> childRadii;
+  double mass = 0.0;
+  Eigen::Matrix3d inertia = Eigen::Matrix3d::Zero();
+  double sphericity = 1.0, diameter = 0.0;
+  std::optional<engine::ContainerSpec> container;
+  // /taps/<name>: one value per rest state, index 0 = after the fill. Names in insertion order.
+  std::vector<std::string> tapNames;
+  std::map<std::string, std::vector<double>> taps;
+  std::vector<Snapshot> snapshots;
+  Trajectory trajectory;
+  std::optional<Checkpoint> checkpoint;
+
+  /// Append one rest state's values (a name never seen before starts a new column).
+  void addTap(const std::map<std::string, double>& values);
+  std::size_t tapCount() const;
+};
+
+/// Write `record` to `path` atomically (path.tmp, then rename), and the XDMF file beside it.
+void writeRun(const std::string& path, const RunRecord& record);
+/// Read a run file back (for --resume and `interlock analyze`). Throws std::runtime_error.
+RunRecord readRun(const std::string& path);
+
+}  // namespace interlock::io

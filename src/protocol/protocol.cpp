@@ -1,0 +1,99 @@
+#include "protocol/protocol.hpp"
+
+#include <cmath>
+#include <sstream>
+
+namespace interlock::protocol {
+
+KineticState kineticState(const engine::Engine& engine, const geometry::GrainShape& shape) {
+  KineticState k;
+  const double m = engine.grainMass();
+  const std::size_t n = engine.grainCount();
+  for (std::size_t i = 0; i < n; ++i) {
+    const engine::GrainState s = engine.grain(i);
+    const Eigen::Matrix3d r = s.orientation.toRotationMatrix();
+    const Eigen::Matrix3d inertia = r * (shape.inertiaOverMass * m) * r.transpose();
+    const double e = 0.5 * m * s.velocity.squaredNorm() + 0.5 * s.angularVelocity.dot(inertia * s.angularVelocity);
+    if (!std::isfinite(e) || !s.position.allFinite()) {
+      std::ostringstream os;
+      os << "numerical instability at t = " << engine.time() << " s: grain " << i
+         << " has a non-finite state (position " << s.position.transpose() << ", velocity " << s.velocity.transpose()
+         << "); the time step is probably too large for the stiffness";
+      throw InstabilityError(os.str());
+    }
+    k.energyPerGrain += e;
+    k.maxSpeed = std::max(k.maxSpeed, s.velocity.norm() + s.angularVelocity.norm() * shape.boundingRadius);
+  }
+  if (n > 0) k.energyPerGrain /= static_cast<double>(n);
+  return k;
+}
+
+Protocol::Protocol(engine::Engine& engine, const scene::Scene& scene, const engine::WorldSpec& world, double dt)
+    : engine_(engine), scene_(scene), shape_(world.shape), dt_(dt) {
+  if (scene.tapping) {
+    omega_ = 2.0 * M_PI * scene.tapping->frequency;
+    const double g = scene.gravity ? scene.gravity->acceleration : 9.81;
+    amplitude_ = scene.tapping->gamma * g / (omega_ * omega_);
+  }
+}
+
+void Protocol::advance() {
+  engine_.step(dt_);
+  ++steps_;
+  if (observer_) observer_(engine_, steps_);
+}
+
+RelaxResult Protocol::relax() {
+  const scene::RelaxSection& r = scene_.relax;
+  const double start = engine_.time();
+  double restSince = -1.0;
+  RelaxResult result;
+  // The criterion is checked on every step so that the rest state does not depend on a
+  // sampling interval.
+  while (engine_.time() - start < r.maxTime) {
+    advance();
+    const KineticState k = kineticState(engine_, shape_);
+    const bool still = k.energyPerGrain < r.kineticEnergy && k.maxSpeed < r.maxSpeed;
+    if (!still) {
+      restSince = -1.0;
+      continue;
+    }
+    if (restSince < 0.0) restSince = engine_.time();
+    if (engine_.time() - restSince >= r.minDuration) {
+      result.reachedRest = true;
+      break;
+    }
+  }
+  result.duration = engine_.time() - start;
+  return result;
+}
+
+RelaxResult Protocol::tap() {
+  if (!scene_.tapping) throw std::logic_error("tap() without a [tapping] section");
+  const double t0 = engine_.time();
+  const double period = 2.0 * M_PI / omega_;
+  const long tapSteps = std::lround(period / dt_);
+  const double a = amplitude_, w = omega_;
+  engine_.setContainerDrive([t0, a, w, period](double t) {
+    const double phase = t - t0;
+    if (phase <= 0.0 || phase >= period) return engine::ContainerPose{0.0, 0.0};
+    return engine::ContainerPose{a * std::sin(w * phase), a * w * std::cos(w * phase)};
+  });
+  for (long s = 0; s < tapSteps; ++s) {
+    advance();
+    if (s % 256 == 0) kineticState(engine_, shape_);  // instability guard
+  }
+  // The container stops dead after one period (the paper's protocol) and the driver is removed.
+  engine_.setContainerDrive({});
+  return relax();
+}
+
+void Protocol::runFor(double duration) {
+  const long n = std::lround(duration / dt_);
+  for (long s = 0; s < n; ++s) {
+    advance();
+    if (s % 256 == 0) kineticState(engine_, shape_);
+  }
+}
+
+}  // namespace interlock::protocol

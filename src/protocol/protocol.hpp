@@ -1,0 +1,63 @@
+#pragma once
+// The paper's protocol, engine-agnostic: relax to rest, tap (one sine period of the container,
+// z = A sin ωt, A = Γ g / ω²), relax again; or, for collision scenes, run for a duration.
+
+#include <functional>
+#include <stdexcept>
+
+#include "engine/engine.hpp"
+#include "scene/scene.hpp"
+
+namespace interlock::protocol {
+
+/// The run became numerically unstable (a non-finite state); the message names step and grain.
+class InstabilityError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct KineticState {
+  double energyPerGrain = 0.0;  ///< translational + rotational (unit: J)
+  double maxSpeed = 0.0;        ///< fastest material point: |v| + |ω| r_bound (unit: m/s)
+};
+
+KineticState kineticState(const engine::Engine& engine, const geometry::GrainShape& shape);
+
+struct RelaxResult {
+  double duration = 0.0;     ///< simulated time to rest (unit: s)
+  bool reachedRest = false;  ///< false: stopped at max_time
+};
+
+class Protocol {
+ public:
+  /// Called after every step, with the global step count.
+  using StepObserver = std::function<void(const engine::Engine&, long step)>;
+
+  Protocol(engine::Engine& engine, const scene::Scene& scene, const engine::WorldSpec& world, double dt);
+
+  /// Step until the pile is at rest by the [relax] criterion for min_duration, or max_time.
+  RelaxResult relax();
+  /// One tap (a whole number of steps covering one period), then relax.
+  RelaxResult tap();
+  /// Step for `duration` (unit: s).
+  void runFor(double duration);
+
+  void setStepObserver(StepObserver observer) { observer_ = std::move(observer); }
+  long steps() const { return steps_; }
+  void setSteps(long steps) { steps_ = steps; }
+  double dt() const { return dt_; }
+  double amplitude() const { return amplitude_; }
+
+ private:
+  void advance();
+
+  engine::Engine& engine_;
+  const scene::Scene& scene_;
+  const geometry::GrainShape& shape_;
+  double dt_;
+  double amplitude_ = 0.0, omega_ = 0.0;
+  long steps_ = 0;
+  StepObserver observer_;
+};
+
+}  // namespace interlock::protocol

@@ -1,0 +1,75 @@
+#include "protocol/world_builder.hpp"
+
+#include <cmath>
+#include <sstream>
+
+#include "protocol/placement.hpp"
+
+namespace interlock::protocol {
+
+engine::WorldSpec buildWorld(const scene::Scene& scene) {
+  engine::WorldSpec w;
+  try {
+    w.shape = scene.grain.armRatio ? geometry::makeGrainFromArmRatio(*scene.grain.armRatio, scene.grain.diameter)
+                                   : geometry::makeGrainFromSphericity(*scene.grain.sphericity, scene.grain.diameter);
+  } catch (const std::invalid_argument& e) {
+    throw scene::SceneError(scene.fileName + ": [grain] " + e.what());
+  }
+  w.density = scene.grain.density;
+  if (scene.container) {
+    if (scene.container->radius <= 1.05 * w.shape.boundingRadius) {
+      std::ostringstream os;
+      os << scene.fileName << ": [container] radius: " << scene.container->radius
+         << " m is too narrow for the grain (bounding radius " << w.shape.boundingRadius << " m)";
+      throw scene::SceneError(os.str());
+    }
+    w.container = engine::ContainerSpec{scene.container->radius, scene.container->floorZ, scene.container->lidZ};
+  }
+  if (scene.gravity) w.gravity = engine::Vec3(0, 0, -scene.gravity->acceleration);
+  w.law = scene.contact;
+  w.friction = scene.friction.has_value();
+  w.threads = static_cast<int>(scene.integration.threads);
+  w.verletSkin = scene.integration.verletSkin;
+  if (scene.fill) {
+    if (!scene.container) throw scene::SceneError(scene.fileName + ": [fill] needs a [container] to fill");
+    PlacementSettings p;
+    p.grains = static_cast<std::size_t>(scene.fill->count);
+    p.columnRadius = scene.container->radius - 1.01 * w.shape.boundingRadius;
+    p.baseHeight = scene.container->floorZ + 1.05 * w.shape.boundingRadius;
+    p.clearance = scene.fill->clearance;
+    p.seed = scene.run.seed;
+    w.grains = randomColumn(w.shape, p);
+    if (scene.container->lidZ) {
+      double top = 0.0;
+      for (const auto& g : w.grains) top = std::max(top, g.position.z() + w.shape.boundingRadius);
+      if (top > *scene.container->lidZ)
+        throw scene::SceneError(scene.fileName + ": [container] lid_z: the fill column does not fit under the lid");
+    }
+  }
+  for (const scene::ExplicitGrain& g : scene.grains) {
+    engine::GrainState s;
+    s.position = engine::Vec3(g.position[0], g.position[1], g.position[2]);
+    s.orientation = engine::Quat(g.orientation[0], g.orientation[1], g.orientation[2], g.orientation[3]);
+    s.velocity = engine::Vec3(g.velocity[0], g.velocity[1], g.velocity[2]);
+    s.angularVelocity = engine::Vec3(g.angularVelocity[0], g.angularVelocity[1], g.angularVelocity[2]);
+    w.grains.push_back(s);
+  }
+  return w;
+}
+
+double timeStep(const scene::Scene& scene, const engine::WorldSpec& world) {
+  const double tc = engine::criticalContactTime(world);
+  if (!scene.run.dt) return tc / scene.integration.dtFraction;
+  // t_c = sqrt(m/k) sqrt(ln²ε + π²), so the undamped leapfrog limit 2 sqrt(m/k) is:
+  const double lnE = std::log(world.law.restitution);
+  const double limit = 2.0 * tc / std::sqrt(lnE * lnE + M_PI * M_PI);
+  if (*scene.run.dt >= limit) {
+    std::ostringstream os;
+    os << scene.fileName << ": [run] dt: " << *scene.run.dt << " s is beyond the stability limit " << limit
+       << " s of the explicit scheme (2 sqrt(m_min/k_n); t_c = " << tc << " s); use dt <= t_c/10";
+    throw scene::SceneError(os.str());
+  }
+  return *scene.run.dt;
+}
+
+}  // namespace interlock::protocol

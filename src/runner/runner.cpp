@@ -1,0 +1,270 @@
+#include "runner/runner.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <iomanip>
+#include <map>
+#include <ostream>
+#include <sstream>
+
+#include "analysis/coordination.hpp"
+#include "analysis/observables.hpp"
+#include "engine/engine.hpp"
+#include "io/run_file.hpp"
+#include "protocol/protocol.hpp"
+#include "protocol/world_builder.hpp"
+#include "scene/scene.hpp"
+
+namespace interlock::runner {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+std::string join(const std::vector<std::string>& items, const char* sep) {
+  std::string out;
+  for (const auto& s : items) out += (out.empty() ? "" : sep) + s;
+  return out;
+}
+
+std::vector<engine::GrainState> statesOf(const engine::Engine& e) {
+  std::vector<engine::GrainState> out;
+  out.reserve(e.grainCount());
+  for (std::size_t i = 0; i < e.grainCount(); ++i) out.push_back(e.grain(i));
+  return out;
+}
+
+/// Everything measured at one rest state; only what the scene lists is computed.
+std::map<std::string, double> measure(const scene::Scene& scene, const engine::WorldSpec& world, const engine::Engine& e,
+                                      const std::vector<engine::GrainState>& states,
+                                      const std::vector<engine::GrainState>* previous, io::Snapshot* snapshot) {
+  std::map<std::string, double> v;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  if (world.container && (scene.observes("eta") || scene.observes("eta_bulk"))) {
+    const analysis::PackingFraction p = analysis::packingFraction(world.shape, states, *world.container);
+    if (scene.observes("eta")) {
+      v["eta"] = p.eta;
+      v["surface_height"] = p.surfaceHeight;
+    }
+    if (scene.observes("eta_bulk")) {
+      const auto b = analysis::bulkPackingFraction(world.shape, states, *world.container, p.surfaceHeight);
+      v["eta_bulk"] = b.eta;
+      v["eta_bulk_error"] = b.standardError;
+    }
+  }
+  const bool wantsContacts = scene.observes("Z") || scene.observes("C") || scene.observes("forces");
+  if (wantsContacts) {
+    const auto contacts = analysis::contactsOf(e);
+    const analysis::Coordination c = analysis::coordination(states.size(), contacts);
+    if (scene.observes("Z") || scene.observes("C")) {
+      v["Z"] = c.meanZ;
+      v["C"] = c.meanC;
+      v["rattler_fraction"] = c.rattlerFraction;
+      v["wall_contacts"] = c.meanWallContacts;
+    }
+    if (scene.observes("forces")) {
+      const double weight = e.grainMass() * (scene.gravity ? scene.gravity->acceleration : 9.81);
+      std::vector<double> forces = analysis::normalForcesOverWeight(contacts, weight);
+      const double lambda = analysis::exponentialRate(forces);
+      v["lambda"] = lambda;
+      v["C_over_lambda"] = c.meanC / lambda;
+      if (snapshot) {
+        snapshot->forcesObserved = true;
+        snapshot->normalForcesOverWeight = std::move(forces);
+      }
+    }
+  }
+  if (scene.observes("mu_r")) v["mu_r"] = previous ? analysis::rotationalMobility(*previous, states) : nan;
+  return v;
+}
+
+bool isSnapshotTap(const scene::Scene& s, long tap, long lastTap) {
+  if (tap == 0 || tap == lastTap) return true;
+  return s.output.snapshotEvery > 0 && tap % s.output.snapshotEvery == 0;
+}
+
+}  // namespace
+
+int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
+  const auto wallStart = Clock::now();
+  std::string outputPath = options.output;
+  if (outputPath.empty()) outputPath = std::filesystem::path(options.scenePath).stem().string() + ".h5";
+
+  // The scene: from the file (with overrides), or, on resume, exactly as the run recorded it.
+  io::RunRecord record;
+  scene::Scene scene;
+  std::vector<std::string> overrides = options.overrides;
+  if (options.engine) overrides.push_back("run.engine=\"" + *options.engine + "\"");
+  if (options.taps) overrides.push_back("tapping.taps=" + std::to_string(*options.taps));
+  if (options.seed) overrides.push_back("run.seed=" + std::to_string(*options.seed));
+  try {
+    if (options.resume) {
+      record = io::readRun(outputPath);
+      if (record.complete) {
+        out << "interlock run: " << outputPath << " is already complete; nothing to resume\n";
+        return 0;
+      }
+      if (!record.checkpoint) throw std::runtime_error(outputPath + " has no checkpoint to resume from");
+      scene = scene::parseScene(record.sceneText, outputPath + ":/scene", overrides);
+    } else {
+      scene = scene::loadScene(options.scenePath, overrides);
+    }
+  } catch (const scene::SceneError& e) {
+    err << "interlock run: " << e.what() << "\n";
+    return 2;
+  } catch (const std::runtime_error& e) {
+    err << "interlock run: " << e.what() << "\n";
+    return 4;
+  }
+
+  engine::WorldSpec world;
+  double dt = 0.0;
+  std::unique_ptr<engine::Engine> eng;
+  try {
+    world = protocol::buildWorld(scene);
+    dt = protocol::timeStep(scene, world);
+    eng = engine::makeEngine(scene.run.engine, world);
+  } catch (const scene::SceneError& e) {
+    err << "interlock run: " << e.what() << "\n";
+    return 2;
+  }
+  protocol::Protocol proto(*eng, scene, world, dt);
+
+  const std::vector<std::string> effects = scene.effects();
+  out << "interlock run: " << (options.resume ? "resuming " : "") << scene.fileName << " with engine " << scene.run.engine
+      << ", " << world.grains.size() << " grains (phi = " << world.shape.sphericity << "), dt = " << dt << " s\n"
+      << "  effects: " << (effects.empty() ? "none" : join(effects, ", "))
+      << "; observables: " << (scene.output.observables.empty() ? "none" : join(scene.output.observables, ", ")) << "\n"
+      << "  output: " << outputPath << "\n";
+
+  if (!options.resume) {
+    record.sceneText = scene.text;
+    record.sceneFile = scene.fileName;
+    record.engine = scene.run.engine;
+    record.version = options.version;
+    record.effects = join(effects, " ");
+    record.seed = scene.run.seed;
+    record.dt = dt;
+    record.threads = scene.integration.threads;
+    record.childCenters = world.shape.childCenters;
+    record.childRadii = world.shape.childRadii;
+    record.mass = eng->grainMass();
+    record.inertia = world.shape.inertiaOverMass * eng->grainMass();
+    record.sphericity = world.shape.sphericity;
+    record.diameter = world.shape.diameter;
+    record.container = world.container;
+  }
+  const double wallBefore = record.tapCount() > 0 && record.taps.count("wall_seconds")
+                                ? record.taps["wall_seconds"].back()
+                                : 0.0;
+  auto wallSeconds = [&] { return wallBefore + std::chrono::duration<double>(Clock::now() - wallStart).count(); };
+
+  // Trajectory and progress, per step.
+  long lastProgress = 0;
+  auto lastPrint = Clock::now();
+  const long totalTaps = scene.tapping ? scene.tapping->taps : 0;
+  long tapInProgress = 0;
+  proto.setStepObserver([&](const engine::Engine& e, long step) {
+    if (scene.output.trajectoryEvery > 0 && step % scene.output.trajectoryEvery == 0) {
+      record.trajectory.time.push_back(e.time());
+      record.trajectory.samples.push_back(statesOf(e));
+    }
+    if (options.progress && (step & 1023) == 0) {
+      const auto now = Clock::now();
+      const double since = std::chrono::duration<double>(now - lastPrint).count();
+      if (since >= 1.0) {
+        const double rate = static_cast<double>(step - lastProgress) / since;
+        lastProgress = step;
+        lastPrint = now;
+        err << "\r  tap " << tapInProgress << "/" << totalTaps << "  t = " << std::fixed << std::setprecision(3)
+            << e.time() << " s  " << std::setprecision(0) << rate << " steps/s";
+        if (record.taps.count("eta")) err << "  eta = " << std::setprecision(4) << record.taps["eta"].back();
+        if (totalTaps > 0 && record.taps.count("wall_seconds") && record.tapCount() > 1) {
+          const double perTap = record.taps["wall_seconds"].back() / static_cast<double>(record.tapCount());
+          err << "  ETA " << std::setprecision(0) << perTap * static_cast<double>(totalTaps - tapInProgress + 1) << " s";
+        }
+        err << "      " << std::flush;
+        err.unsetf(std::ios::floatfield);
+      }
+    }
+  });
+
+  std::vector<engine::GrainState> lastRest;
+  long firstTap = 1;
+  try {
+    auto restState = [&](long tap, const protocol::RelaxResult& relax) {
+      const std::vector<engine::GrainState> states = statesOf(*eng);
+      io::Snapshot snap;
+      snap.tap = tap;
+      const bool snapshotHere = isSnapshotTap(scene, tap, totalTaps);
+      auto values = measure(scene, world, *eng, states, tap > 0 ? &lastRest : nullptr, snapshotHere ? &snap : nullptr);
+      values["relax_time"] = relax.duration;
+      values["relax_reached_rest"] = relax.reachedRest ? 1.0 : 0.0;
+      values["time"] = eng->time();
+      values["steps"] = static_cast<double>(proto.steps());
+      values["wall_seconds"] = wallSeconds();
+      record.addTap(values);
+      if (snapshotHere) {
+        snap.grains = states;
+        record.snapshots.push_back(snap);
+      }
+      if (!relax.reachedRest)
+        err << "\ninterlock run: warning: tap " << tap << " reached [relax] max_time = " << scene.relax.maxTime
+            << " s before rest; recorded with relax_reached_rest = 0\n";
+      lastRest = states;
+      record.checkpoint = io::Checkpoint{eng->saveState(), tap, proto.steps(), lastRest};
+      record.complete = tap >= totalTaps;
+      io::writeRun(outputPath, record);
+    };
+
+    if (options.resume) {
+      eng->restoreState(record.checkpoint->engineState);
+      proto.setSteps(record.checkpoint->steps);
+      lastRest = record.checkpoint->lastRest;
+      firstTap = record.checkpoint->tapsDone + 1;
+    } else if (scene.fill) {
+      tapInProgress = 0;
+      restState(0, proto.relax());
+    }
+    if (scene.fill) {
+      for (long tap = firstTap; tap <= totalTaps; ++tap) {
+        tapInProgress = tap;
+        restState(tap, proto.tap());
+      }
+    } else {
+      proto.runFor(*scene.run.duration);
+      const std::vector<engine::GrainState> states = statesOf(*eng);
+      auto values = measure(scene, world, *eng, states, nullptr, nullptr);
+      values["time"] = eng->time();
+      values["steps"] = static_cast<double>(proto.steps());
+      values["wall_seconds"] = wallSeconds();
+      record.addTap(values);
+      io::Snapshot snap;
+      snap.tap = 0;
+      snap.grains = states;
+      record.snapshots.push_back(snap);
+      record.complete = true;
+      io::writeRun(outputPath, record);
+    }
+  } catch (const protocol::InstabilityError& e) {
+    err << "\ninterlock run: " << e.what() << "\n  the last rest state is in " << outputPath << "\n";
+    return 3;
+  } catch (const std::exception& e) {
+    err << "\ninterlock run: " << e.what() << "\n";
+    return 4;
+  }
+  if (options.progress) err << "\n";
+
+  // Summary.
+  out << "done: " << record.tapCount() << " rest states, " << proto.steps() << " steps, " << std::setprecision(4)
+      << eng->time() << " s simulated in " << wallSeconds() << " s wall\n";
+  for (const char* name : {"eta", "eta_bulk", "Z", "C", "mu_r", "lambda", "C_over_lambda"}) {
+    if (!record.taps.count(name)) continue;
+    const auto& column = record.taps[name];
+    out << "  " << std::left << std::setw(14) << name << " first " << std::setw(10) << column.front() << " last "
+        << column.back() << "\n";
+  }
+  return 0;
+}
+
+}  // namespace interlock::runner

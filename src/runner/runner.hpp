@@ -1,0 +1,29 @@
+#pragma once
+// A whole run: scene -> world -> engine -> protocol -> observables -> HDF5, with a checkpoint
+// after every rest state and exact resume. `interlock run` is a thin wrapper around runScene.
+
+#include <cstdint>
+#include <iosfwd>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace interlock::runner {
+
+struct RunOptions {
+  std::string scenePath;
+  std::vector<std::string> overrides;  ///< "section.key=value"
+  std::optional<std::string> engine;
+  std::optional<long> taps;
+  std::optional<std::uint64_t> seed;
+  std::string output;                  ///< HDF5 file; default: scene name + ".h5" in the working directory
+  bool resume = false;
+  bool progress = true;                ///< progress line on stderr
+  std::string version = "unknown";
+};
+
+/// Exit codes: 0 done, 2 bad input (scene, options), 3 numerical instability (the last rest
+/// state stays in the file), 4 I/O error.
+int runScene(const RunOptions& options, std::ostream& out, std::ostream& err);
+
+}  // namespace interlock::runner
