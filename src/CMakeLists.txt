@@ -22,6 +22,7 @@ target_link_libraries(interlock_engine_dem PUBLIC interlock_engine_core PRIVATE 
 
 add_library(interlock_engine_bullet
   engine/bullet/container_shape.cpp
+  engine/bullet/clump_algorithms.cpp
   engine/bullet/bullet_engine.cpp)
 target_link_libraries(interlock_engine_bullet PUBLIC interlock_engine_core PkgConfig::BULLET PRIVATE interlock_warnings)
 

@@ -10,6 +10,7 @@
 #include <map>
 #include <stdexcept>
 
+#include "engine/bullet/clump_algorithms.hpp"
 #include "engine/bullet/container_shape.hpp"
 
 namespace interlock::engine::bullet {
@@ -39,8 +40,8 @@ bool canonicalOrder(const ContactRecord& x, const ContactRecord& y) {
 class World final : public btDiscreteDynamicsWorld {
  public:
   World(btDispatcher* d, btBroadphaseInterface* b, btConstraintSolver* s, btCollisionConfiguration* c,
-        BulletEngine& owner, StepProfile& profile)
-      : btDiscreteDynamicsWorld(d, b, s, c), owner_(owner), profile_(profile) {}
+        BulletEngine& owner, StepProfile& profile, ChildCache& cache)
+      : btDiscreteDynamicsWorld(d, b, s, c), owner_(owner), profile_(profile), cache_(cache) {}
 
   void performDiscreteCollisionDetection() override {
     auto start = Clock::now();
@@ -48,6 +49,7 @@ class World final : public btDiscreteDynamicsWorld {
     computeOverlappingPairs();
     profile_.broadphase += secondsSince(start);
     start = Clock::now();
+    fillChildCache();
     getDispatcher()->dispatchAllCollisionPairs(getBroadphase()->getOverlappingPairCache(), getDispatchInfo(),
                                                getDispatcher());
     profile_.narrowphase += secondsSince(start);
@@ -66,8 +68,23 @@ class World final : public btDiscreteDynamicsWorld {
   }
 
  private:
+  // Child centres of every grain at the current positions, for the clump algorithms.
+  void fillChildCache() {
+    const int k = cache_.childrenPerGrain;
+    const btCollisionObjectArray& objects = getCollisionObjectArray();
+    for (int o = 0; o < objects.size(); ++o) {
+      const int grain = objects[o]->getUserIndex();
+      if (grain < 0) continue;
+      const auto* compound = static_cast<const btCompoundShape*>(objects[o]->getCollisionShape());
+      const btTransform& t = objects[o]->getWorldTransform();
+      btVector3* out = &cache_.centres[static_cast<std::size_t>(grain * k)];
+      for (int c = 0; c < k; ++c) out[c] = t * compound->getChildTransform(c).getOrigin();
+    }
+  }
+
   BulletEngine& owner_;
   StepProfile& profile_;
+  ChildCache& cache_;
 };
 
 struct Infrastructure {
@@ -75,7 +92,9 @@ struct Infrastructure {
   btCollisionDispatcher dispatcher{&configuration};
   btDbvtBroadphase broadphase;
   btSequentialImpulseConstraintSolver solver;
-  ContainerSphereAlgorithm::CreateFunc containerCreate;
+  SphereClumpPairAlgorithm::CreateFunc pairCreate;
+  SphereClumpContainerAlgorithm::CreateFunc containerCreate;
+  ChildCache childCache;
   std::unique_ptr<World> world;
 };
 
@@ -89,10 +108,15 @@ BulletEngine::BulletEngine(const WorldSpec& spec) {
   mass_ = spec.density * shape.volume;
   if (!(mass_ > 0.0)) throw std::invalid_argument("bullet: grain mass must be positive (density, volume)");
   infra_ = std::make_unique<Infrastructure>();
-  infra_->dispatcher.registerCollisionCreateFunc(SPHERE_SHAPE_PROXYTYPE, kContainerShapeType, &infra_->containerCreate);
-  infra_->dispatcher.registerCollisionCreateFunc(kContainerShapeType, SPHERE_SHAPE_PROXYTYPE, &infra_->containerCreate);
+  // Grain pairs and grain-container pairs go to our algorithms (clump_algorithms.hpp); they
+  // must be registered before any body is added.
+  infra_->dispatcher.registerCollisionCreateFunc(COMPOUND_SHAPE_PROXYTYPE, COMPOUND_SHAPE_PROXYTYPE, &infra_->pairCreate);
+  infra_->dispatcher.registerCollisionCreateFunc(COMPOUND_SHAPE_PROXYTYPE, kContainerShapeType, &infra_->containerCreate);
+  infra_->dispatcher.registerCollisionCreateFunc(kContainerShapeType, COMPOUND_SHAPE_PROXYTYPE, &infra_->containerCreate);
+  infra_->pairCreate.cache = &infra_->childCache;
+  infra_->containerCreate.cache = &infra_->childCache;
   infra_->world = std::make_unique<World>(&infra_->dispatcher, &infra_->broadphase, &infra_->solver,
-                                          &infra_->configuration, *this, profile_);
+                                          &infra_->configuration, *this, profile_, infra_->childCache);
   infra_->world->setGravity(btVector3(0, 0, 0));  // Bullet's default is (0, -10, 0)
   if (spec.gravity) {
     gravity_ = *spec.gravity;
@@ -120,6 +144,11 @@ BulletEngine::BulletEngine(const WorldSpec& spec) {
     grainShape_->addChildShape(local, byRadius[r]);
     childRadius_.push_back(r);
   }
+  ChildCache& cache = infra_->childCache;
+  cache.childrenPerGrain = static_cast<int>(shape.childCenters.size());
+  cache.radii = childRadius_;
+  cache.boundingRadius = shape.boundingRadius;
+  cache.centres.assign(spec.grains.size() * shape.childCenters.size(), btVector3(0, 0, 0));
 
   grainLaw_ = contact::makePairLaw(0.5 * mass_, spec.law);
   wallLaw_ = contact::makePairLaw(mass_, spec.law);

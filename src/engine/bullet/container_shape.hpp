@@ -5,14 +5,10 @@
 // error needs ~1e6 triangles around a 5 cm radius) and a sphere touching a triangle edge is
 // reported by two triangles; a convex btCylinderShape is solid, so grains inside it would be
 // "in contact" everywhere. Instead, ContainerShape describes the hollow cylinder, floor and lid
-// analytically, and ContainerSphereAlgorithm (registered with the dispatcher for sphere
-// children) writes exactly one manifold point per child sphere per surface it overlaps,
-// computed in closed form: no faceting, no double counting.
-//
-// The algorithm owns one btPersistentManifold per (child sphere, container) pair, like
-// Bullet's own sphere-sphere algorithm, and clears it every step (btSphereSphereCollisionAlgorithm
-// does the same with CLEAR_MANIFOLD). The container-side shape identifier m_index is the wall:
-// 0 cylinder, 1 floor, 2 lid.
+// analytically, and SphereClumpContainerAlgorithm (clump_algorithms.hpp, registered with the
+// dispatcher) writes exactly one manifold point per child sphere per surface it overlaps,
+// computed in closed form: no faceting, no double counting. The container-side shape
+// identifier m_index is the wall: 0 cylinder, 1 floor, 2 lid.
 
 #include <btBulletCollisionCommon.h>
 
@@ -20,8 +16,8 @@
 
 namespace interlock::engine::bullet {
 
-/// CUSTOM_CONCAVE_SHAPE_TYPE: the compound algorithm then hands each child to findAlgorithm,
-/// which finds the algorithm registered below.
+/// A shape type Bullet itself never creates (CUSTOM_CONCAVE_SHAPE_TYPE), so the dispatcher
+/// entry registered for it is ours alone.
 inline constexpr int kContainerShapeType = CUSTOM_CONCAVE_SHAPE_TYPE;
 
 class ContainerShape final : public btCollisionShape {
@@ -45,33 +41,6 @@ class ContainerShape final : public btCollisionShape {
   std::optional<double> lidZ_;
   btVector3 scaling_{1, 1, 1};
   btScalar margin_ = 0;
-};
-
-class ContainerSphereAlgorithm final : public btCollisionAlgorithm {
- public:
-  ContainerSphereAlgorithm(const btCollisionAlgorithmConstructionInfo& ci, const btCollisionObjectWrapper* sphere,
-                           const btCollisionObjectWrapper* container, bool swapped);
-  ~ContainerSphereAlgorithm() override;
-
-  void processCollision(const btCollisionObjectWrapper* body0, const btCollisionObjectWrapper* body1,
-                        const btDispatcherInfo& info, btManifoldResult* result) override;
-  btScalar calculateTimeOfImpact(btCollisionObject*, btCollisionObject*, const btDispatcherInfo&,
-                                 btManifoldResult*) override {
-    return 1;
-  }
-  void getAllContactManifolds(btManifoldArray& manifolds) override {
-    if (manifold_) manifolds.push_back(manifold_);
-  }
-
-  struct CreateFunc : public btCollisionAlgorithmCreateFunc {
-    btCollisionAlgorithm* CreateCollisionAlgorithm(btCollisionAlgorithmConstructionInfo& ci,
-                                                   const btCollisionObjectWrapper* body0,
-                                                   const btCollisionObjectWrapper* body1) override;
-  };
-
- private:
-  btPersistentManifold* manifold_ = nullptr;
-  bool swapped_ = false;  // body0 is the container
 };
 
 }  // namespace interlock::engine::bullet

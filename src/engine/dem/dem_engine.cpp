@@ -367,7 +367,7 @@ void DemEngine::computeForces() {
         const double radius = childRadius_[c];
         std::array<PairResult, 3>& out = wallResults_[child];
         // Overlap and inward normal for each wall, exactly (no faceting).
-        const double rho = std::hypot(p.x(), p.y());
+        const double rho = std::sqrt(p.x() * p.x() + p.y() * p.y());
         const double overlaps[3] = {rho + radius - cylinderRadius, floorZ - (p.z() - radius),
                                     lid ? p.z() + radius - lidZ : -1.0};
         for (int w = 0; w < 3; ++w) {
