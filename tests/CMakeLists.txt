@@ -19,3 +19,22 @@ add_executable(test_scene scene_test.cpp)
 target_link_libraries(test_scene PRIVATE interlock_scene GTest::gtest_main interlock_warnings)
 target_compile_definitions(test_scene PRIVATE INTERLOCK_TEST_SCENES="${CMAKE_CURRENT_SOURCE_DIR}/scenes")
 gtest_discover_tests(test_scene DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")
+
+add_executable(test_effects effects_test.cpp)
+target_link_libraries(test_effects PRIVATE interlock_engines interlock_protocol interlock_scene GTest::gtest_main interlock_warnings)
+gtest_discover_tests(test_effects DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")
+
+# Tier 3: whole runs.
+add_executable(test_run run_test.cpp)
+target_include_directories(test_run PRIVATE ${HDF5_INCLUDE_DIRS})
+target_link_libraries(test_run PRIVATE interlock_runner interlock_io ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES}
+  GTest::gtest_main interlock_warnings)
+target_compile_definitions(test_run PRIVATE INTERLOCK_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+gtest_discover_tests(test_run DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")
+
+add_executable(test_resume resume_test.cpp)
+target_link_libraries(test_resume PRIVATE interlock_io GTest::gtest_main interlock_warnings)
+target_compile_definitions(test_resume PRIVATE INTERLOCK_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+  INTERLOCK_BINARY="$<TARGET_FILE:interlock>")
+add_dependencies(test_resume interlock)
+gtest_discover_tests(test_resume DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")

@@ -1,0 +1,114 @@
+// Kill -9 at random moments and resume: the result equals the uninterrupted run bit for bit,
+// and the output file is readable after every kill.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstring>
+#include <filesystem>
+#include <random>
+#include <thread>
+
+#include "io/run_file.hpp"
+
+using namespace interlock;
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kBinary = INTERLOCK_BINARY;
+const std::string kScene = std::string(INTERLOCK_SOURCE_DIR) + "/tests/scenes/kill-resume.toml";
+
+pid_t start(const std::string& engine, const std::string& output, bool resume) {
+  const pid_t pid = fork();
+  if (pid == 0) {
+    std::vector<std::string> args = {kBinary, "run", kScene, "--engine", engine, "-o", output, "--no-progress"};
+    if (resume) args.push_back("--resume");
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    if (!freopen("/dev/null", "w", stdout) || !freopen("/dev/null", "w", stderr)) _exit(127);
+    execv(argv[0], argv.data());
+    _exit(127);
+  }
+  return pid;
+}
+
+int waitFor(pid_t pid) {
+  int status = 0;
+  waitpid(pid, &status, 0);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+void expectSameBits(const std::vector<double>& a, const std::vector<double>& b, const std::string& what) {
+  ASSERT_EQ(a.size(), b.size()) << what;
+  EXPECT_EQ(std::memcmp(a.data(), b.data(), a.size() * sizeof(double)), 0) << what << " differs";
+}
+
+std::vector<double> flatten(const std::vector<engine::GrainState>& grains) {
+  std::vector<double> out;
+  for (const auto& s : grains)
+    for (double v : {s.position.x(), s.position.y(), s.position.z(), s.orientation.w(), s.orientation.x(), s.orientation.y(),
+                     s.orientation.z(), s.velocity.x(), s.velocity.y(), s.velocity.z(), s.angularVelocity.x(),
+                     s.angularVelocity.y(), s.angularVelocity.z()})
+      out.push_back(v);
+  return out;
+}
+
+class Resume : public ::testing::TestWithParam<std::string> {};
+
+}  // namespace
+
+TEST_P(Resume, KilledFiveTimesAndResumedEqualsTheUninterruptedRun) {
+  const fs::path dir = fs::temp_directory_path() / "interlock-tests";
+  fs::create_directories(dir);
+  const std::string reference = (dir / ("resume-ref-" + GetParam() + ".h5")).string();
+  const std::string killed = (dir / ("resume-killed-" + GetParam() + ".h5")).string();
+  fs::remove(killed);
+
+  const auto t0 = std::chrono::steady_clock::now();
+  ASSERT_EQ(waitFor(start(GetParam(), reference, false)), 0);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  // Kill at random moments spread over the run's duration; a fixed seed keeps the test repeatable.
+  std::mt19937 rng(12345);
+  std::uniform_real_distribution<double> moment(0.1 * seconds / 5, 1.2 * seconds / 5);
+  int kills = 0;
+  for (int attempt = 0; attempt < 40 && kills < 5; ++attempt) {
+    const bool resume = fs::exists(killed);
+    const pid_t pid = start(GetParam(), killed, resume);
+    std::this_thread::sleep_for(std::chrono::duration<double>(moment(rng)));
+    if (kill(pid, SIGKILL) == 0) {
+      const int code = waitFor(pid);
+      if (code == 0) break;  // it had already finished
+      ++kills;
+      if (fs::exists(killed)) {
+        EXPECT_NO_THROW(io::readRun(killed)) << "the file must stay readable after kill " << kills;
+      }
+    }
+  }
+  EXPECT_GE(kills, 5);
+  // Finish the run.
+  ASSERT_EQ(waitFor(start(GetParam(), killed, fs::exists(killed))), 0);
+
+  const io::RunRecord a = io::readRun(reference), b = io::readRun(killed);
+  ASSERT_TRUE(b.complete);
+  ASSERT_EQ(a.tapNames, b.tapNames);
+  for (const std::string& name : a.tapNames) {
+    if (name == "wall_seconds") continue;  // wall-clock time is the one thing that may differ
+    expectSameBits(a.taps.at(name), b.taps.at(name), "/taps/" + name);
+  }
+  ASSERT_EQ(a.snapshots.size(), b.snapshots.size());
+  for (std::size_t s = 0; s < a.snapshots.size(); ++s) {
+    EXPECT_EQ(a.snapshots[s].tap, b.snapshots[s].tap);
+    expectSameBits(flatten(a.snapshots[s].grains), flatten(b.snapshots[s].grains), "snapshot " + std::to_string(s));
+    expectSameBits(a.snapshots[s].normalForcesOverWeight, b.snapshots[s].normalForcesOverWeight,
+                   "forces of snapshot " + std::to_string(s));
+  }
+  expectSameBits(a.checkpoint->engineState, b.checkpoint->engineState, "final engine state");
+}
+
+INSTANTIATE_TEST_SUITE_P(AllEngines, Resume, ::testing::Values("dem", "bullet"),
+                         [](const ::testing::TestParamInfo<std::string>& p) { return p.param; });

@@ -1,0 +1,91 @@
+// Whole runs through the runner (the code behind `interlock run`), for both engines: the
+// output names, the head-on restitution from the trajectory, observables only when listed.
+#include <gtest/gtest.h>
+
+#include <H5Cpp.h>
+
+#include <filesystem>
+#include <sstream>
+
+#include "io/run_file.hpp"
+#include "runner/runner.hpp"
+
+using namespace interlock;
+namespace fs = std::filesystem;
+
+namespace {
+
+const fs::path kSource = INTERLOCK_SOURCE_DIR;
+
+std::string tempFile(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / "interlock-tests";
+  fs::create_directories(dir);
+  return (dir / name).string();
+}
+
+int run(const std::string& scene, const std::string& engineName, const std::string& output,
+        std::vector<std::string> overrides = {}) {
+  runner::RunOptions o;
+  o.scenePath = scene;
+  o.engine = engineName;
+  o.output = output;
+  o.overrides = std::move(overrides);
+  o.progress = false;
+  std::ostringstream out, err;
+  const int code = runner::runScene(o, out, err);
+  EXPECT_EQ(code, 0) << err.str();
+  return code;
+}
+
+class Run : public ::testing::TestWithParam<std::string> {};
+
+}  // namespace
+
+TEST_P(Run, HeadOnSceneGivesTheRestitutionFromItsTrajectory) {
+  const std::string out = tempFile("head-on-" + GetParam() + ".h5");
+  ASSERT_EQ(run((kSource / "data/scenes/collision-head-on.toml").string(), GetParam(), out), 0);
+  const io::RunRecord r = io::readRun(out);
+  ASSERT_GT(r.trajectory.samples.size(), 100u);
+  const double vIn = r.trajectory.samples.front()[0].velocity.x();
+  const double vOut = r.trajectory.samples.back()[0].velocity.x();
+  EXPECT_NEAR(-vOut / vIn / 0.25, 1.0, 0.005);
+}
+
+TEST_P(Run, ShortTappingRunWritesEveryName) {
+  const std::string out = tempFile("short-" + GetParam() + ".h5");
+  ASSERT_EQ(run((kSource / "tests/scenes/short-tapping.toml").string(), GetParam(), out), 0);
+  H5::H5File f(out, H5F_ACC_RDONLY);
+  for (const char* name : {"/taps/relax_time", "/taps/wall_seconds", "/taps/eta", "/taps/eta_bulk", "/taps/Z", "/taps/C",
+                           "/taps/rattler_fraction", "/taps/mu_r", "/taps/lambda", "/taps/C_over_lambda",
+                           "/snapshots/00000/position", "/snapshots/00000/orientation", "/snapshots/00000/velocity",
+                           "/snapshots/00000/angular_velocity", "/snapshots/00005/position", "/snapshots/00010/position",
+                           "/forces/00010/normal_over_mg", "/grain/child_centers", "/grain/child_radii", "/grain/mass",
+                           "/grain/inertia", "/container/radius", "/container/floor_z", "/checkpoint/engine_state"}) {
+    EXPECT_TRUE(f.nameExists(name)) << name;
+  }
+  for (const char* attribute : {"scene", "engine", "version", "seed", "dt", "effects"})
+    EXPECT_TRUE(f.openGroup("/").attrExists(attribute)) << attribute;
+  EXPECT_TRUE(fs::exists(fs::path(out).replace_extension(".xdmf")));
+  const io::RunRecord r = io::readRun(out);
+  ASSERT_EQ(r.tapCount(), 11u);
+  EXPECT_TRUE(r.complete);
+  for (std::size_t t = 0; t < r.tapCount(); ++t) {
+    EXPECT_LE(r.taps.at("Z")[t], r.taps.at("C")[t]) << "tap " << t;
+    EXPECT_GT(r.taps.at("eta")[t], 0.3) << "tap " << t;
+    EXPECT_LT(r.taps.at("eta")[t], 0.7) << "tap " << t;
+  }
+}
+
+TEST_P(Run, OnlyListedObservablesAreComputed) {
+  const std::string out = tempFile("only-z-" + GetParam() + ".h5");
+  ASSERT_EQ(run((kSource / "tests/scenes/short-tapping.toml").string(), GetParam(), out,
+                {"output.observables=[\"Z\"]", "tapping.taps=1", "fill.count=30"}),
+            0);
+  const io::RunRecord r = io::readRun(out);
+  EXPECT_TRUE(r.taps.count("Z"));
+  for (const char* absent : {"eta", "eta_bulk", "mu_r", "lambda", "C_over_lambda"}) EXPECT_FALSE(r.taps.count(absent)) << absent;
+  EXPECT_FALSE(r.snapshots.back().forcesObserved);
+}
+
+INSTANTIATE_TEST_SUITE_P(AllEngines, Run, ::testing::Values("dem", "bullet"),
+                         [](const ::testing::TestParamInfo<std::string>& p) { return p.param; });
