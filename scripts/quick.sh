@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
-# The README's main job: install what is missing, build, run the default scene.
+# The README's main job: install what is missing, build, run the short tapping scene
+# data/scenes/quick.toml (200 grains, 10 taps; a few minutes on 2 cores) into out/quick.h5.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
 bash scripts/build.sh
-for phi in 0.959 0.798 0.621 0.494; do ./build/app/interlock shape --sphericity "$phi"; done
+mkdir -p out
+./build/app/interlock run data/scenes/quick.toml -o out/quick.h5 "$@"
