@@ -12,6 +12,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   interlock::app::registerShape(app);
   interlock::app::registerRun(app);
+  interlock::app::registerAnalyze(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -38,3 +38,7 @@ target_compile_definitions(test_resume PRIVATE INTERLOCK_SOURCE_DIR="${CMAKE_SOU
   INTERLOCK_BINARY="$<TARGET_FILE:interlock>")
 add_dependencies(test_resume interlock)
 gtest_discover_tests(test_resume DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")
+
+add_executable(test_analysis analysis_test.cpp)
+target_link_libraries(test_analysis PRIVATE interlock_analysis GTest::gtest_main interlock_warnings)
+gtest_discover_tests(test_analysis DISCOVERY_TIMEOUT 60)

@@ -63,8 +63,16 @@ PackingFraction packingFraction(const geometry::GrainShape& shape, const std::ve
   const double slab = shape.diameter / 10.0;
   const std::size_t slabs = static_cast<std::size_t>(std::ceil((top - container.floorZ) / slab)) + 1;
   const std::vector<double> profile = solidFractionProfile(shape, grains, container.radius, container.floorZ, slab, slabs);
-  // Plateau: the mean of φ(z) over the middle half of the pile's height.
-  const std::size_t lo = slabs / 4, hi = std::max(lo + 1, 3 * slabs / 4);
+  // Plateau: the mean of φ(z) from one diameter above the floor up to the median grain height;
+  // both ends are set by the bulk of the pile, not by its top, so a lone grain on top cannot
+  // change them (beyond a half-rank shift of the median).
+  std::vector<double> heights;
+  heights.reserve(grains.size());
+  for (const auto& g : grains) heights.push_back(g.position.z() - container.floorZ);
+  std::nth_element(heights.begin(), heights.begin() + static_cast<long>(heights.size() / 2), heights.end());
+  const double median = heights[heights.size() / 2];
+  const std::size_t lo = std::min(slabs - 1, static_cast<std::size_t>(shape.diameter / slab));
+  const std::size_t hi = std::min(slabs, std::max(lo + 1, static_cast<std::size_t>(median / slab)));
   p.profileBulk = std::accumulate(profile.begin() + static_cast<long>(lo), profile.begin() + static_cast<long>(hi), 0.0) /
                   static_cast<double>(hi - lo);
   const double half = 0.5 * p.profileBulk;

@@ -11,9 +11,11 @@ namespace interlock::analysis {
 
 /// Packing fraction, paper Sec. I: "the volume of all particles divided by the apparent volume
 /// of the assembly". The apparent volume is π R_c² (z_s − z_floor), with the free-surface height
-/// z_s where the horizontally averaged solid fraction φ(z) falls to half its bulk value, scanning
-/// down from the top. A lone grain on top raises φ(z) locally by ~(D³/6)/(R_c² D) ≈ 1%, far below
-/// the half-bulk threshold, so it does not move z_s (test: LoneGrainOnTopDoesNotMoveTheSurface).
+/// z_s where the horizontally averaged solid fraction φ(z) (slabs of D/10) falls to half its bulk
+/// value, scanning down from the top; the bulk value is the mean of φ(z) from one diameter above
+/// the floor to the median grain height. A lone grain on top raises φ(z) locally by about
+/// (πD³/6)/(πR_c² D/10) ≈ 2% (R_c = 5 D), far below the half-bulk threshold, so it does not move
+/// z_s (test: LoneGrainOnTopDoesNotMoveTheSurface).
 struct PackingFraction {
   double eta = 0.0;            ///< total grain volume / apparent volume
   double surfaceHeight = 0.0;  ///< z_s above the floor (unit: m)
