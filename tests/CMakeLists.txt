@@ -27,7 +27,7 @@ gtest_discover_tests(test_effects DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "O
 # Tier 3: whole runs.
 add_executable(test_run run_test.cpp)
 target_include_directories(test_run PRIVATE ${HDF5_INCLUDE_DIRS})
-target_link_libraries(test_run PRIVATE interlock_runner interlock_io ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES}
+target_link_libraries(test_run PRIVATE interlock_runner interlock_io interlock_analysis ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES}
   GTest::gtest_main interlock_warnings)
 target_compile_definitions(test_run PRIVATE INTERLOCK_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 gtest_discover_tests(test_run DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")

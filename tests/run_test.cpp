@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <sstream>
 
+#include "analysis/coordination.hpp"
 #include "io/run_file.hpp"
 #include "runner/runner.hpp"
 
@@ -69,6 +70,19 @@ TEST_P(Run, ShortTappingRunWritesEveryName) {
   const io::RunRecord r = io::readRun(out);
   ASSERT_EQ(r.tapCount(), 11u);
   EXPECT_TRUE(r.complete);
+  // Z and C in the file equal a brute-force recount from the last snapshot's positions and
+  // orientations (every child pair of every grain pair).
+  geometry::GrainShape shape;
+  shape.childCenters = r.childCenters;
+  shape.childRadii = r.childRadii;
+  const auto recount = analysis::coordination(r.snapshots.back().grains.size(),
+                                              analysis::bruteForceContacts(shape, r.snapshots.back().grains));
+  EXPECT_DOUBLE_EQ(r.taps.at("Z").back(), recount.meanZ);
+  EXPECT_DOUBLE_EQ(r.taps.at("C").back(), recount.meanC);
+  // Compaction reduces the rotational mobility: the mean of μr over taps 1-3 exceeds that over
+  // taps 8-10 (measured: 0.45 vs 0.31 for both engines).
+  const auto& mu = r.taps.at("mu_r");
+  EXPECT_GT((mu[1] + mu[2] + mu[3]) / 3, (mu[8] + mu[9] + mu[10]) / 3);
   for (std::size_t t = 0; t < r.tapCount(); ++t) {
     EXPECT_LE(r.taps.at("Z")[t], r.taps.at("C")[t]) << "tap " << t;
     EXPECT_GT(r.taps.at("eta")[t], 0.3) << "tap " << t;
