@@ -50,7 +50,7 @@ target_link_libraries(interlock_scene PUBLIC interlock_contact PRIVATE toml11::t
 add_library(interlock_io
   io/run_file.cpp)
 target_include_directories(interlock_io PRIVATE ${HDF5_INCLUDE_DIRS})
-target_link_libraries(interlock_io PUBLIC interlock_engine_core PRIVATE ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES} interlock_warnings)
+target_link_libraries(interlock_io PUBLIC interlock_engine_core PRIVATE interlock_analysis ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES} interlock_warnings)
 
 # A whole run: scene, engine, protocol, observables and output together.
 add_library(interlock_runner

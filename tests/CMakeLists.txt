@@ -42,3 +42,9 @@ gtest_discover_tests(test_resume DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OM
 add_executable(test_analysis analysis_test.cpp)
 target_link_libraries(test_analysis PRIVATE interlock_analysis GTest::gtest_main interlock_warnings)
 gtest_discover_tests(test_analysis DISCOVERY_TIMEOUT 60)
+
+add_executable(test_cli cli_test.cpp)
+target_link_libraries(test_cli PRIVATE GTest::gtest_main interlock_warnings)
+target_compile_definitions(test_cli PRIVATE INTERLOCK_SOURCE_DIR="${CMAKE_SOURCE_DIR}" INTERLOCK_BINARY="$<TARGET_FILE:interlock>")
+add_dependencies(test_cli interlock)
+gtest_discover_tests(test_cli DISCOVERY_TIMEOUT 60)

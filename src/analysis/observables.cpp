@@ -159,6 +159,21 @@ std::vector<double> normalForcesOverWeight(const std::vector<engine::ContactReco
   return out;
 }
 
+std::pair<std::vector<double>, std::vector<double>> histogram(const std::vector<double>& samples, double width) {
+  std::vector<double> edges{0.0}, density;
+  if (samples.empty() || !(width > 0.0)) return {edges, density};
+  const double top = *std::max_element(samples.begin(), samples.end());
+  const std::size_t bins = std::max<std::size_t>(1, static_cast<std::size_t>(std::floor(std::max(top, 0.0) / width)) + 1);
+  density.assign(bins, 0.0);
+  for (std::size_t b = 0; b < bins; ++b) edges.push_back(static_cast<double>(b + 1) * width);
+  for (double x : samples) {
+    if (x < 0.0) continue;  // attractive tails of the dashpot, rare at rest: not part of the PDF
+    density[std::min(bins - 1, static_cast<std::size_t>(x / width))] += 1.0;
+  }
+  for (double& d : density) d /= static_cast<double>(samples.size()) * width;
+  return {edges, density};
+}
+
 double exponentialRate(const std::vector<double>& samples) {
   if (samples.empty()) return kNaN;
   const double mean = std::accumulate(samples.begin(), samples.end(), 0.0) / static_cast<double>(samples.size());

@@ -51,6 +51,10 @@ double rotationalMobility(const std::vector<engine::GrainState>& before, const s
 /// Normal forces of all grain-grain contacts in units of the grain weight m g.
 std::vector<double> normalForcesOverWeight(const std::vector<engine::ContactRecord>& contacts, double weight);
 
+/// Probability density of samples in bins of `width` from 0 (the last bin holds the maximum):
+/// returns the bin edges (n + 1) and the density per bin (n), normalised to unit integral.
+std::pair<std::vector<double>, std::vector<double>> histogram(const std::vector<double>& samples, double width);
+
 /// λ of f(x) = λ exp(−λx) (paper eq. 7) by maximum likelihood: 1 / mean.
 double exponentialRate(const std::vector<double>& samples);
 

@@ -1,5 +1,7 @@
 #include "io/run_file.hpp"
 
+#include "analysis/observables.hpp"
+
 #include <H5Cpp.h>
 
 #include <cstdio>
@@ -193,6 +195,9 @@ void writeRun(const std::string& path, const RunRecord& r) {
       if (s.forcesObserved) {
         H5::Group f = forces.createGroup(snapshotName(s.tap));
         writeArray(f, "normal_over_mg", s.normalForcesOverWeight, {});
+        const auto [edges, density] = analysis::histogram(s.normalForcesOverWeight, 0.25);
+        writeArray(f, "histogram_edges", edges, {});
+        writeArray(f, "histogram_density", density, {});
       }
     }
 

@@ -67,6 +67,7 @@ std::map<std::string, double> measure(const scene::Scene& scene, const engine::W
       std::vector<double> forces = analysis::normalForcesOverWeight(contacts, weight);
       const double lambda = analysis::exponentialRate(forces);
       v["lambda"] = lambda;
+      v["mean_force_over_mg"] = 1.0 / lambda;
       v["C_over_lambda"] = c.meanC / lambda;
       if (snapshot) {
         snapshot->forcesObserved = true;

@@ -15,6 +15,14 @@ namespace {
 
 using Value = toml::basic_value<toml::discard_comments, std::map, std::vector>;
 
+// toml11's messages span several lines (a code excerpt); ours are one line.
+std::string firstLine(const std::string& text) {
+  std::string line = text.substr(0, text.find('\n'));
+  const std::string prefix = "[error] ";
+  if (line.rfind(prefix, 0) == 0) line = line.substr(prefix.size());
+  return line;
+}
+
 std::string where(const Value& v) {
   const toml::source_location loc = v.location();
   return loc.file_name() + ":" + std::to_string(loc.line());
@@ -212,7 +220,7 @@ void applyOverride(Value& data, const std::string& assignment) {
   try {
     parsed = toml::parse<toml::discard_comments, std::map, std::vector>(snippet, origin);
   } catch (const toml::syntax_error& e) {
-    throw SceneError(origin + ": not a TOML value: " + std::string(e.what()));
+    throw SceneError(origin + ": not a TOML value: " + firstLine(e.what()));
   }
   if (std::find(kSections.begin(), kSections.end(), section) == kSections.end()) {
     throw SceneError(origin + ": unknown section [" + section + "]" + suggestion(section, kSections) +
@@ -386,13 +394,13 @@ Scene parseScene(const std::string& text, const std::string& name, const std::ve
   try {
     data = toml::parse<toml::discard_comments, std::map, std::vector>(in, name);
   } catch (const toml::syntax_error& e) {
-    throw SceneError(name + ": TOML syntax error: " + std::string(e.what()));
+    throw SceneError(name + ":" + std::to_string(e.location().line()) + ": TOML syntax error: " + firstLine(e.what()));
   }
   for (const std::string& o : overrides) applyOverride(data, o);
   try {
     return readScene(data, name, text, !overrides.empty());
   } catch (const toml::exception& e) {
-    throw SceneError(name + ": " + std::string(e.what()));
+    throw SceneError(name + ": " + firstLine(e.what()));
   }
 }
 

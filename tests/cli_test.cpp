@@ -1,0 +1,81 @@
+// The command line on bad input: one clear message on stderr and exit code 2, never a crash.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kBinary = INTERLOCK_BINARY;
+const fs::path kSource = INTERLOCK_SOURCE_DIR;
+
+struct Result {
+  int code = -1;
+  std::string err;
+};
+
+Result runCli(const std::string& args) {
+  const fs::path errFile = fs::temp_directory_path() / "interlock-cli-stderr.txt";
+  const std::string command = kBinary + " " + args + " > /dev/null 2> " + errFile.string();
+  const int status = std::system(command.c_str());
+  Result r;
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  std::stringstream s;
+  s << std::ifstream(errFile).rdbuf();
+  r.err = s.str();
+  return r;
+}
+
+}  // namespace
+
+TEST(Cli, EveryMalformedSceneExitsWithCodeTwoAndOneMessage) {
+  int files = 0;
+  for (const auto& entry : fs::directory_iterator(kSource / "tests/scenes/bad")) {
+    std::ifstream in(entry.path());
+    std::string first;
+    std::getline(in, first);
+    const std::string expected = first.substr(10);  // after "# expect: "
+    const Result r = runCli("run " + entry.path().string() + " -o " +
+                            (fs::temp_directory_path() / "interlock-cli.h5").string() + " --no-progress");
+    EXPECT_EQ(r.code, 2) << entry.path() << "\n" << r.err;
+    EXPECT_NE(r.err.find(expected), std::string::npos) << entry.path() << "\n" << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << "one message: " << r.err;
+    ++files;
+  }
+  EXPECT_GE(files, 15);
+}
+
+TEST(Cli, ImpossibleRequestsAreRefused) {
+  const std::string scene = (kSource / "data/scenes/collision-head-on.toml").string();
+  const std::string out = " -o " + (fs::temp_directory_path() / "interlock-cli.h5").string() + " --no-progress";
+  // A sphericity no grain reaches.
+  Result r = runCli("run " + scene + " --set grain.sphericity=0.3" + out);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("outside the reachable range"), std::string::npos) << r.err;
+  // A time step beyond the stability limit.
+  r = runCli("run " + scene + " --set run.dt=1e-4" + out);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("beyond the stability limit"), std::string::npos) << r.err;
+  // A key that does not exist, from --set.
+  r = runCli("run " + scene + " --set contact.normal_stifness=1e5" + out);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("did you mean 'normal_stiffness'"), std::string::npos) << r.err;
+  // A missing scene file and an unknown engine.
+  EXPECT_EQ(runCli("run /nonexistent.toml" + out).code, 2);
+  EXPECT_EQ(runCli("run " + scene + " --engine physx" + out).code, 2);
+  // Resuming a file that does not exist.
+  EXPECT_NE(runCli("run " + scene + " -o /nonexistent/x.h5 --resume --no-progress").code, 0);
+}
+
+TEST(Cli, ShapeRejectsBadSphericities) {
+  for (const char* bad : {"1.2", "0.3", "abc"}) {
+    const Result r = runCli(std::string("shape --sphericity ") + bad);
+    EXPECT_NE(r.code, 0) << bad;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << bad << ": " << r.err;
+  }
+  EXPECT_EQ(runCli("shape --sphericity 0.494 --json").code, 0);
+}
