@@ -48,3 +48,7 @@ target_link_libraries(test_cli PRIVATE GTest::gtest_main interlock_warnings)
 target_compile_definitions(test_cli PRIVATE INTERLOCK_SOURCE_DIR="${CMAKE_SOURCE_DIR}" INTERLOCK_BINARY="$<TARGET_FILE:interlock>")
 add_dependencies(test_cli interlock)
 gtest_discover_tests(test_cli DISCOVERY_TIMEOUT 60)
+
+add_executable(test_hard_cases hard_cases_test.cpp)
+target_link_libraries(test_hard_cases PRIVATE interlock_engines interlock_protocol interlock_scene GTest::gtest_main interlock_warnings)
+gtest_discover_tests(test_hard_cases DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")

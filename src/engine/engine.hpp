@@ -73,6 +73,12 @@ struct ContactRecord {
   Vec3 tangentialForce = Vec3::Zero();  ///< on A (unit: N)
 };
 
+/// The deepest contact of the last force evaluation (overlap 0 and grainA −1 if none).
+struct DeepestContact {
+  double overlap = 0.0;  ///< (unit: m)
+  int grainA = -1, grainB = 0, childA = 0, childB = 0;
+};
+
 /// What an engine constructed and did, for the "effects" tests and the run log.
 struct EngineCounters {
   int wallObjects = 0;          ///< wall surfaces constructed (cylinder, floor, lid)
@@ -120,6 +126,9 @@ class Engine {
 
   /// Visit every contact with real overlap of the last force evaluation, in a deterministic order.
   virtual void forEachContact(const std::function<void(const ContactRecord&)>& visit) const = 0;
+
+  /// Cheap to call every step: both engines track it during the force evaluation.
+  virtual DeepestContact deepestContact() const = 0;
 
   virtual EngineCounters counters() const = 0;
   virtual StepProfile profile() const = 0;

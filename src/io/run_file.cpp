@@ -220,6 +220,13 @@ void writeRun(const std::string& path, const RunRecord& r) {
       writeArray(t, "angular_velocity", w, {samples, n, 3});
     }
 
+    if (r.lastGood) {
+      H5::Group g = file.createGroup("/last_good");
+      writeGrains(g, r.lastGood->grains);
+      writeNumber(g, "time", r.lastGoodTime);
+      writeString(root, "failure", r.failure);
+    }
+
     if (r.checkpoint) {
       H5::Group c = file.createGroup("/checkpoint");
       writeArray(c, "engine_state", r.checkpoint->engineState, {});

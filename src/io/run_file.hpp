@@ -53,6 +53,10 @@ struct RunRecord {
   std::vector<Snapshot> snapshots;
   Trajectory trajectory;
   std::optional<Checkpoint> checkpoint;
+  /// After a numerical instability: the last state that passed the guard, and the message.
+  std::optional<Snapshot> lastGood;
+  double lastGoodTime = 0.0;
+  std::string failure;
 
   /// Append one rest state's values (a name never seen before starts a new column).
   void addTap(const std::map<std::string, double>& values);

@@ -1,5 +1,6 @@
 #include "protocol/protocol.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
@@ -35,12 +36,58 @@ Protocol::Protocol(engine::Engine& engine, const scene::Scene& scene, const engi
     const double g = scene.gravity ? scene.gravity->acceleration : 9.81;
     amplitude_ = scene.tapping->gamma * g / (omega_ * omega_);
   }
+  const double smallest = *std::min_element(world.shape.childRadii.begin(), world.shape.childRadii.end());
+  maxOverlap_ = scene.integration.maxOverlap * smallest;
+}
+
+void Protocol::guard(bool checkFinite) {
+  const engine::DeepestContact d = engine_.deepestContact();
+  if (d.overlap > maxOverlap_ || !std::isfinite(d.overlap)) {
+    std::ostringstream os;
+    os << "numerical instability at step " << steps_ << " (t = " << engine_.time() << " s): the contact of grain "
+       << d.grainA << " child " << d.childA << " with " << (d.grainB >= 0 ? "grain " + std::to_string(d.grainB) + " child " + std::to_string(d.childB) : std::string("a wall"))
+       << " overlaps by " << d.overlap << " m, beyond [integration] max_overlap = " << maxOverlap_
+       << " m; the time step is too large for the stiffness, or the scene drives grains into each other";
+    throw InstabilityError(os.str());
+  }
+  if (checkFinite) kineticState(engine_, shape_);  // throws on a non-finite state
+  if (steps_ % 1000 == 0) {
+    lastGood_.resize(engine_.grainCount());
+    for (std::size_t i = 0; i < lastGood_.size(); ++i) lastGood_[i] = engine_.grain(i);
+    lastGoodTime_ = engine_.time();
+  }
 }
 
 void Protocol::advance() {
   engine_.step(dt_);
   ++steps_;
+  guard(steps_ % 64 == 0);
   if (observer_) observer_(engine_, steps_);
+}
+
+long Protocol::resolveInitialOverlaps() {
+  // Quench down to 1e-4 of the smallest radius: the elastic energy left, ½ k δ², then gives
+  // speeds of a few mm/s at most.
+  const double smallest = maxOverlap_ / scene_.integration.maxOverlap;
+  if (!(engine_.deepestContact().overlap > 0.05 * smallest)) {
+    engine_.forEachContact([](const engine::ContactRecord&) {});
+    if (!(engine_.deepestContact().overlap > 0.05 * smallest)) return 0;
+  }
+  const double target = 1e-4 * smallest;
+  long quenched = 0;
+  while (engine_.deepestContact().overlap > target && quenched < 100000) {
+    engine_.step(dt_);
+    ++quenched;
+    std::vector<engine::GrainState> grains(engine_.grainCount());
+    for (std::size_t i = 0; i < grains.size(); ++i) {
+      grains[i] = engine_.grain(i);
+      grains[i].velocity.setZero();
+      grains[i].angularVelocity.setZero();
+    }
+    engine_.setGrains(grains);
+    engine_.forEachContact([](const engine::ContactRecord&) {});
+  }
+  return quenched;
 }
 
 RelaxResult Protocol::relax() {
@@ -52,7 +99,7 @@ RelaxResult Protocol::relax() {
   // sampling interval.
   while (engine_.time() - start < r.maxTime) {
     advance();
-    const KineticState k = kineticState(engine_, shape_);
+    const KineticState k = kineticState(engine_, shape_);  // also the finite-state guard
     const bool still = k.energyPerGrain < r.kineticEnergy && k.maxSpeed < r.maxSpeed;
     if (!still) {
       restSince = -1.0;
@@ -79,10 +126,7 @@ RelaxResult Protocol::tap() {
     if (phase <= 0.0 || phase >= period) return engine::ContainerPose{0.0, 0.0};
     return engine::ContainerPose{a * std::sin(w * phase), a * w * std::cos(w * phase)};
   });
-  for (long s = 0; s < tapSteps; ++s) {
-    advance();
-    if (s % 256 == 0) kineticState(engine_, shape_);  // instability guard
-  }
+  for (long s = 0; s < tapSteps; ++s) advance();
   // The container stops dead after one period (the paper's protocol) and the driver is removed.
   engine_.setContainerDrive({});
   return relax();
@@ -90,10 +134,7 @@ RelaxResult Protocol::tap() {
 
 void Protocol::runFor(double duration) {
   const long n = std::lround(duration / dt_);
-  for (long s = 0; s < n; ++s) {
-    advance();
-    if (s % 256 == 0) kineticState(engine_, shape_);
-  }
+  for (long s = 0; s < n; ++s) advance();
 }
 
 }  // namespace interlock::protocol

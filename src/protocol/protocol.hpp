@@ -4,6 +4,7 @@
 
 #include <functional>
 #include <stdexcept>
+#include <vector>
 
 #include "engine/engine.hpp"
 #include "scene/scene.hpp"
@@ -42,6 +43,17 @@ class Protocol {
   /// Step for `duration` (unit: s).
   void runFor(double duration);
 
+  /// Grains created overlapping (explicit scenes) would be shot apart by the springs, with
+  /// kinetic energy ½ k δ². Instead, if some overlap exceeds 5% of the smallest child radius,
+  /// step and then set every velocity to zero until the deepest overlap is below 1e-4 of that
+  /// radius: an overdamped descent in which each step moves a grain by about F dt²/m, with no
+  /// kinetic energy left at the end. Returns the number of such steps (0: none needed).
+  long resolveInitialOverlaps();
+
+  /// The last state that passed the guard (sampled every 1000 steps), for the failure record.
+  const std::vector<engine::GrainState>& lastGoodState() const { return lastGood_; }
+  double lastGoodTime() const { return lastGoodTime_; }
+
   void setStepObserver(StepObserver observer) { observer_ = std::move(observer); }
   long steps() const { return steps_; }
   void setSteps(long steps) { steps_ = steps; }
@@ -50,6 +62,7 @@ class Protocol {
 
  private:
   void advance();
+  void guard(bool checkFinite);
 
   engine::Engine& engine_;
   const scene::Scene& scene_;
@@ -57,7 +70,10 @@ class Protocol {
   double dt_;
   double amplitude_ = 0.0, omega_ = 0.0;
   long steps_ = 0;
+  double maxOverlap_ = 0.0;  // (unit: m)
   StepObserver observer_;
+  std::vector<engine::GrainState> lastGood_;
+  double lastGoodTime_ = 0.0;
 };
 
 }  // namespace interlock::protocol

@@ -218,6 +218,11 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
       io::writeRun(outputPath, record);
     };
 
+    if (!options.resume) {
+      const long quenched = proto.resolveInitialOverlaps();
+      if (quenched > 0)
+        out << "  initial overlaps resolved by " << quenched << " overdamped steps (velocities zeroed each step)\n";
+    }
     if (options.resume) {
       eng->restoreState(record.checkpoint->engineState);
       proto.setSteps(record.checkpoint->steps);
@@ -248,7 +253,20 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
       io::writeRun(outputPath, record);
     }
   } catch (const protocol::InstabilityError& e) {
-    err << "\ninterlock run: " << e.what() << "\n  the last rest state is in " << outputPath << "\n";
+    // Keep what is good: the completed rest states and checkpoint, and the last state that
+    // passed the guard (at most 1000 steps before the failure), as /last_good.
+    record.lastGood = io::Snapshot{};
+    record.lastGood->tap = -1;
+    record.lastGood->grains = proto.lastGoodState();
+    record.lastGoodTime = proto.lastGoodTime();
+    record.failure = e.what();
+    try {
+      io::writeRun(outputPath, record);
+    } catch (const std::exception& w) {
+      err << "\ninterlock run: could not write " << outputPath << ": " << w.what() << "\n";
+    }
+    err << "\ninterlock run: " << e.what() << "\n  completed rest states and the last good state (t = "
+        << proto.lastGoodTime() << " s, /last_good) are in " << outputPath << "\n";
     return 3;
   } catch (const std::exception& e) {
     err << "\ninterlock run: " << e.what() << "\n";

@@ -320,6 +320,7 @@ Scene readScene(Value data, const std::string& name, const std::string& original
     r.real("dt_fraction", s.integration.dtFraction, 2.0, 1e6, "", true, false);
     r.integer("threads", s.integration.threads, 1, 256);
     r.real("verlet_skin", s.integration.verletSkin, 0.0, 10.0, "smallest child radii", true, false);
+    r.real("max_overlap", s.integration.maxOverlap, 0.0, 2.0, "smallest child radii", true, false);
   }
   if (const Value* t = section("run")) {
     SectionReader r(*t, "run");

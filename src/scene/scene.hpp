@@ -75,6 +75,8 @@ struct IntegrationSection {
   double dtFraction = 20.0;   ///< n in dt = t_c / n (dimensionless), t_c of the smallest effective mass
   std::int64_t threads = 1;   ///< DEM worker threads
   double verletSkin = 0.5;    ///< units of the smallest child radius (dimensionless)
+  /// Guard: a contact deeper than this stops the run (units of the smallest child radius).
+  double maxOverlap = 0.5;
 };
 
 /// [run]

@@ -381,7 +381,9 @@ void BulletEngine::evaluateContacts(double dt, bool apply) const {
   // broadphase's history): a run restored from a checkpoint then adds the same forces in the
   // same order as the uninterrupted run, bit for bit.
   std::sort(records_.begin(), records_.end(), canonicalOrder);
+  deepest_ = {};
   for (const ContactRecord& c : records_) {
+    if (c.overlap > deepest_.overlap) deepest_ = {c.overlap, c.grainA, c.grainB, c.childA, c.childB};
     const Vec3 f = c.normalForce * c.normal + c.tangentialForce;
     const std::size_t a = static_cast<std::size_t>(c.grainA);
     force[a] += f;

@@ -51,6 +51,7 @@ class BulletEngine final : public Engine {
   void setContainerDrive(ContainerDrive drive) override;
   ContainerPose containerPose() const override { return pose_; }
   void forEachContact(const std::function<void(const ContactRecord&)>& visit) const override;
+  DeepestContact deepestContact() const override { return deepest_; }
   EngineCounters counters() const override { return counters_; }
   StepProfile profile() const override { return profile_; }
 
@@ -88,6 +89,7 @@ class BulletEngine final : public Engine {
   mutable std::vector<Vec3> force_, torque_;
   mutable std::vector<ContactRecord> records_;
   mutable bool recordsFresh_ = false;
+  mutable DeepestContact deepest_;
   mutable EngineCounters counters_;
   StepProfile profile_;
   double lastDt_ = 0.0;

@@ -402,6 +402,22 @@ void DemEngine::computeForces() {
     force_[g] = f;
     torque_[g] = t;
   }
+  // The deepest contact, for the run's overlap guard (a serial scan: ties keep the first).
+  deepest_ = {};
+  for (std::size_t p = 0; p < pairs_.size(); ++p) {
+    const PairResult& r = pairResults_[p];
+    if (r.active && r.overlap > deepest_.overlap)
+      deepest_ = {r.overlap, pairs_[p].a / k, pairs_[p].b / k, pairs_[p].a % k, pairs_[p].b % k};
+  }
+  if (walls) {
+    static constexpr int kWall[3] = {kCylinderWall, kFloor, kLid};
+    for (std::size_t child = 0; child < wallResults_.size(); ++child)
+      for (int w = 0; w < 3; ++w) {
+        const PairResult& r = wallResults_[child][w];
+        if (r.active && r.overlap > deepest_.overlap)
+          deepest_ = {r.overlap, static_cast<int>(child) / k, kWall[w], static_cast<int>(child) % k, -1};
+      }
+  }
   counters_.normalKernelCalls += normalCalls;
   counters_.tangentialKernelCalls += tangentialCalls;
   profile_.forces += secondsSince(start);

@@ -46,6 +46,7 @@ class DemEngine final : public Engine {
   void setContainerDrive(ContainerDrive drive) override;
   ContainerPose containerPose() const override { return pose_; }
   void forEachContact(const std::function<void(const ContactRecord&)>& visit) const override;
+  DeepestContact deepestContact() const override { return deepest_; }
   EngineCounters counters() const override { return counters_; }
   StepProfile profile() const override { return profile_; }
 
@@ -108,6 +109,7 @@ class DemEngine final : public Engine {
   std::vector<std::array<PairResult, 3>> wallResults_;
 
   double time_ = 0.0;
+  DeepestContact deepest_;
   EngineCounters counters_;
   StepProfile profile_;
 };
