@@ -11,5 +11,6 @@ void setExitCode(int code);
 void registerShape(CLI::App& app);
 void registerRun(CLI::App& app);
 void registerAnalyze(CLI::App& app);
+void registerBench(CLI::App& app);
 
 }  // namespace interlock::app

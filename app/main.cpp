@@ -13,6 +13,7 @@ int main(int argc, char** argv) {
   interlock::app::registerShape(app);
   interlock::app::registerRun(app);
   interlock::app::registerAnalyze(app);
+  interlock::app::registerBench(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -16,6 +16,9 @@ packages=(
 if [[ "${INTERLOCK_VALIDATION_DEPS:-0}" == 1 ]]; then
   packages+=(snakemake)
 fi
+if [[ "${INTERLOCK_BENCH_DEPS:-0}" == 1 ]]; then
+  packages+=(yade)  # the peer of scripts/bench.sh
+fi
 
 missing=()
 for p in "${packages[@]}"; do

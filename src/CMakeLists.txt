@@ -55,6 +55,7 @@ target_link_libraries(interlock_io PUBLIC interlock_engine_core PRIVATE interloc
 # A whole run: scene, engine, protocol, observables and output together.
 add_library(interlock_runner
   runner/runner.cpp
-  runner/analyze.cpp)
+  runner/analyze.cpp
+  runner/bench.cpp)
 target_link_libraries(interlock_runner PUBLIC interlock_scene
   PRIVATE interlock_engines interlock_protocol interlock_analysis interlock_io interlock_warnings)

@@ -136,7 +136,7 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
       << ", " << world.grains.size() << " grains (phi = " << world.shape.sphericity << "), dt = " << dt << " s\n"
       << "  effects: " << (effects.empty() ? "none" : join(effects, ", "))
       << "; observables: " << (scene.output.observables.empty() ? "none" : join(scene.output.observables, ", ")) << "\n"
-      << "  output: " << outputPath << "\n";
+      << "  output: " << outputPath << "\n" << std::flush;
 
   if (!options.resume) {
     record.sceneText = scene.text;

@@ -1,0 +1,21 @@
+// `interlock bench`: parse the command line and call the runner's benchmark.
+#include <iostream>
+#include <memory>
+
+#include "app_commands.hpp"
+#include "runner/bench.hpp"
+
+namespace interlock::app {
+
+void registerBench(CLI::App& app) {
+  auto options = std::make_shared<runner::BenchOptions>();
+  CLI::App* cmd = app.add_subcommand("bench", "Time per step of each engine on stored packings (data/packings/*.h5)");
+  cmd->add_option("packings", options->packings, "Run files whose last snapshot is the packing")->required();
+  cmd->add_option("--engines", options->engines, "Engines to time")->capture_default_str();
+  cmd->add_option("--threads", options->threads, "Thread counts to time")->capture_default_str();
+  cmd->add_option("--steps", options->steps, "Timed steps per configuration")->capture_default_str();
+  cmd->add_flag("--json", options->json, "One JSON object per configuration");
+  cmd->callback([options]() { setExitCode(runner::bench(*options, std::cout, std::cerr)); });
+}
+
+}  // namespace interlock::app

@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# The benchmark (not a test): ms per step of both engines and of YADE on the stored dense
+# packings, on 1 and 2 threads, measured in the same run, and their ratios.
+#   bash scripts/bench.sh [STEPS]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+INTERLOCK_BENCH_DEPS=1 bash scripts/install-deps.sh
+bash scripts/build.sh
+steps="${1:-1000}"
+out=out/bench
+mkdir -p "$out"
+: > "$out/results.jsonl"
+for packing in data/packings/*.h5; do
+  ./build/app/interlock bench "$packing" --steps "$steps" --json | tee -a "$out/results.jsonl"
+  for threads in 1 2; do
+    yade -n -j "$threads" -x validation/peers/yade_bench.py "$packing" "$steps" 2>/dev/null | grep '^{' | tee -a "$out/results.jsonl"
+  done
+done
+/usr/bin/python3 validation/peers/ratios.py "$out/results.jsonl"

@@ -1,0 +1,81 @@
+#include "runner/bench.hpp"
+
+#include <sys/resource.h>
+
+#include <chrono>
+#include <cstdio>
+#include <ostream>
+
+#include "engine/engine.hpp"
+#include "io/run_file.hpp"
+#include "protocol/world_builder.hpp"
+#include "scene/scene.hpp"
+
+namespace interlock::runner {
+
+int bench(const BenchOptions& o, std::ostream& out, std::ostream& err) {
+  char line[512];
+  if (!o.json) {
+    out << "# ms per step on a settled packing (wall clock); phases as each engine times them\n";
+    std::snprintf(line, sizeof line, "%-34s %-7s %3s %9s %9s %9s %9s %9s %9s\n", "packing", "engine", "thr", "ms/step",
+                  "broad", "narrow", "forces", "integr", "other");
+    out << line;
+  }
+  for (const std::string& path : o.packings) {
+    io::RunRecord record;
+    scene::Scene scene;
+    try {
+      record = io::readRun(path);
+      scene = scene::parseScene(record.sceneText, path + ":/scene");
+    } catch (const std::exception& e) {
+      err << "interlock bench: " << e.what() << "\n";
+      return 4;
+    }
+    if (record.snapshots.empty()) {
+      err << "interlock bench: " << path << " has no snapshot\n";
+      return 4;
+    }
+    for (const std::string& engineName : o.engines) {
+      for (int threads : o.threads) {
+        engine::WorldSpec world = protocol::buildWorld(scene);
+        world.grains = record.snapshots.back().grains;
+        world.threads = threads;
+        auto e = engine::makeEngine(engineName, world);
+        for (int s = 0; s < 200; ++s) e->step(record.dt);
+        const engine::StepProfile p0 = e->profile();
+        const auto start = std::chrono::steady_clock::now();
+        for (long s = 0; s < o.steps; ++s) e->step(record.dt);
+        const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        const engine::StepProfile p1 = e->profile();
+        const double n = static_cast<double>(o.steps);
+        const double ms = 1e3 * seconds / n;
+        const double broad = 1e3 * (p1.broadphase - p0.broadphase) / n, narrow = 1e3 * (p1.narrowphase - p0.narrowphase) / n,
+                     forces = 1e3 * (p1.forces - p0.forces) / n, integration = 1e3 * (p1.integration - p0.integration) / n;
+        const double other = ms - broad - narrow - forces - integration;
+        if (o.json) {
+          std::snprintf(line, sizeof line,
+                        "{\"packing\": \"%s\", \"grains\": %zu, \"sphericity\": %.4f, \"engine\": \"%s\", \"threads\": %d, "
+                        "\"ms_per_step\": %.5f, \"broadphase\": %.5f, \"narrowphase\": %.5f, \"forces\": %.5f, "
+                        "\"integration\": %.5f, \"other\": %.5f, \"dt\": %.6g}\n",
+                        path.c_str(), world.grains.size(), record.sphericity, engineName.c_str(), threads, ms, broad,
+                        narrow, forces, integration, other, record.dt);
+        } else {
+          std::snprintf(line, sizeof line, "%-34s %-7s %3d %9.4f %9.4f %9.4f %9.4f %9.4f %9.4f\n", path.c_str(),
+                        engineName.c_str(), threads, ms, broad, narrow, forces, integration, other);
+        }
+        out << line << std::flush;
+      }
+    }
+  }
+  struct rusage usage {};
+  getrusage(RUSAGE_SELF, &usage);
+  if (o.json) {
+    out << "{\"peak_rss_mb\": " << usage.ru_maxrss / 1024.0 << "}\n";
+  } else {
+    out << "# peak resident memory of this process (all configurations, one at a time): " << usage.ru_maxrss / 1024.0
+        << " MB\n";
+  }
+  return 0;
+}
+
+}  // namespace interlock::runner

@@ -1,0 +1,19 @@
+#pragma once
+// `interlock bench`: time per step of each engine on a stored packing, split by phase.
+#include <iosfwd>
+#include <string>
+#include <vector>
+
+namespace interlock::runner {
+
+struct BenchOptions {
+  std::vector<std::string> packings;        ///< run files (HDF5); the last snapshot is the packing
+  std::vector<std::string> engines = {"dem", "bullet"};
+  std::vector<int> threads = {1, 2};
+  long steps = 2000;                        ///< timed steps per configuration (after 200 warm-up steps)
+  bool json = false;
+};
+
+int bench(const BenchOptions& options, std::ostream& out, std::ostream& err);
+
+}  // namespace interlock::runner

@@ -1,0 +1,81 @@
+#!/usr/bin/env python3
+"""Time YADE on an interlock packing, with the paper's law.
+
+Run with YADE's interpreter (Debian package `yade`):
+
+    yade -n -j THREADS -x validation/peers/yade_bench.py PACKING.h5 STEPS
+
+It reads the packing (the last snapshot of an interlock run file): every grain becomes a YADE
+clump of its child spheres at the same positions; the container is a cylinder of facets with
+a floor. The material is ViscElMat with ks = 0 and cs > 0, i.e. a viscous tangential force
+bounded by Coulomb, like the paper's eq. (3) (NOTES §5). kn and cn of two ViscElMat materials
+combine in series, so each material gets twice the pair values. YADE computes clump inertia by
+summing the member spheres (overlaps counted twice); that changes the dynamics slightly but not
+the cost per step, which is all this script measures. It prints one JSON line.
+"""
+import json
+import math
+import sys
+import time
+
+import h5py
+import numpy as np
+from yade import geom, utils  # noqa: F401  (yade's namespace provides O, engines, materials)
+from yade.wrapper import *  # noqa: F401,F403
+
+path, steps = sys.argv[1], int(sys.argv[2])
+f = h5py.File(path, "r")
+snapshots = sorted(f["snapshots"].keys())
+snap = f["snapshots"][snapshots[-1]]
+positions = snap["position"][:]
+orientations = snap["orientation"][:]  # w x y z
+centers = f["grain/child_centers"][:]
+radii = f["grain/child_radii"][:]
+mass = float(f["grain/mass"][0])
+dt = float(f.attrs["dt"])
+radius = float(f["container/radius"][0])
+floor_z = float(f["container/floor_z"][0])
+density = mass / float(np.pi * (f["grain"].attrs["diameter"]) ** 3 / 6.0)
+
+kn, restitution, mu, kt = 1e6, 0.25, 0.4, 20.0
+ln_e = math.log(restitution)
+gamma_grain = -2 * ln_e * math.sqrt(0.5 * mass * kn) / math.sqrt(ln_e ** 2 + math.pi ** 2)
+# Series combination: each material carries twice the pair value.
+material = O.materials.append(ViscElMat(kn=2 * kn, cn=2 * gamma_grain, ks=0.0, cs=2 * kt,
+                                        frictionAngle=math.atan(mu), density=density))
+
+
+def rotate(q, v):
+    w, x, y, z = q
+    r = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                  [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                  [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return r @ v
+
+
+for p, q in zip(positions, orientations):
+    spheres = [utils.sphere(tuple(p + rotate(q, c)), float(r), material=material) for c, r in zip(centers, radii)]
+    O.bodies.appendClumped(spheres)
+
+height = float(positions[:, 2].max() + 0.05)
+O.bodies.append(geom.facetCylinder(center=(0, 0, floor_z + height / 2), radius=radius, height=height,
+                                   segmentsNumber=64, wallMask=6, material=material))
+
+O.engines = [
+    ForceResetter(),
+    InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Facet_Aabb()]),
+    InteractionLoop([Ig2_Sphere_Sphere_ScGeom(), Ig2_Facet_Sphere_ScGeom()],
+                    [Ip2_ViscElMat_ViscElMat_ViscElPhys()],
+                    [Law2_ScGeom_ViscElPhys_Basic()]),
+    NewtonIntegrator(gravity=(0, 0, -9.81), damping=0.0),
+]
+O.dt = dt
+O.run(200, True)  # warm-up: collider and interactions settle
+start = time.perf_counter()
+O.run(steps, True)
+seconds = time.perf_counter() - start
+print(json.dumps({"peer": "yade", "packing": path, "grains": int(len(positions)), "threads": int(O.numThreads),
+                  "steps": steps, "ms_per_step": 1e3 * seconds / steps, "dt": dt}))
+sys.stdout.flush()
+import os  # noqa: E402
+os._exit(0)  # yade would otherwise enter its interactive shell
