@@ -12,5 +12,6 @@ void registerShape(CLI::App& app);
 void registerRun(CLI::App& app);
 void registerAnalyze(CLI::App& app);
 void registerBench(CLI::App& app);
+void registerCompare(CLI::App& app);
 
 }  // namespace interlock::app

@@ -14,6 +14,7 @@ int main(int argc, char** argv) {
   interlock::app::registerRun(app);
   interlock::app::registerAnalyze(app);
   interlock::app::registerBench(app);
+  interlock::app::registerCompare(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

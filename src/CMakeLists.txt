@@ -56,6 +56,7 @@ target_link_libraries(interlock_io PUBLIC interlock_engine_core PRIVATE interloc
 add_library(interlock_runner
   runner/runner.cpp
   runner/analyze.cpp
-  runner/bench.cpp)
+  runner/bench.cpp
+  runner/compare.cpp)
 target_link_libraries(interlock_runner PUBLIC interlock_scene
   PRIVATE interlock_engines interlock_protocol interlock_analysis interlock_io interlock_warnings)

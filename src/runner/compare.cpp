@@ -1,0 +1,121 @@
+#include "runner/compare.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <ostream>
+#include <sstream>
+
+#include "io/run_file.hpp"
+#include "runner/runner.hpp"
+#include "scene/scene.hpp"
+
+namespace interlock::runner {
+namespace {
+
+struct Statistic {
+  double mean = 0.0, standardError = 0.0;
+  long n = 0;
+};
+
+Statistic statistic(const std::vector<double>& v) {
+  Statistic s;
+  s.n = static_cast<long>(v.size());
+  if (v.empty()) return s;
+  for (double x : v) s.mean += x;
+  s.mean /= static_cast<double>(v.size());
+  if (v.size() > 1) {
+    double var = 0.0;
+    for (double x : v) var += (x - s.mean) * (x - s.mean);
+    var /= static_cast<double>(v.size() - 1);
+    s.standardError = std::sqrt(var / static_cast<double>(v.size()));
+  }
+  return s;
+}
+
+}  // namespace
+
+int compare(const CompareOptions& o, std::ostream& out, std::ostream& err) {
+  scene::Scene scene;
+  try {
+    scene = scene::loadScene(o.scenePath, o.overrides);
+  } catch (const scene::SceneError& e) {
+    err << "interlock compare: " << e.what() << "\n";
+    return 2;
+  }
+  std::filesystem::create_directories(o.outputDir);
+  const std::string stem = std::filesystem::path(o.scenePath).stem().string();
+  const bool collision = !scene.fill;
+  const long seeds = collision ? 1 : o.seeds;
+  std::map<std::string, std::vector<io::RunRecord>> runs;
+  for (const std::string engine : {"dem", "bullet"}) {
+    for (long seed = 1; seed <= seeds; ++seed) {
+      RunOptions r;
+      r.scenePath = o.scenePath;
+      r.overrides = o.overrides;
+      r.engine = engine;
+      r.seed = static_cast<std::uint64_t>(seed);
+      r.output = o.outputDir + "/" + stem + "-" + engine + "-seed" + std::to_string(seed) + ".h5";
+      r.progress = false;
+      std::ostringstream quiet;
+      const int code = runScene(r, quiet, err);
+      if (code != 0) {
+        err << "interlock compare: the " << engine << " run of seed " << seed << " failed (exit " << code << ")\n";
+        return code;
+      }
+      runs[engine].push_back(io::readRun(r.output));
+      out << "  ran " << engine << " seed " << seed << " -> " << r.output << "\n" << std::flush;
+    }
+  }
+  char line[256];
+  bool failed = false;
+  if (collision) {
+    // Deterministic single collisions: the final velocities must agree to integration error.
+    const auto& a = runs["dem"].front().snapshots.back().grains;
+    const auto& b = runs["bullet"].front().snapshots.back().grains;
+    double worst = 0.0, scale = 0.0;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      worst = std::max(worst, (a[i].velocity - b[i].velocity).norm());
+      scale = std::max(scale, a[i].velocity.norm());
+    }
+    const double relative = scale > 0.0 ? worst / scale : worst;
+    std::snprintf(line, sizeof line, "final velocities: max |v_dem - v_bullet| / |v| = %.3e (tolerance %.1e)\n", relative,
+                  o.collisionTolerance);
+    out << line;
+    failed = !(relative <= o.collisionTolerance);
+  } else {
+    std::snprintf(line, sizeof line, "%-16s %-6s %22s %22s %10s\n", "observable", "tap", "dem (mean +- se)",
+                  "bullet (mean +- se)", "diff/err");
+    out << line;
+    for (const char* name : {"eta", "eta_bulk", "Z", "C", "mu_r", "lambda", "C_over_lambda"}) {
+      for (const bool lastTap : {false, true}) {
+        std::vector<double> values[2];
+        int k = 0;
+        for (const std::string engine : {"dem", "bullet"}) {
+          for (const auto& r : runs[engine]) {
+            if (!r.taps.count(name)) continue;
+            const auto& column = r.taps.at(name);
+            const double v = lastTap ? column.back() : column.front();
+            if (std::isfinite(v)) values[k].push_back(v);
+          }
+          ++k;
+        }
+        if (values[0].empty() || values[1].empty()) continue;
+        const Statistic a = statistic(values[0]), b = statistic(values[1]);
+        const double combined = std::sqrt(a.standardError * a.standardError + b.standardError * b.standardError);
+        const double z = combined > 0.0 ? (a.mean - b.mean) / combined : (a.mean == b.mean ? 0.0 : INFINITY);
+        std::snprintf(line, sizeof line, "%-16s %-6s %12.5f +- %7.5f %12.5f +- %7.5f %10.2f%s\n", name,
+                      lastTap ? "last" : "0", a.mean, a.standardError, b.mean, b.standardError, z,
+                      std::abs(z) > o.threshold ? "  <-- beyond threshold" : "");
+        out << line;
+        failed = failed || std::abs(z) > o.threshold;
+      }
+    }
+    out << "threshold: |difference| <= " << o.threshold << " combined standard errors; " << seeds << " seeds per engine\n";
+  }
+  out << (failed ? "DISAGREE\n" : "AGREE\n");
+  return failed ? 1 : 0;
+}
+
+}  // namespace interlock::runner

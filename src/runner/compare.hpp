@@ -1,0 +1,22 @@
+#pragma once
+// `interlock compare SCENE`: both engines on the same scene and seeds, side by side.
+#include <iosfwd>
+#include <string>
+#include <vector>
+
+namespace interlock::runner {
+
+struct CompareOptions {
+  std::string scenePath;
+  std::vector<std::string> overrides;
+  long seeds = 3;
+  /// A statistical difference beyond this many combined standard errors fails (exit 1).
+  double threshold = 3.0;
+  /// Single-collision scenes (no [fill]): final velocities must agree to this relative error.
+  double collisionTolerance = 1e-6;
+  std::string outputDir = "out/compare";
+};
+
+int compare(const CompareOptions& options, std::ostream& out, std::ostream& err);
+
+}  // namespace interlock::runner
