@@ -33,6 +33,32 @@ bool canonicalOrder(const ContactRecord& x, const ContactRecord& y) {
   return std::tie(x.grainA, x.grainB, x.childA, x.childB) < std::tie(y.grainA, y.grainB, y.childA, y.childB);
 }
 
+// Bullet's BT_ENABLE_GYROSCOPIC_FORCE_IMPLICIT_BODY takes one Newton step of the body-frame
+// Euler equations, but solves it with btMatrix3x3::solve33, whose determinant test uses an
+// absolute epsilon (SIMD_EPSILON): for centimetre grains (I ~ 1e-8 kg m², det ~ 1e-24) it
+// returns zero and the gyroscopic term silently vanishes. The same Newton step is taken here in
+// Eigen, scale-free, and handed to Bullet as the torque that produces it; the body flag is off.
+// For the isotropic grains of the paper's family the term is exactly zero.
+Vec3 gyroscopicTorque(const btRigidBody& body, double dt) {
+  const btVector3 local = body.getLocalInertia();
+  const Vec3 inertia(local.x(), local.y(), local.z());
+  if (inertia.maxCoeff() - inertia.minCoeff() <= 1e-12 * inertia.maxCoeff()) return Vec3::Zero();
+  const Quat q = fromBt(body.getWorldTransform().getRotation());
+  const Vec3 omegaWorld = fromBt(body.getAngularVelocity());
+  const Vec3 w = q.conjugate() * omegaWorld;  // body frame
+  const Eigen::Matrix3d I = inertia.asDiagonal();
+  auto skew = [](const Vec3& v) {
+    Eigen::Matrix3d m;
+    m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+    return m;
+  };
+  const Vec3 residual = dt * w.cross(I * w);
+  const Eigen::Matrix3d jacobian = I + dt * (skew(w) * I - skew(I * w));
+  const Vec3 w2 = w - jacobian.partialPivLu().solve(residual);
+  // The torque whose impulse over dt changes ω by (w2 − w): T = R I (w2 − w) / dt.
+  return q * (I * (w2 - w)) / dt;
+}
+
 }  // namespace
 
 /// Bullet's world with the two hooks the engine needs: forces where manifolds are fresh, and
@@ -177,6 +203,7 @@ BulletEngine::BulletEngine(const WorldSpec& spec) {
     body->setActivationState(DISABLE_DEACTIVATION);  // Bullet's sleeping would freeze slow grains
     body->setSleepingThresholds(0, 0);
     body->setDamping(0, 0);
+    body->setFlags(0);  // the gyroscopic term is ours (gyroscopicTorque), see there why
     body->setUserIndex(static_cast<int>(i));
     infra_->world->addRigidBody(body.get());
     bodies_.push_back(std::move(body));
@@ -398,7 +425,7 @@ void BulletEngine::evaluateContacts(double dt, bool apply) const {
   if (!apply) return;
   for (std::size_t i = 0; i < n; ++i) {
     bodies_[i]->applyCentralForce(toBt(force[i]));
-    bodies_[i]->applyTorque(toBt(torque[i]));
+    bodies_[i]->applyTorque(toBt(torque[i] + gyroscopicTorque(*bodies_[i], dt)));
   }
   force_ = std::move(force);
   torque_ = std::move(torque);
