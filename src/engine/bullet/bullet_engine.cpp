@@ -7,6 +7,7 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <chrono>
+#include <cstdint>
 #include <map>
 #include <stdexcept>
 
@@ -26,11 +27,14 @@ Quat fromBt(const btQuaternion& q) { return Quat(q.w(), q.x(), q.y(), q.z()); }
 
 constexpr int kContainerIndex = -1;  // user index of the container body
 
-// Grain pairs by (A, B, child A, child B), wall contacts after them.
-bool canonicalOrder(const ContactRecord& x, const ContactRecord& y) {
-  const bool wx = x.grainB < 0, wy = y.grainB < 0;
-  if (wx != wy) return wy;
-  return std::tie(x.grainA, x.grainB, x.childA, x.childB) < std::tie(y.grainA, y.grainB, y.childA, y.childB);
+// Grain pairs by (A, B, child A, child B), wall contacts after them: one 64-bit key
+// (grains < 2^24, children < 2^7, walls −1..−3 mapped above every grain).
+std::uint64_t canonicalKey(const ContactRecord& c) {
+  const bool wall = c.grainB < 0;
+  const std::uint64_t b = wall ? static_cast<std::uint64_t>((1 << 24) - 4 - c.grainB) : static_cast<std::uint64_t>(c.grainB);
+  const std::uint64_t childB = wall ? 0 : static_cast<std::uint64_t>(c.childB);
+  return (static_cast<std::uint64_t>(wall) << 63) | (static_cast<std::uint64_t>(c.grainA) << 38) | (b << 14) |
+         (static_cast<std::uint64_t>(c.childA) << 7) | childB;
 }
 
 // Bullet's BT_ENABLE_GYROSCOPIC_FORCE_IMPLICIT_BODY takes one Newton step of the body-frame
@@ -334,7 +338,12 @@ void BulletEngine::evaluateContacts(double dt, bool apply) const {
   // Velocities at the time of the positions: Bullet's v is half a step behind the positions
   // in the x-sequence of symplectic Euler, so extrapolate with the previous step's forces
   // (the same second-order correction as the DEM's).
-  std::vector<Vec3> velocity(n), angularVelocity(n), position(n);
+  std::vector<Vec3>& velocity = scratchVelocity_;
+  std::vector<Vec3>& angularVelocity = scratchAngularVelocity_;
+  std::vector<Vec3>& position = scratchPosition_;
+  velocity.resize(n);
+  angularVelocity.resize(n);
+  position.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
     const btRigidBody& b = *bodies_[i];
     position[i] = fromBt(b.getWorldTransform().getOrigin());
@@ -345,7 +354,10 @@ void BulletEngine::evaluateContacts(double dt, bool apply) const {
       angularVelocity[i] += fromBt(b.getInvInertiaTensorWorld() * toBt(torque_[i])) * (0.5 * dt);
     }
   }
-  std::vector<Vec3> force(n, Vec3::Zero()), torque(n, Vec3::Zero());
+  std::vector<Vec3>& force = scratchForce_;
+  std::vector<Vec3>& torque = scratchTorque_;
+  force.assign(n, Vec3::Zero());
+  torque.assign(n, Vec3::Zero());
   records_.clear();
   const Vec3 wallVelocity(0, 0, pose_.velocity);
   btDispatcher* dispatcher = infra_->world->getDispatcher();
@@ -406,8 +418,14 @@ void BulletEngine::evaluateContacts(double dt, bool apply) const {
   }
   // Sum in a canonical order, not in the dispatcher's manifold order (which depends on the
   // broadphase's history): a run restored from a checkpoint then adds the same forces in the
-  // same order as the uninterrupted run, bit for bit.
-  std::sort(records_.begin(), records_.end(), canonicalOrder);
+  // same order as the uninterrupted run, bit for bit. Sorting packed integer keys is much
+  // cheaper than sorting the records themselves.
+  order_.resize(records_.size());
+  for (std::size_t r = 0; r < records_.size(); ++r) order_[r] = {canonicalKey(records_[r]), static_cast<std::uint32_t>(r)};
+  std::sort(order_.begin(), order_.end());
+  sorted_.resize(records_.size());
+  for (std::size_t r = 0; r < order_.size(); ++r) sorted_[r] = records_[order_[r].second];
+  records_.swap(sorted_);
   deepest_ = {};
   for (const ContactRecord& c : records_) {
     if (c.overlap > deepest_.overlap) deepest_ = {c.overlap, c.grainA, c.grainB, c.childA, c.childB};
@@ -427,8 +445,8 @@ void BulletEngine::evaluateContacts(double dt, bool apply) const {
     bodies_[i]->applyCentralForce(toBt(force[i]));
     bodies_[i]->applyTorque(toBt(torque[i] + gyroscopicTorque(*bodies_[i], dt)));
   }
-  force_ = std::move(force);
-  torque_ = std::move(torque);
+  force_.swap(force);
+  torque_.swap(torque);
 }
 
 void BulletEngine::refreshContacts() const {

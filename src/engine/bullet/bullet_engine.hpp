@@ -10,6 +10,7 @@
 //   by the exponential map).
 // Bullet's own contact response is off (CF_NO_CONTACT_RESPONSE), so the solver sees no contacts.
 
+#include <cstdint>
 #include <memory>
 #include <vector>
 
@@ -90,6 +91,10 @@ class BulletEngine final : public Engine {
   mutable std::vector<ContactRecord> records_;
   mutable bool recordsFresh_ = false;
   mutable DeepestContact deepest_;
+  // Per-step scratch buffers, kept to avoid allocations.
+  mutable std::vector<Vec3> scratchVelocity_, scratchAngularVelocity_, scratchPosition_, scratchForce_, scratchTorque_;
+  mutable std::vector<std::pair<std::uint64_t, std::uint32_t>> order_;
+  mutable std::vector<ContactRecord> sorted_;
   mutable EngineCounters counters_;
   StepProfile profile_;
   double lastDt_ = 0.0;

@@ -9,6 +9,23 @@ namespace interlock::engine::bullet {
 namespace {
 
 
+// One contact point, written straight into the manifold: the world-space fields the engine
+// reads (distance, normal on B, positions, child or wall indices). Bypassing
+// btManifoldResult::addContactPoint skips its material callbacks, friction-plane set-up and
+// cache search, which matter only to Bullet's own solver; the manifold is rebuilt from scratch
+// every step, so the local-space points (used only by refreshContactPoints) are not needed.
+void writePoint(btPersistentManifold* manifold, const btVector3& normalOnB, const btVector3& pointOnB, double distance,
+                int indexA, int indexB) {
+  manifold->clearManifold();
+  btManifoldPoint point(btVector3(0, 0, 0), btVector3(0, 0, 0), normalOnB, distance);
+  point.m_positionWorldOnB = pointOnB;
+  point.m_positionWorldOnA = pointOnB + normalOnB * distance;
+  point.m_index0 = indexA;
+  point.m_index1 = indexB;
+  point.m_partId0 = point.m_partId1 = -1;
+  manifold->addManifoldPoint(point, true);
+}
+
 }  // namespace
 
 SphereClumpPairAlgorithm::~SphereClumpPairAlgorithm() {
@@ -17,7 +34,7 @@ SphereClumpPairAlgorithm::~SphereClumpPairAlgorithm() {
 
 void SphereClumpPairAlgorithm::processCollision(const btCollisionObjectWrapper* body0,
                                                 const btCollisionObjectWrapper* body1, const btDispatcherInfo&,
-                                                btManifoldResult* result) {
+                                                btManifoldResult*) {
   const int n = cache_.childrenPerGrain;
   const btVector3* a = &cache_.centres[static_cast<std::size_t>(body0->getCollisionObject()->getUserIndex() * n)];
   const btVector3* b = &cache_.centres[static_cast<std::size_t>(body1->getCollisionObject()->getUserIndex() * n)];
@@ -28,11 +45,18 @@ void SphereClumpPairAlgorithm::processCollision(const btCollisionObjectWrapper* 
   const btVector3 originA = body0->getWorldTransform().getOrigin();
   const double reach = 2.0 * bound;
   if ((originA - originB).length2() < reach * reach) {
-    for (int i = 0; i < n; ++i) {
-      // Children of A that cannot reach B's bounding sphere are skipped.
+    // Only children of each grain that reach into the other's bounding sphere can touch.
+    int candidates[64];
+    int count = 0;
+    for (int j = 0; j < n; ++j) {
+      const double toA = bound + radius[j];
+      if ((b[j] - originA).length2() < toA * toA) candidates[count++] = j;
+    }
+    for (int i = 0; i < n && count > 0; ++i) {
       const double toB = bound + radius[i];
       if ((a[i] - originB).length2() >= toB * toB) continue;
-      for (int j = 0; j < n; ++j) {
+      for (int c = 0; c < count; ++c) {
+        const int j = candidates[c];
         const btVector3 d = a[i] - b[j];
         const double sum = radius[i] + radius[j];
         const double dist2 = d.length2();
@@ -44,13 +68,9 @@ void SphereClumpPairAlgorithm::processCollision(const btCollisionObjectWrapper* 
           it = manifolds_.end() - 1;
         }
         it->touched = true;
-        result->setPersistentManifold(it->manifold);
-        it->manifold->clearManifold();
-        result->setShapeIdentifiersA(-1, i);
-        result->setShapeIdentifiersB(-1, j);
         const double dist = std::sqrt(dist2);
         const btVector3 normal = dist > 0.0 ? d / dist : btVector3(1, 0, 0);
-        result->addContactPoint(normal, b[j] + normal * radius[j], dist - sum);
+        writePoint(it->manifold, normal, b[j] + normal * radius[j], dist - sum, i, j);
       }
     }
   }
@@ -80,7 +100,7 @@ SphereClumpContainerAlgorithm::~SphereClumpContainerAlgorithm() {
 
 void SphereClumpContainerAlgorithm::processCollision(const btCollisionObjectWrapper* body0,
                                                      const btCollisionObjectWrapper* body1, const btDispatcherInfo&,
-                                                     btManifoldResult* result) {
+                                                     btManifoldResult*) {
   const btCollisionObjectWrapper* grainWrap = swapped_ ? body1 : body0;
   const btCollisionObjectWrapper* containerWrap = swapped_ ? body0 : body1;
   const auto* container = static_cast<const ContainerShape*>(containerWrap->getCollisionShape());
@@ -105,23 +125,21 @@ void SphereClumpContainerAlgorithm::processCollision(const btCollisionObjectWrap
       }
       continue;
     }
+    // The manifold's body 0 is the grain, body 1 the container.
     if (!manifold) manifold = m_dispatcher->getNewManifold(grainWrap->getCollisionObject(), containerWrap->getCollisionObject());
-    result->setPersistentManifold(manifold);
     manifold->clearManifold();
-    const bool containerIsBody0 = result->getBody0Internal() == containerWrap->getCollisionObject();
     const btVector3 normals[3] = {rho > 0.0 ? btVector3(-x / rho, -y / rho, 0.0) : btVector3(1, 0, 0), btVector3(0, 0, 1),
                                   btVector3(0, 0, -1)};
     for (int w = 0; w < 3; ++w) {
       if (!(overlaps[w] > 0.0)) continue;
       // Normal from the container (B) towards the sphere (A); the point lies on the container surface.
-      if (containerIsBody0) {
-        result->setShapeIdentifiersA(-1, w);
-        result->setShapeIdentifiersB(-1, c);
-      } else {
-        result->setShapeIdentifiersA(-1, c);
-        result->setShapeIdentifiersB(-1, w);
-      }
-      result->addContactPoint(normals[w], p - normals[w] * (r - overlaps[w]), -overlaps[w]);
+      btManifoldPoint point(btVector3(0, 0, 0), btVector3(0, 0, 0), normals[w], -overlaps[w]);
+      point.m_positionWorldOnB = p - normals[w] * (r - overlaps[w]);
+      point.m_positionWorldOnA = point.m_positionWorldOnB - normals[w] * overlaps[w];
+      point.m_index0 = c;
+      point.m_index1 = w;
+      point.m_partId0 = point.m_partId1 = -1;
+      manifold->addManifoldPoint(point, true);
     }
   }
 }
