@@ -1,0 +1,195 @@
+#!/usr/bin/python3
+"""Figures 1-6 and Table I of Ludewig & Vandewalle (2012) from interlock run files.
+
+    /usr/bin/python3 validation/figures.py RUN.h5 [RUN.h5 ...] --out docs/figures
+
+Run files are grouped by (engine, sphericity); several seeds of one group are averaged (mean and
+standard error). The eq. (4) fit is `interlock analyze --json` (the C++ Levenberg-Marquardt fit),
+so the figures and the command line report the same numbers. Paper values are drawn as black
+stars where the paper gives them (Table I: eta0, eta500, Z500, C500).
+"""
+import argparse
+import collections
+import json
+import os
+import subprocess
+
+import h5py
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+BIN = os.path.join(ROOT, "build", "app", "interlock")
+# Table I of the paper.
+PAPER = {0.959: dict(Fmin=0.965, Fmax=1.080, eta0=0.532, eta500=0.588, Z500=4.57, C500=5.49),
+         0.798: dict(Fmin=1.010, Fmax=1.150, eta0=0.471, eta500=0.535, Z500=4.86, C500=7.07),
+         0.621: dict(Fmin=1.065, Fmax=1.225, eta0=0.412, eta500=0.474, Z500=4.72, C500=7.32),
+         0.494: dict(Fmin=1.160, Fmax=1.350, eta0=0.314, eta500=0.388, Z500=4.84, C500=8.11)}
+
+
+def load(path):
+    f = h5py.File(path, "r")
+    taps = {k: f["taps"][k][:] for k in f["taps"]}
+    analysis = json.loads(subprocess.run([BIN, "analyze", path, "--json"], check=True, capture_output=True,
+                                         text=True).stdout)
+    forces = {}
+    for name in f.get("forces", {}):
+        g = f["forces"][name]
+        if "histogram_edges" in g:
+            forces[int(name)] = (g["histogram_edges"][:], g["histogram_density"][:])
+        else:  # files written before the histogram was stored: bin the raw forces the same way
+            x = g["normal_over_mg"][:]
+            edges = np.arange(0.0, max(x.max(), 0.0) + 0.5, 0.25)
+            counts, _ = np.histogram(x[x >= 0], bins=edges)
+            forces[int(name)] = (edges, counts / (len(x) * 0.25))
+    return dict(path=path, engine=f.attrs["engine"], phi=round(float(f["grain"].attrs["sphericity"]), 3), taps=taps,
+                analysis=analysis, forces=forces, file=f)
+
+
+def mean_se(values):
+    v = np.array([x for x in values if np.isfinite(x)])
+    if len(v) == 0:
+        return np.nan, np.nan
+    return v.mean(), (v.std(ddof=1) / np.sqrt(len(v)) if len(v) > 1 else 0.0)
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("runs", nargs="+")
+    p.add_argument("--out", default=os.path.join(ROOT, "docs", "figures"))
+    args = p.parse_args()
+    os.makedirs(args.out, exist_ok=True)
+    runs = [load(r) for r in args.runs]
+    groups = collections.defaultdict(list)
+    for r in runs:
+        groups[(r["engine"], r["phi"])].append(r)
+    engines = sorted({e for e, _ in groups})
+    phis = sorted({phi for _, phi in groups}, reverse=True)
+    colors = dict(zip(phis, plt.cm.viridis(np.linspace(0, 0.85, max(len(phis), 1)))))
+    styles = {"dem": "-", "bullet": "--"}
+
+    def curve(group, name):
+        length = min(len(r["taps"][name]) for r in group if name in r["taps"])
+        stack = np.array([r["taps"][name][:length] for r in group])
+        return np.arange(length), stack.mean(axis=0)
+
+    # Fig. 2: compaction curves with the fit, and eta against phi.
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.2))
+    for (engine, phi), group in sorted(groups.items()):
+        if "eta" not in group[0]["taps"]:
+            continue
+        t, eta = curve(group, "eta")
+        a.semilogx(t[1:], eta[1:], styles.get(engine, "-"), color=colors[phi], label=f"{engine}, φ = {phi}")
+        fit = group[0]["analysis"]
+        if fit["fit_converged"]:
+            tt = np.logspace(0, np.log10(max(t[-1], 2)), 100)
+            eta0, inf, tau = fit["eta0"], fit["eta_infinity"], fit["tau"]
+            a.semilogx(tt, inf - (inf - eta0) / (1 + np.log(1 + tt / tau)), ":", color=colors[phi], lw=1)
+    a.set_xlabel("tap t")
+    a.set_ylabel("η")
+    a.set_title("Fig. 2 (left): compaction, dotted: eq. (4) fit")
+    a.legend(fontsize=7)
+    for engine in engines:
+        for key, marker, label in [("eta0", "o", "η0"), ("eta_last", "s", "η last"), ("eta_infinity", "^", "η∞ (fit)")]:
+            xs, ys, es = [], [], []
+            for phi in phis:
+                if (engine, phi) in groups:
+                    m, e = mean_se([r["analysis"][key] if r["analysis"][key] is not None else np.nan
+                                    for r in groups[(engine, phi)]])
+                    xs.append(phi), ys.append(m), es.append(e)
+            b.errorbar(xs, ys, yerr=es, marker=marker, linestyle=styles.get(engine, "-"), label=f"{engine}: {label}")
+    b.plot(list(PAPER), [v["eta0"] for v in PAPER.values()], "k*", label="paper η0")
+    b.plot(list(PAPER), [v["eta500"] for v in PAPER.values()], "kX", label="paper η500")
+    b.set_xlabel("sphericity φ")
+    b.set_ylabel("η")
+    b.set_title("Fig. 2 (right)")
+    b.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(os.path.join(args.out, "fig2_compaction.png"), dpi=110)
+
+    # Fig. 3: Z(t), C(t).
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.2))
+    for (engine, phi), group in sorted(groups.items()):
+        for ax, name in [(a, "Z"), (b, "C")]:
+            if name in group[0]["taps"]:
+                t, v = curve(group, name)
+                ax.semilogx(t[1:], v[1:], styles.get(engine, "-"), color=colors[phi], label=f"{engine}, φ = {phi}")
+    a.set_ylabel("Z"), b.set_ylabel("C")
+    for ax in (a, b):
+        ax.set_xlabel("tap t")
+    a.set_title("Fig. 3: neighbours Z")
+    b.set_title("Fig. 3: contacts C")
+    a.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(os.path.join(args.out, "fig3_coordination.png"), dpi=110)
+
+    # Figs. 4, 5, 6 (bottom): Z, C, mu_r, C/lambda against phi, first and last rest state.
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    for engine in engines:
+        for index, marker in [(0, "o"), (-1, "s")]:
+            label = "after the fill" if index == 0 else "last tap"
+            for ax, name in [(axes[0], "Z"), (axes[0], "C"), (axes[1], "mu_r"), (axes[2], "C_over_lambda")]:
+                if name == "mu_r" and index == 0:
+                    continue
+                xs, ys, es = [], [], []
+                for phi in phis:
+                    if (engine, phi) in groups and name in groups[(engine, phi)][0]["taps"]:
+                        m, e = mean_se([r["taps"][name][index] for r in groups[(engine, phi)]])
+                        xs.append(phi), ys.append(m), es.append(e)
+                if xs:
+                    ax.errorbar(xs, ys, yerr=es, marker=marker, linestyle=styles.get(engine, "-"),
+                                label=f"{engine} {name}, {label}")
+    axes[0].plot(list(PAPER), [v["Z500"] for v in PAPER.values()], "k*", label="paper Z500")
+    axes[0].plot(list(PAPER), [v["C500"] for v in PAPER.values()], "kX", label="paper C500")
+    for ax, title in zip(axes, ["Fig. 4: Z and C", "Fig. 5: rotational mobility μr (rad)", "Fig. 6 (bottom): C/λ (mg)"]):
+        ax.set_xlabel("sphericity φ")
+        ax.set_title(title)
+        ax.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(os.path.join(args.out, "fig4-6_against_phi.png"), dpi=110)
+
+    # Fig. 6 (top): force PDFs after the fill.
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    for (engine, phi), group in sorted(groups.items()):
+        r = group[0]
+        if 0 in r["forces"]:
+            edges, density = r["forces"][0]
+            centres = 0.5 * (edges[1:] + edges[:-1])
+            ax.semilogy(centres[density > 0], density[density > 0], styles.get(engine, "-"), color=colors[phi],
+                        label=f"{engine}, φ = {phi}")
+    ax.set_xlabel("normal force / mg")
+    ax.set_ylabel("PDF")
+    ax.set_title("Fig. 6 (top): contact-force PDF after the fill")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(os.path.join(args.out, "fig6_force_pdf.png"), dpi=110)
+
+    # Table I.
+    lines = ["| φ | Fmin | Fmax | engine | η0 | η last | Z last | C last | seeds | taps |", "| --- " * 10 + "|"]
+    for phi in phis:
+        shape = json.loads(subprocess.run([BIN, "shape", "--sphericity", str(phi), "--json"], check=True,
+                                          capture_output=True, text=True).stdout)
+        paper = PAPER.get(phi)
+        if paper:
+            lines.append(f"| {phi} | {paper['Fmin']} | {paper['Fmax']} | paper | {paper['eta0']} | {paper['eta500']} "
+                         f"| {paper['Z500']} | {paper['C500']} | | 500 |")
+        for engine in engines:
+            group = groups.get((engine, phi))
+            if not group:
+                continue
+            cells = []
+            for name, index in [("eta", 0), ("eta", -1), ("Z", -1), ("C", -1)]:
+                m, e = mean_se([r["taps"][name][index] for r in group if name in r["taps"]])
+                cells.append(f"{m:.3f} ± {e:.3f}")
+            taps = len(group[0]["taps"]["time"]) - 1
+            lines.append(f"| {phi} | {shape['feret_min']:.3f} | {shape['feret_max']:.3f} | {engine} | " +
+                         " | ".join(cells) + f" | {len(group)} | {taps} |")
+    open(os.path.join(args.out, "table1.md"), "w").write("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
