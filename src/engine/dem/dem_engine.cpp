@@ -283,6 +283,7 @@ void DemEngine::rebuildNeighbourList() {
   std::sort(pairs_.begin(), pairs_.end(),
             [](const ChildPair& x, const ChildPair& y) { return x.a != y.a ? x.a < y.a : x.b < y.b; });
   pairResults_.assign(pairs_.size(), {});
+  pairActive_.assign(pairs_.size(), 0);
 
   const std::size_t grains = position_.size();
   std::vector<int> count(grains + 1, 0);
@@ -312,17 +313,18 @@ void DemEngine::computeForces() {
 #pragma omp parallel for schedule(static) num_threads(threads_) reduction(+ : normalCalls, tangentialCalls)
   for (long p = 0; p < pairCount; ++p) {
     const ChildPair& pair = pairs_[p];
-    PairResult& out = pairResults_[p];
     const Vec3 d = childWorld_[pair.a] - childWorld_[pair.b];
     const double ra = childRadius_[pair.a % k], rb = childRadius_[pair.b % k];
     const double dist2 = d.squaredNorm();
+    // Most candidate pairs are apart: they touch only a byte, not their result slot.
     if (dist2 >= (ra + rb) * (ra + rb)) {
-      out.active = false;
+      pairActive_[p] = 0;
       continue;
     }
+    pairActive_[p] = 1;
+    PairResult& out = pairResults_[p];
     const double dist = std::sqrt(dist2);
     const int ga = pair.a / k, gb = pair.b / k;
-    out.active = true;
     out.overlap = ra + rb - dist;
     out.normal = d / dist;
     out.point = childWorld_[pair.b] + out.normal * (rb - 0.5 * out.overlap);
@@ -354,8 +356,8 @@ void DemEngine::computeForces() {
     Vec3 f = Vec3::Zero(), t = Vec3::Zero();
     for (int e = grainPairStart_[g]; e < grainPairStart_[g + 1]; ++e) {
       const int entry = grainPairEntries_[e];
+      if (!pairActive_[entry >> 1]) continue;
       const PairResult& r = pairResults_[entry >> 1];
-      if (!r.active) continue;
       const Vec3 fg = (entry & 1) ? Vec3(-r.force) : r.force;
       f += fg;
       t += (r.point - position_[g]).cross(fg);
@@ -405,8 +407,9 @@ void DemEngine::computeForces() {
   // The deepest contact, for the run's overlap guard (a serial scan: ties keep the first).
   deepest_ = {};
   for (std::size_t p = 0; p < pairs_.size(); ++p) {
+    if (!pairActive_[p]) continue;
     const PairResult& r = pairResults_[p];
-    if (r.active && r.overlap > deepest_.overlap)
+    if (r.overlap > deepest_.overlap)
       deepest_ = {r.overlap, pairs_[p].a / k, pairs_[p].b / k, pairs_[p].a % k, pairs_[p].b % k};
   }
   if (walls) {
@@ -440,8 +443,8 @@ ContactRecord DemEngine::toRecord(const PairResult& r, int grainA, int childA, i
 void DemEngine::forEachContact(const std::function<void(const ContactRecord&)>& visit) const {
   const int k = childrenPerGrain_;
   for (std::size_t p = 0; p < pairs_.size(); ++p) {
+    if (!pairActive_[p]) continue;
     const PairResult& r = pairResults_[p];
-    if (!r.active) continue;
     visit(toRecord(r, pairs_[p].a / k, pairs_[p].a % k, pairs_[p].b / k, pairs_[p].b % k));
   }
   if (!container_) return;

@@ -64,7 +64,7 @@ class DemEngine final : public Engine {
     Vec3 tangential = Vec3::Zero();
     double overlap = 0.0;
     double normalForce = 0.0;
-    bool active = false;
+    bool active = false;  // wall results only; pairs keep theirs in pairActive_
   };
 
   static ContactRecord toRecord(const PairResult& r, int grainA, int childA, int grainB, int childB);
@@ -104,6 +104,7 @@ class DemEngine final : public Engine {
   // Neighbour list and per-pair results; per-grain CSR of (pair << 1 | side).
   std::vector<ChildPair> pairs_;
   std::vector<PairResult> pairResults_;
+  std::vector<unsigned char> pairActive_;  // 1 if the pair touched in the last force evaluation
   std::vector<int> grainPairStart_, grainPairEntries_;
   // Wall contacts per child and wall (cylinder, floor, lid).
   std::vector<std::array<PairResult, 3>> wallResults_;
