@@ -74,7 +74,8 @@ TEST_P(Resume, KilledFiveTimesAndResumedEqualsTheUninterruptedRun) {
 
   // Kill at random moments spread over the run's duration; a fixed seed keeps the test repeatable.
   std::mt19937 rng(12345);
-  std::uniform_real_distribution<double> moment(0.1 * seconds / 5, 1.2 * seconds / 5);
+  // Each kill comes after 2-15% of the run time, so five kills happen well before the end.
+  std::uniform_real_distribution<double> moment(0.02 * seconds, 0.15 * seconds);
   int kills = 0;
   for (int attempt = 0; attempt < 40 && kills < 5; ++attempt) {
     const bool resume = fs::exists(killed);
