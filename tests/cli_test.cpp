@@ -1,6 +1,7 @@
 // The command line on bad input: one clear message on stderr and exit code 2, never a crash.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
@@ -19,7 +20,8 @@ struct Result {
 };
 
 Result runCli(const std::string& args) {
-  const fs::path errFile = fs::temp_directory_path() / "interlock-cli-stderr.txt";
+  // One stderr file per process: CTest runs these tests in parallel.
+  const fs::path errFile = fs::temp_directory_path() / ("interlock-cli-stderr-" + std::to_string(getpid()) + ".txt");
   const std::string command = kBinary + " " + args + " > /dev/null 2> " + errFile.string();
   const int status = std::system(command.c_str());
   Result r;
@@ -40,7 +42,8 @@ TEST(Cli, EveryMalformedSceneExitsWithCodeTwoAndOneMessage) {
     std::getline(in, first);
     const std::string expected = first.substr(10);  // after "# expect: "
     const Result r = runCli("run " + entry.path().string() + " -o " +
-                            (fs::temp_directory_path() / "interlock-cli.h5").string() + " --no-progress");
+                            (fs::temp_directory_path() / ("interlock-cli-" + std::to_string(getpid()) + ".h5")).string() +
+                            " --no-progress");
     EXPECT_EQ(r.code, 2) << entry.path() << "\n" << r.err;
     EXPECT_NE(r.err.find(expected), std::string::npos) << entry.path() << "\n" << r.err;
     EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << "one message: " << r.err;
@@ -51,7 +54,8 @@ TEST(Cli, EveryMalformedSceneExitsWithCodeTwoAndOneMessage) {
 
 TEST(Cli, ImpossibleRequestsAreRefused) {
   const std::string scene = (kSource / "data/scenes/collision-head-on.toml").string();
-  const std::string out = " -o " + (fs::temp_directory_path() / "interlock-cli.h5").string() + " --no-progress";
+  const std::string out =
+      " -o " + (fs::temp_directory_path() / ("interlock-cli-" + std::to_string(getpid()) + ".h5")).string() + " --no-progress";
   // A sphericity no grain reaches.
   Result r = runCli("run " + scene + " --set grain.sphericity=0.3" + out);
   EXPECT_EQ(r.code, 2);

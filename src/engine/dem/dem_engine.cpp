@@ -303,6 +303,20 @@ void DemEngine::rebuildNeighbourList() {
   }
 }
 
+// The shared law on one contact whose overlap, normal and point are set: F_n, then F_t only
+// if the scene has friction (otherwise the tangential kernel is never called).
+void DemEngine::applyLaw(const contact::PairLaw& law, const Vec3& relative, PairResult& r, long& normalCalls,
+                         long& tangentialCalls) const {
+  r.normalForce = contact::normalForce(law, r.overlap, relative.dot(r.normal));
+  ++normalCalls;
+  r.force = r.normalForce * r.normal;
+  if (friction_) {
+    r.tangential = contact::tangentialForce(law, r.normalForce, relative, r.normal);
+    r.force += r.tangential;
+    ++tangentialCalls;
+  }
+}
+
 void DemEngine::computeForces() {
   auto start = Clock::now();
   const int k = childrenPerGrain_;
@@ -330,15 +344,7 @@ void DemEngine::computeForces() {
     out.point = childWorld_[pair.b] + out.normal * (rb - 0.5 * out.overlap);
     const Vec3 va = predictedVelocity_[ga] + predictedAngularVelocity_[ga].cross(out.point - position_[ga]);
     const Vec3 vb = predictedVelocity_[gb] + predictedAngularVelocity_[gb].cross(out.point - position_[gb]);
-    const Vec3 relative = va - vb;
-    out.normalForce = contact::normalForce(grainLaw_, out.overlap, relative.dot(out.normal));
-    ++normalCalls;
-    out.force = out.normalForce * out.normal;
-    if (friction_) {
-      out.tangential = contact::tangentialForce(grainLaw_, out.normalForce, relative, out.normal);
-      out.force += out.tangential;
-      ++tangentialCalls;
-    }
+    applyLaw(grainLaw_, va - vb, out, normalCalls, tangentialCalls);
   }
   profile_.narrowphase += secondsSince(start);
   start = Clock::now();
@@ -388,14 +394,7 @@ void DemEngine::computeForces() {
           r.point = p - r.normal * (radius - 0.5 * r.overlap);
           const Vec3 relative =
               predictedVelocity_[g] + predictedAngularVelocity_[g].cross(r.point - position_[g]) - wallVelocity;
-          r.normalForce = contact::normalForce(wallLaw_, r.overlap, relative.dot(r.normal));
-          ++normalCalls;
-          r.force = r.normalForce * r.normal;
-          if (friction_) {
-            r.tangential = contact::tangentialForce(wallLaw_, r.normalForce, relative, r.normal);
-            r.force += r.tangential;
-            ++tangentialCalls;
-          }
+          applyLaw(wallLaw_, relative, r, normalCalls, tangentialCalls);
           f += r.force;
           t += (r.point - position_[g]).cross(r.force);
         }

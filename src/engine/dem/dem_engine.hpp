@@ -72,6 +72,8 @@ class DemEngine final : public Engine {
   bool listIsStale() const;
   void rebuildNeighbourList();
   void computeForces();
+  void applyLaw(const contact::PairLaw& law, const Vec3& relative, PairResult& r, long& normalCalls,
+                long& tangentialCalls) const;
   void rotateFreely(std::size_t grain, double dt);
   void refreshAngularVelocity(std::size_t grain);
   void kick(double halfDt);
