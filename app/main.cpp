@@ -5,6 +5,14 @@
 
 #include "app_commands.hpp"
 
+namespace interlock::app {
+namespace {
+int gExitCode = 0;  // set by whichever subcommand ran
+}  // namespace
+int exitCode() { return gExitCode; }
+void setExitCode(int code) { gExitCode = code; }
+}  // namespace interlock::app
+
 int main(int argc, char** argv) {
   CLI::App app{"interlock: random packings of nonconvex grains under tapping "
                "(Ludewig & Vandewalle, PRE 85, 051307, 2012)"};

@@ -13,8 +13,6 @@
 namespace interlock::app {
 namespace {
 
-int gExitCode = 0;
-
 struct ShapeOptions {
   std::string sphericity;  // parsed by hand so "abc" gets our message, not a generic one
   std::optional<double> armRatio;
@@ -69,9 +67,6 @@ void printShape(const geometry::GrainShape& g, bool json) {
 }
 
 }  // namespace
-
-int exitCode() { return gExitCode; }
-void setExitCode(int code) { gExitCode = code; }
 
 void registerShape(CLI::App& app) {
   auto options = std::make_shared<ShapeOptions>();
