@@ -17,6 +17,8 @@ void registerCompare(CLI::App& app) {
   cmd->add_option("--collision-tolerance", options->collisionTolerance,
                   "Single-collision scenes: relative tolerance on the final velocities")->capture_default_str();
   cmd->add_option("--output-dir", options->outputDir, "Where the run files go")->capture_default_str();
+  cmd->add_flag("--reuse", options->reuse,
+                "Use complete run files already in the output directory made from the same scene, overrides and seed");
   cmd->callback([options]() { setExitCode(runner::compare(*options, std::cout, std::cerr)); });
 }
 

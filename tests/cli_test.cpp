@@ -83,3 +83,33 @@ TEST(Cli, ShapeRejectsBadSphericities) {
   }
   EXPECT_EQ(runCli("shape --sphericity 0.494 --json").code, 0);
 }
+
+// compare --reuse stands a complete run file in for a run only when it was made from the same
+// scene text, overrides, engine and seed; anything else is run again (and said so).
+TEST(Cli, CompareReusesOnlyMatchingRunFiles) {
+  const std::string scene = (kSource / "data/scenes/collision-head-on.toml").string();
+  const fs::path dir = fs::temp_directory_path() / ("interlock-cli-reuse-" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  const fs::path log = dir.string() + ".txt";
+  auto compare = [&](const std::string& extra) {
+    const std::string command = kBinary + " compare " + scene + " --reuse --output-dir " + dir.string() + extra + " > " +
+                                log.string() + " 2>&1";
+    const int status = std::system(command.c_str());
+    std::stringstream s;
+    s << std::ifstream(log).rdbuf();
+    return std::make_pair(WIFEXITED(status) ? WEXITSTATUS(status) : -1, s.str());
+  };
+  auto [code, text] = compare("");
+  EXPECT_EQ(code, 0) << text;
+  EXPECT_EQ(text.find("reused"), std::string::npos) << text;
+  std::tie(code, text) = compare("");
+  EXPECT_EQ(code, 0) << text;
+  EXPECT_NE(text.find("reused dem seed 1"), std::string::npos) << text;
+  EXPECT_NE(text.find("reused bullet seed 1"), std::string::npos) << text;
+  std::tie(code, text) = compare(" --set integration.dt_fraction=40");
+  EXPECT_EQ(code, 0) << text;
+  EXPECT_NE(text.find("different overrides"), std::string::npos) << text;
+  EXPECT_EQ(text.find("reused"), std::string::npos) << text;
+  fs::remove_all(dir);
+  fs::remove(log);
+}

@@ -143,6 +143,7 @@ void writeRun(const std::string& path, const RunRecord& r) {
     H5::Group root = file.openGroup("/");
     writeString(root, "scene", r.sceneText);
     writeString(root, "scene_file", r.sceneFile);
+    writeString(root, "overrides", r.overrides);
     writeString(root, "engine", r.engine);
     writeString(root, "version", r.version);
     writeString(root, "effects", r.effects);
@@ -248,6 +249,7 @@ RunRecord readRun(const std::string& path) {
     H5::Group root = file.openGroup("/");
     r.sceneText = readString(root, "scene");
     r.sceneFile = readString(root, "scene_file");
+    if (root.attrExists("overrides")) r.overrides = readString(root, "overrides");
     r.engine = readString(root, "engine");
     r.version = readString(root, "version");
     r.effects = readString(root, "effects");

@@ -36,6 +36,8 @@ struct Checkpoint {
 struct RunRecord {
   // Root attributes.
   std::string sceneText, sceneFile, engine, version, effects;
+  /// The command line's scene overrides ("section.key=value", in order), one per line.
+  std::string overrides;
   std::uint64_t seed = 0;
   double dt = 0.0;
   long threads = 1;

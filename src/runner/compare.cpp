@@ -34,6 +34,24 @@ Statistic statistic(const std::vector<double>& v) {
   return s;
 }
 
+/// Why the run file at r.output cannot stand for the run r would make ("" when it can).
+std::string unusable(const RunOptions& r) {
+  const std::vector<std::string> overrides = runOverrides(r);
+  const std::string sceneText = scene::loadScene(r.scenePath, overrides).text;
+  io::RunRecord record;
+  try {
+    record = io::readRun(r.output);
+  } catch (const std::exception& e) {
+    return std::string("unreadable (") + e.what() + ")";
+  }
+  if (!record.complete) return "the run is not complete";
+  std::string joined;
+  for (const auto& s : overrides) joined += (joined.empty() ? "" : "\n") + s;
+  if (record.overrides != joined) return "made with different overrides";
+  if (record.sceneText != sceneText) return "made from a different scene text";
+  return "";
+}
+
 }  // namespace
 
 int compare(const CompareOptions& o, std::ostream& out, std::ostream& err) {
@@ -58,6 +76,15 @@ int compare(const CompareOptions& o, std::ostream& out, std::ostream& err) {
       r.seed = static_cast<std::uint64_t>(seed);
       r.output = o.outputDir + "/" + stem + "-" + engine + "-seed" + std::to_string(seed) + ".h5";
       r.progress = false;
+      if (o.reuse && std::filesystem::exists(r.output)) {
+        if (const auto reason = unusable(r); reason.empty()) {
+          runs[engine].push_back(io::readRun(r.output));
+          out << "  reused " << engine << " seed " << seed << " <- " << r.output << "\n" << std::flush;
+          continue;
+        } else {
+          out << "  not reusing " << r.output << ": " << reason << "\n";
+        }
+      }
       std::ostringstream quiet;
       const int code = runScene(r, quiet, err);
       if (code != 0) {

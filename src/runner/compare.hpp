@@ -15,6 +15,9 @@ struct CompareOptions {
   /// Single-collision scenes (no [fill]): final velocities must agree to this relative error.
   double collisionTolerance = 1e-6;
   std::string outputDir = "out/compare";
+  /// Use a run file already in outputDir when it is complete and was made from the same scene
+  /// text, overrides, engine and seed (so a workflow can run the seeds in parallel first).
+  bool reuse = false;
 };
 
 int compare(const CompareOptions& options, std::ostream& out, std::ostream& err);

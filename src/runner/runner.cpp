@@ -86,6 +86,14 @@ bool isSnapshotTap(const scene::Scene& s, long tap, long lastTap) {
 
 }  // namespace
 
+std::vector<std::string> runOverrides(const RunOptions& options) {
+  std::vector<std::string> overrides = options.overrides;
+  if (options.engine) overrides.push_back("run.engine=\"" + *options.engine + "\"");
+  if (options.taps) overrides.push_back("tapping.taps=" + std::to_string(*options.taps));
+  if (options.seed) overrides.push_back("run.seed=" + std::to_string(*options.seed));
+  return overrides;
+}
+
 int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   const auto wallStart = Clock::now();
   std::string outputPath = options.output;
@@ -94,10 +102,7 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   // The scene: from the file (with overrides), or, on resume, exactly as the run recorded it.
   io::RunRecord record;
   scene::Scene scene;
-  std::vector<std::string> overrides = options.overrides;
-  if (options.engine) overrides.push_back("run.engine=\"" + *options.engine + "\"");
-  if (options.taps) overrides.push_back("tapping.taps=" + std::to_string(*options.taps));
-  if (options.seed) overrides.push_back("run.seed=" + std::to_string(*options.seed));
+  const std::vector<std::string> overrides = runOverrides(options);
   try {
     if (options.resume) {
       record = io::readRun(outputPath);
@@ -141,6 +146,7 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   if (!options.resume) {
     record.sceneText = scene.text;
     record.sceneFile = scene.fileName;
+    record.overrides = join(overrides, "\n");
     record.engine = scene.run.engine;
     record.version = options.version;
     record.effects = join(effects, " ");

@@ -26,4 +26,8 @@ struct RunOptions {
 /// state stays in the file), 4 I/O error.
 int runScene(const RunOptions& options, std::ostream& out, std::ostream& err);
 
+/// The scene overrides a run applies, in order: the --set list, then engine, taps and seed.
+/// A run file records them (attribute `overrides`, one per line).
+std::vector<std::string> runOverrides(const RunOptions& options);
+
 }  // namespace interlock::runner
