@@ -7,6 +7,8 @@
 #include <cstdint>
 #include <stdexcept>
 
+#include <omp.h>
+
 namespace interlock::engine {
 namespace {
 
@@ -39,11 +41,13 @@ DemEngine::DemEngine(const WorldSpec& spec) {
   principalInertia_ = frame.moments;
   principalToBody_ = Quat(axes);
   isotropic_ = (principalInertia_.maxCoeff() - principalInertia_.minCoeff()) <= 1e-9 * principalInertia_.maxCoeff();
+  isotropicInverseInertia_ = 3.0 / principalInertia_.sum();
   childrenPerGrain_ = static_cast<int>(shape.childCenters.size());
   for (std::size_t c = 0; c < shape.childCenters.size(); ++c) {
     bodyChildren_.push_back(axes.transpose() * shape.childCenters[c]);
     childRadius_.push_back(shape.childRadii[c]);
     maxChildRadius_ = std::max(maxChildRadius_, shape.childRadii[c]);
+    boundingRadius_ = std::max(boundingRadius_, shape.childCenters[c].norm() + shape.childRadii[c]);
   }
   skin_ = spec.verletSkin * *std::min_element(childRadius_.begin(), childRadius_.end());
   if (!(skin_ > 0.0)) throw std::invalid_argument("dem: the Verlet skin must be positive");
@@ -91,6 +95,7 @@ void DemEngine::setGrains(const std::vector<GrainState>& grains) {
   predictedAngularVelocity_ = angularVelocity_;
   childWorld_.resize(n * static_cast<std::size_t>(childrenPerGrain_));
   wallResults_.assign(childWorld_.size(), {});
+  nearWall_.assign(n, 0);
   updateChildPositions();
   rebuildNeighbourList();
   computeForces();
@@ -147,6 +152,10 @@ void DemEngine::setContainerDrive(ContainerDrive drive) {
 }
 
 void DemEngine::refreshAngularVelocity(std::size_t i) {
+  if (isotropic_) {
+    angularVelocity_[i] = angularMomentum_[i] * isotropicInverseInertia_;
+    return;
+  }
   const Vec3 lb = orientation_[i].conjugate() * angularMomentum_[i];
   angularVelocity_[i] = orientation_[i] * lb.cwiseQuotient(principalInertia_);
 }
@@ -156,7 +165,7 @@ void DemEngine::rotateFreely(std::size_t i, double dt) {
   Quat& q = orientation_[i];
   if (isotropic_) {
     // Isotropic inertia: ω = L/I is constant and the free rotor is an exact rotation about it.
-    const Vec3 omega = angularMomentum_[i] / principalInertia_[0];
+    const Vec3 omega = angularMomentum_[i] * isotropicInverseInertia_;
     const double angle = omega.norm() * dt;
     if (angle > 0.0) q = (Quat(Eigen::AngleAxisd(angle, omega / omega.norm())) * q).normalized();
     return;
@@ -195,6 +204,10 @@ void DemEngine::predictVelocities(double halfDt) {
 #pragma omp parallel for schedule(static) num_threads(threads_)
   for (long i = 0; i < n; ++i) {
     predictedVelocity_[i] = velocity_[i] + (force_[i] * invMass + gravity_) * halfDt;
+    if (isotropic_) {
+      predictedAngularVelocity_[i] = (angularMomentum_[i] + torque_[i] * halfDt) * isotropicInverseInertia_;
+      continue;
+    }
     const Vec3 lb = orientation_[i].conjugate() * (angularMomentum_[i] + torque_[i] * halfDt);
     predictedAngularVelocity_[i] = orientation_[i] * lb.cwiseQuotient(principalInertia_);
   }
@@ -323,6 +336,15 @@ void DemEngine::computeForces() {
   const long pairCount = static_cast<long>(pairs_.size());
   long tangentialCalls = 0, normalCalls = 0;
 
+  // The deepest pair and wall contact of each thread's chunk. With schedule(static) the chunks
+  // are contiguous and in thread order, so merging them in that order with a strict ">" finds
+  // the first deepest contact, as a serial scan would, for any thread count.
+  struct alignas(64) Deepest {  // one cache line each: no false sharing between threads
+    double overlap = 0.0;
+    long index = -1;
+  };
+  std::vector<Deepest> deepestPair(static_cast<std::size_t>(threads_)), deepestWall(static_cast<std::size_t>(threads_));
+
   // Pass 1: each child pair, into its own slot.
 #pragma omp parallel for schedule(static) num_threads(threads_) reduction(+ : normalCalls, tangentialCalls)
   for (long p = 0; p < pairCount; ++p) {
@@ -340,6 +362,8 @@ void DemEngine::computeForces() {
     const double dist = std::sqrt(dist2);
     const int ga = pair.a / k, gb = pair.b / k;
     out.overlap = ra + rb - dist;
+    Deepest& mine = deepestPair[static_cast<std::size_t>(omp_get_thread_num())];
+    if (out.overlap > mine.overlap) mine = {out.overlap, p};
     out.normal = d / dist;
     out.point = childWorld_[pair.b] + out.normal * (rb - 0.5 * out.overlap);
     const Vec3 va = predictedVelocity_[ga] + predictedAngularVelocity_[ga].cross(out.point - position_[ga]);
@@ -368,7 +392,12 @@ void DemEngine::computeForces() {
       f += fg;
       t += (r.point - position_[g]).cross(fg);
     }
-    if (walls) {
+    // A grain whose bounding sphere clears every wall has no wall contact (most of a pile).
+    const double rhoGrain = std::hypot(position_[g].x(), position_[g].y());
+    const bool near = walls && (rhoGrain + boundingRadius_ > cylinderRadius || position_[g].z() - boundingRadius_ < floorZ ||
+                                (lid && position_[g].z() + boundingRadius_ > lidZ));
+    nearWall_[g] = near ? 1 : 0;
+    if (near) {
       for (int c = 0; c < k; ++c) {
         const std::size_t child = static_cast<std::size_t>(g * k + c);
         const Vec3& p = childWorld_[child];
@@ -395,6 +424,8 @@ void DemEngine::computeForces() {
           const Vec3 relative =
               predictedVelocity_[g] + predictedAngularVelocity_[g].cross(r.point - position_[g]) - wallVelocity;
           applyLaw(wallLaw_, relative, r, normalCalls, tangentialCalls);
+          Deepest& mine = deepestWall[static_cast<std::size_t>(omp_get_thread_num())];
+          if (r.overlap > mine.overlap) mine = {r.overlap, static_cast<long>(child) * 3 + w};
           f += r.force;
           t += (r.point - position_[g]).cross(r.force);
         }
@@ -403,22 +434,18 @@ void DemEngine::computeForces() {
     force_[g] = f;
     torque_[g] = t;
   }
-  // The deepest contact, for the run's overlap guard (a serial scan: ties keep the first).
+  // The deepest contact, for the run's overlap guard: pairs first, then walls (ties keep the first).
   deepest_ = {};
-  for (std::size_t p = 0; p < pairs_.size(); ++p) {
-    if (!pairActive_[p]) continue;
-    const PairResult& r = pairResults_[p];
-    if (r.overlap > deepest_.overlap)
-      deepest_ = {r.overlap, pairs_[p].a / k, pairs_[p].b / k, pairs_[p].a % k, pairs_[p].b % k};
+  for (const Deepest& d : deepestPair) {
+    if (d.index < 0 || !(d.overlap > deepest_.overlap)) continue;
+    const ChildPair& pair = pairs_[static_cast<std::size_t>(d.index)];
+    deepest_ = {d.overlap, pair.a / k, pair.b / k, pair.a % k, pair.b % k};
   }
-  if (walls) {
-    static constexpr int kWall[3] = {kCylinderWall, kFloor, kLid};
-    for (std::size_t child = 0; child < wallResults_.size(); ++child)
-      for (int w = 0; w < 3; ++w) {
-        const PairResult& r = wallResults_[child][w];
-        if (r.active && r.overlap > deepest_.overlap)
-          deepest_ = {r.overlap, static_cast<int>(child) / k, kWall[w], static_cast<int>(child) % k, -1};
-      }
+  static constexpr int kWall[3] = {kCylinderWall, kFloor, kLid};
+  for (const Deepest& d : deepestWall) {
+    if (d.index < 0 || !(d.overlap > deepest_.overlap)) continue;
+    const int child = static_cast<int>(d.index / 3);
+    deepest_ = {d.overlap, child / k, kWall[d.index % 3], child % k, -1};
   }
   counters_.normalKernelCalls += normalCalls;
   counters_.tangentialKernelCalls += tangentialCalls;
@@ -449,6 +476,7 @@ void DemEngine::forEachContact(const std::function<void(const ContactRecord&)>& 
   if (!container_) return;
   static constexpr int kWall[3] = {kCylinderWall, kFloor, kLid};
   for (std::size_t child = 0; child < wallResults_.size(); ++child) {
+    if (!nearWall_[child / static_cast<std::size_t>(k)]) continue;
     for (int w = 0; w < 3; ++w) {
       const PairResult& r = wallResults_[child][w];
       if (!r.active) continue;

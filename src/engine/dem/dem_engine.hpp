@@ -88,6 +88,8 @@ class DemEngine final : public Engine {
   Vec3 principalInertia_ = Vec3::Ones();
   Quat principalToBody_ = Quat::Identity();
   bool isotropic_ = false;  // every grain of the paper's family: exact free rotation
+  double isotropicInverseInertia_ = 1.0;  // 3 / trace(I) when isotropic_: ω = L / I
+  double boundingRadius_ = 0.0;           // max |c| + r over the children
 
   contact::PairLaw grainLaw_, wallLaw_;
   bool friction_ = true;
@@ -108,8 +110,10 @@ class DemEngine final : public Engine {
   std::vector<PairResult> pairResults_;
   std::vector<unsigned char> pairActive_;  // 1 if the pair touched in the last force evaluation
   std::vector<int> grainPairStart_, grainPairEntries_;
-  // Wall contacts per child and wall (cylinder, floor, lid).
+  // Wall contacts per child and wall (cylinder, floor, lid); a grain whose bounding sphere
+  // clears every wall (nearWall_ = 0) has none and its children's entries are not touched.
   std::vector<std::array<PairResult, 3>> wallResults_;
+  std::vector<unsigned char> nearWall_;
 
   double time_ = 0.0;
   DeepestContact deepest_;
