@@ -419,15 +419,14 @@ void BulletEngine::evaluateContacts(double dt, bool apply) const {
   // Sum in a canonical order, not in the dispatcher's manifold order (which depends on the
   // broadphase's history): a run restored from a checkpoint then adds the same forces in the
   // same order as the uninterrupted run, bit for bit. Sorting packed integer keys is much
-  // cheaper than sorting the records themselves.
+  // cheaper than sorting the records themselves; the records stay where they are and are read
+  // through order_ (here and in forEachContact).
   order_.resize(records_.size());
   for (std::size_t r = 0; r < records_.size(); ++r) order_[r] = {canonicalKey(records_[r]), static_cast<std::uint32_t>(r)};
   std::sort(order_.begin(), order_.end());
-  sorted_.resize(records_.size());
-  for (std::size_t r = 0; r < order_.size(); ++r) sorted_[r] = records_[order_[r].second];
-  records_.swap(sorted_);
   deepest_ = {};
-  for (const ContactRecord& c : records_) {
+  for (const auto& entry : order_) {
+    const ContactRecord& c = records_[entry.second];
     if (c.overlap > deepest_.overlap) deepest_ = {c.overlap, c.grainA, c.grainB, c.childA, c.childB};
     const Vec3 f = c.normalForce * c.normal + c.tangentialForce;
     const std::size_t a = static_cast<std::size_t>(c.grainA);
@@ -458,7 +457,7 @@ void BulletEngine::refreshContacts() const {
 
 void BulletEngine::forEachContact(const std::function<void(const ContactRecord&)>& visit) const {
   if (!recordsFresh_) refreshContacts();
-  for (const ContactRecord& c : records_) visit(c);
+  for (const auto& entry : order_) visit(records_[entry.second]);
 }
 
 ManifoldCounts BulletEngine::manifoldCounts() const {

@@ -94,7 +94,6 @@ class BulletEngine final : public Engine {
   // Per-step scratch buffers, kept to avoid allocations.
   mutable std::vector<Vec3> scratchVelocity_, scratchAngularVelocity_, scratchPosition_, scratchForce_, scratchTorque_;
   mutable std::vector<std::pair<std::uint64_t, std::uint32_t>> order_;
-  mutable std::vector<ContactRecord> sorted_;
   mutable EngineCounters counters_;
   StepProfile profile_;
   double lastDt_ = 0.0;
