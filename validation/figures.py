@@ -49,6 +49,78 @@ def load(path):
                 analysis=analysis, forces=forces, file=f)
 
 
+def figure1(run, path):
+    """Draw one grain, its neighbours and their contact points from the run's last snapshot."""
+    from mpl_toolkits.mplot3d import Axes3D  # noqa: F401  (registers the 3d projection)
+    snaps = run["file"]["snapshots"]
+    snap = snaps[sorted(snaps)[-1]]
+    x = snap["child_position"][:]
+    r = snap["child_radius"][:]
+    g = snap["child_grain"][:].astype(int)
+    centres = snap["position"][:]
+    # Contacts between children of different grains: overlapping spheres.
+    contacts = collections.defaultdict(list)  # (i, j) -> contact points
+    order = np.argsort(x[:, 0])
+    reach = 2 * r.max()
+    for a_pos, a in enumerate(order):
+        for b in order[a_pos + 1:]:
+            if x[b, 0] - x[a, 0] > reach:
+                break
+            if g[a] == g[b]:
+                continue
+            d = x[a] - x[b]
+            dist = np.linalg.norm(d)
+            if dist < r[a] + r[b]:
+                n = d / dist
+                point = x[b] + n * (r[b] - 0.5 * (r[a] + r[b] - dist))
+                key = (min(g[a], g[b]), max(g[a], g[b]))
+                contacts[key].append(point)
+    per_grain = collections.Counter()
+    for (i, j), pts in contacts.items():
+        per_grain[i] += len(pts)
+        per_grain[j] += len(pts)
+    # Interior grains only (away from the wall and the free surface), most contacts first.
+    rho = np.hypot(centres[:, 0], centres[:, 1])
+    interior = [i for i in per_grain if rho[i] < 0.6 * rho.max() and centres[i, 2] < np.median(centres[:, 2])]
+    if not interior:
+        return
+    centre = max(interior, key=lambda i: (per_grain[i], -i))
+    neighbours = sorted({j for key in contacts for j in key if centre in key and j != centre})
+    fig = plt.figure(figsize=(11, 5.5))
+    ax = fig.add_subplot(121, projection="3d")
+    u, v = np.mgrid[0:2 * np.pi:14j, 0:np.pi:8j]
+    unit = np.array([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)])
+    shades = plt.cm.tab10(np.array([0, 1, 2, 4, 5, 6, 7, 8, 9, 0]) / 9.0)  # no red: red is the centre
+    for k, grain in enumerate([centre] + neighbours):
+        colour = (0.85, 0.2, 0.15, 0.9) if grain == centre else tuple(shades[k % 10][:3]) + (0.12,)
+        for c in np.nonzero(g == grain)[0]:
+            s = x[c][:, None, None] + r[c] * unit
+            ax.plot_surface(*(s - centres[centre][:, None, None]) * 100, color=colour, linewidth=0, shade=True)
+    multiple = 0
+    for j in neighbours:
+        pts = np.array(contacts[(min(centre, j), max(centre, j))]) - centres[centre]
+        multiple += len(pts) > 1
+        ax.scatter(*(pts.T * 100), color="k", edgecolor="w", s=70 if len(pts) > 1 else 30, marker="o",
+                   depthshade=False, zorder=10)
+    total = sum(len(contacts[(min(centre, j), max(centre, j))]) for j in neighbours)
+    ax.set_box_aspect((1, 1, 1))
+    for setter in (ax.set_xlabel, ax.set_ylabel, ax.set_zlabel):
+        setter("cm")
+    fig.suptitle(f"Fig. 1 (like): φ = {run['phi']}, {run['engine']}, grain {centre}: "
+                 f"Z = {len(neighbours)} neighbours, C = {total} contacts (dots; large: a neighbour touched twice or more)",
+                 fontsize=10)
+    bars = fig.add_subplot(122)
+    counts = [len(contacts[(min(centre, j), max(centre, j))]) for j in neighbours]
+    bars.bar(range(len(neighbours)), counts, color=[shades[(k + 1) % 10] for k in range(len(neighbours))])
+    bars.set_xticks(range(len(neighbours)), [str(j) for j in neighbours])
+    bars.set_xlabel("neighbour grain")
+    bars.set_ylabel("contacts with the red grain")
+    bars.set_title(f"{multiple} of {len(neighbours)} neighbours touch it more than once", fontsize=9)
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def mean_se(values):
     v = np.array([x for x in values if np.isfinite(x)])
     if len(v) == 0:
@@ -166,6 +238,14 @@ def main():
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(os.path.join(args.out, "fig6_force_pdf.png"), dpi=110)
+
+    # Fig. 1-like picture: the most interlocked shape's grain with the most contacts, its neighbours
+    # and every contact point (a neighbour touched more than once is the interlocking).
+    lowest = min(phis)
+    candidates = [r for r in runs if r["phi"] == lowest and "snapshots" in r["file"]]
+    if candidates:
+        figure1(sorted(candidates, key=lambda r: (r["engine"] != "dem", r["path"]))[0],
+                os.path.join(args.out, "fig1_interlocking.png"))
 
     # Table I.
     lines = ["| φ | Fmin | Fmax | engine | η0 | η last | Z last | C last | seeds | taps |", "| --- " * 10 + "|"]
