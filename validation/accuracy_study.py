@@ -1,15 +1,19 @@
 #!/usr/bin/python3
 """What accuracy costs in time: sweep dt = t_c/n and k_n for both engines.
 
-    /usr/bin/python3 validation/accuracy_study.py [--packing FILE.h5]
+    /usr/bin/python3 validation/accuracy_study.py [--jobs 2] [--interlock BIN]
 
 Measures, for each engine, n in {5, 10, 20, 50, 100, 200} and k_n in {1e4, 1e5, 1e6} N/m:
   (a) the restitution error of a central binary collision (data/scenes/collision-head-on.toml);
   (b) the relative kinetic-energy error over a collision with epsilon = 1;
   (d) wall time per simulated second: `interlock bench` ms/step on a stored 1000-grain packing,
       divided by dt(n, k_n) (the cost per step barely depends on n and k_n; the step count does).
-Not yet measured here: (c) eta, Z and C after a fill and 20 taps of 300 grains against the
-finest setting. Writes docs/accuracy.md and docs/accuracy.png.
+and, on a smaller grid (PACKING_GRID below; each run is a fill and 20 taps of 300 grains):
+  (c) eta, Z and C after the fill and after 20 taps, mean and standard error over 3 seeds,
+      against the finest setting (k_n = 1e6 N/m, the paper's, at the largest n of the grid),
+      plus one looser relaxation criterion.
+The packing runs are kept in out/accuracy/ and reused, so an interrupted study resumes.
+Writes docs/accuracy.md, docs/accuracy.png and docs/accuracy_packing.png.
 """
 import argparse
 import json
@@ -27,6 +31,17 @@ BIN = os.path.join(ROOT, "build", "app", "interlock")
 FRACTIONS = [5, 10, 20, 50, 100, 200]
 STIFFNESSES = [1e4, 1e5, 1e6]
 ENGINES = ["dem", "bullet"]
+# (c): (engine, k_n, n, extra --set overrides, label). The DEM covers the grid; Bullet (about 4x
+# the DEM's cost per step) two settings at k_n = 1e5 (1e4 is too soft for the free-fall fill:
+# the overlap guard stops it). Finest: DEM, 1e6, n = 40.
+LOOSE_RELAX = ("relax.max_speed=0.05", "relax.min_duration=0.01")
+PACKING_GRID = ([("dem", k, n, (), "") for k in STIFFNESSES for n in [5, 10, 20, 40]] +
+                [("dem", 1e6, 20, LOOSE_RELAX, "loose relax")] +
+                [("bullet", 1e5, n, (), "") for n in [10, 20]])
+FINEST = ("dem", 1e6, 40, (), "")
+PACKING_SEEDS = [1, 2, 3]
+PACKING_SETS = ["fill.count=300", "container.radius=0.03"]  # 6 D cylinder: a pile about 10 D high
+PACKING_TAPS = 20
 
 
 def run(scene, engine, out, sets):
@@ -50,10 +65,145 @@ def collision(engine, n, k, restitution, tmp):
     return ratio, dt
 
 
+def packing_path(setting, seed):
+    engine, k, n, extra, _ = setting
+    tag = "-loose" if extra else ""
+    return os.path.join(ROOT, "out", "accuracy", f"pack-{engine}-k{k:.0e}-n{n}{tag}-seed{seed}.h5")
+
+
+def packing_run(job):
+    """One fill + 20 taps of 300 grains (skipped when its complete file exists)."""
+    setting, seed = job
+    engine, k, n, extra, _ = setting
+    out = packing_path(setting, seed)
+    if os.path.exists(out) or os.path.exists(out + ".guard"):
+        return out
+    scene = os.path.join(ROOT, "data/scenes/paper.toml")
+    cmd = [BIN, "run", scene, "--engine", engine, "--seed", str(seed), "--taps", str(PACKING_TAPS), "-o", out + ".part",
+           "--no-progress"]
+    for s in PACKING_SETS + [f"contact.normal_stiffness={k}", f"integration.dt_fraction={n}"] + list(extra):
+        cmd += ["--set", s]
+    if os.path.exists(out + ".part"):
+        cmd.append("--resume")
+    done = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    if done.returncode == 3:
+        # The overlap guard stopped the run: a result of the study (this setting cannot do it).
+        open(out + ".guard", "w").write(done.stderr)
+        return out + ".guard"
+    if done.returncode != 0:
+        raise RuntimeError(" ".join(cmd) + "\n" + done.stderr)
+    os.replace(out + ".part", out)
+    return out
+
+
+def packing_study(jobs):
+    """(c): run the grid (in parallel, `jobs` runs at a time), return one row per setting."""
+    from concurrent.futures import ThreadPoolExecutor
+    os.makedirs(os.path.join(ROOT, "out", "accuracy"), exist_ok=True)
+    todo = [(setting, seed) for setting in PACKING_GRID for seed in PACKING_SEEDS]
+    # Cheapest first: the cost of a run is about 1/dt ~ n sqrt(k_n).
+    todo.sort(key=lambda j: j[0][2] * math.sqrt(j[0][1]) * (4 if j[0][0] == "bullet" else 1))
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        for out in pool.map(packing_run, todo):
+            print("  (c)", os.path.relpath(out, ROOT), flush=True)
+    values, stopped = {}, {}
+    for setting in PACKING_GRID:
+        per_seed = []
+        guards = [packing_path(setting, seed) + ".guard" for seed in PACKING_SEEDS]
+        if any(os.path.exists(g) for g in guards):
+            stopped[setting] = [open(g).read().strip().splitlines()[0] for g in guards if os.path.exists(g)]
+            continue
+        for seed in PACKING_SEEDS:
+            with h5py.File(packing_path(setting, seed), "r") as f:
+                t = f["taps"]
+                per_seed.append({"eta0": t["eta"][0], "Z0": t["Z"][0], "C0": t["C"][0], "eta": t["eta"][-1],
+                                 "Z": t["Z"][-1], "C": t["C"][-1], "wall": t["wall_seconds"][-1],
+                                 "dt": float(f.attrs["dt"]), "steps": t["steps"][-1]})
+        values[setting] = per_seed
+    rows = []
+    for setting in PACKING_GRID:
+        if setting in stopped:
+            rows.append({"engine": setting[0], "k_n": setting[1], "n": setting[2], "label": setting[4],
+                         "stopped": stopped[setting]})
+            continue
+        row = {"engine": setting[0], "k_n": setting[1], "n": setting[2], "label": setting[4],
+               "dt": values[setting][0]["dt"], "wall": float(np.mean([v["wall"] for v in values[setting]])),
+               "steps": float(np.mean([v["steps"] for v in values[setting]]))}
+        for key in ["eta0", "Z0", "C0", "eta", "Z", "C"]:
+            x = np.array([v[key] for v in values[setting]])
+            ref = np.array([v[key] for v in values[FINEST]])
+            row[key] = float(x.mean())
+            row[key + "_se"] = float(x.std(ddof=1) / math.sqrt(len(x)))
+            row["d" + key] = float(x.mean() - ref.mean())
+            row["d" + key + "_se"] = float(math.sqrt(x.var(ddof=1) / len(x) + ref.var(ddof=1) / len(ref)))
+        rows.append(row)
+    return rows
+
+
+def packing_section(rows, ms_per_step):
+    """(c) as Markdown, and its error-against-cost plot docs/accuracy_packing.png."""
+    f = FINEST
+    out = ["## (c) Packing observables against the finest setting", "",
+           f"Each setting: `interlock run data/scenes/paper.toml --taps {PACKING_TAPS} --seed s` with "
+           + " ".join(f"`--set {x}`" for x in PACKING_SETS) +
+           f" and the setting's `contact.normal_stiffness`, `integration.dt_fraction`; seeds {PACKING_SEEDS}. "
+           f"Reference: {f[0]}, k_n = {f[1]:.0e} N/m, n = {f[2]}. Δ = mean(setting) − mean(reference) over the "
+           "seeds, ± the combined standard error. Cost: (ms/step of the 1000-grain bench) / dt, as in (d); the "
+           "measured wall time per run is from a machine running other jobs at the same time and only indicative.",
+           "", "| engine | k_n | n | dt (s) | η0 | Δη0 | ΔZ0 | ΔC0 | η (20 taps) | Δη | ΔZ | ΔC | wall s per sim s | "
+           "wall s per run |", "| --- " * 14 + "|"]
+    for r in rows:
+        name = f"{r['n']}" + (f" ({r['label']})" if r["label"] else "")
+        if "stopped" in r:
+            out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | | stopped by the overlap guard: "
+                       f"{r['stopped'][0][:150]}... | | | | | | | | | |")
+            continue
+        cost = ms_per_step[r["engine"]] * 1e-3 / r["dt"]
+
+        def d(key):
+            return f"{r['d' + key]:+.3f} ± {r['d' + key + '_se']:.3f}"
+        out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | {r['dt']:.2e} | {r['eta0']:.3f} | {d('eta0')} | "
+                   f"{d('Z0')} | {d('C0')} | {r['eta']:.3f} | {d('eta')} | {d('Z')} | {d('C')} | {cost:.0f} | "
+                   f"{r['wall']:.0f} |")
+    out += ["", "![packing observables against cost](accuracy_packing.png)", ""]
+
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    colors = {1e4: "tab:blue", 1e5: "tab:orange", 1e6: "tab:green"}
+    for ax, key, title in zip(axes, ["eta", "Z", "C"], ["η", "Z", "C"]):
+        for r in rows:
+            if "stopped" in r:
+                continue
+            cost = ms_per_step[r["engine"]] * 1e-3 / r["dt"]
+            marker = "x" if r["engine"] == "bullet" else ("s" if r["label"] else "o")
+            ax.errorbar(cost, r["d" + key], yerr=r["d" + key + "_se"], marker=marker, color=colors[r["k_n"]],
+                        capsize=2, linestyle="none")
+            ax.annotate(str(r["n"]), (cost, r["d" + key]), fontsize=7, xytext=(3, 3), textcoords="offset points")
+        ax.axhline(0, color="k", lw=0.5)
+        ax.set_xscale("log")
+        ax.set_xlabel("wall seconds per simulated second (1000 grains, 1 thread)")
+        ax.set_title(f"(c) Δ{title} after {PACKING_TAPS} taps vs the finest setting")
+    for k, c in colors.items():
+        axes[0].plot([], [], "o", color=c, label=f"DEM, k_n = {k:.0e} N/m (label: n)")
+    axes[0].plot([], [], "x", color="tab:orange", label="Bullet, k_n = 1e5")
+    axes[0].plot([], [], "s", color="tab:green", label="DEM, loose relaxation")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(os.path.join(ROOT, "docs/accuracy_packing.png"), dpi=110)
+    return out
+
+
 def main():
+    global BIN
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--packing", default=os.path.join(ROOT, "data/packings/settled-phi0.798-n1000.h5"))
+    p.add_argument("--jobs", type=int, default=2, help="packing runs at a time (c)")
+    p.add_argument("--interlock", default=BIN, help="the interlock binary")
     args = p.parse_args()
+    BIN = args.interlock
+    packing_rows = packing_study(args.jobs)
 
     bench = subprocess.run([BIN, "bench", args.packing, "--threads", "1", "--steps", "300", "--json"], check=True,
                            capture_output=True, text=True).stdout
@@ -92,8 +242,8 @@ def main():
               "boundary for every n and shows clean second order; at k_n = 1e5 N/m the phase varies with n and "
               "the error is not monotonic (5.6% at n = 50). Both engines show the same numbers, because both "
               "evaluate the same law at the same positions and extrapolated velocities.", "",
-              "Not yet in this study: (c) the packing observables after a fill and 20 taps against the finest "
-              "setting; until then the default dt = t_c/20 rests on (a) and (b) alone.", ""]
+              ]
+    lines += packing_section(packing_rows, ms_per_step)
     open(os.path.join(ROOT, "docs/accuracy.md"), "w").write("\n".join(lines) + "\n")
 
     import matplotlib
