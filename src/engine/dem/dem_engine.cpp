@@ -95,6 +95,9 @@ void DemEngine::setGrains(const std::vector<GrainState>& grains) {
   predictedAngularVelocity_ = angularVelocity_;
   childWorld_.resize(n * static_cast<std::size_t>(childrenPerGrain_));
   wallResults_.assign(childWorld_.size(), {});
+  worldChildRadius_.resize(childWorld_.size());
+  for (std::size_t c = 0; c < childWorld_.size(); ++c)
+    worldChildRadius_[c] = childRadius_[c % static_cast<std::size_t>(childrenPerGrain_)];
   nearWall_.assign(n, 0);
   updateChildPositions();
   rebuildNeighbourList();
@@ -350,7 +353,7 @@ void DemEngine::computeForces() {
   for (long p = 0; p < pairCount; ++p) {
     const ChildPair& pair = pairs_[p];
     const Vec3 d = childWorld_[pair.a] - childWorld_[pair.b];
-    const double ra = childRadius_[pair.a % k], rb = childRadius_[pair.b % k];
+    const double ra = worldChildRadius_[pair.a], rb = worldChildRadius_[pair.b];
     const double dist2 = d.squaredNorm();
     // Most candidate pairs are apart: they touch only a byte, not their result slot.
     if (dist2 >= (ra + rb) * (ra + rb)) {

@@ -104,6 +104,7 @@ class DemEngine final : public Engine {
   std::vector<Quat> orientation_;
   std::vector<Vec3> predictedVelocity_, predictedAngularVelocity_;  // at t + dt, for the dashpots
   std::vector<Vec3> childWorld_, childAtBuild_;
+  std::vector<double> worldChildRadius_;  // radius of every child (no index arithmetic in the pair pass)
 
   // Neighbour list and per-pair results; per-grain CSR of (pair << 1 | side).
   std::vector<ChildPair> pairs_;
