@@ -187,52 +187,56 @@ void DemEngine::rotateFreely(std::size_t i, double dt) {
   q.normalize();
 }
 
-void DemEngine::kick(double halfDt) {
-  const long n = static_cast<long>(position_.size());
-  const double invMass = 1.0 / mass_;
-#pragma omp parallel for schedule(static) num_threads(threads_)
-  for (long i = 0; i < n; ++i) {
-    velocity_[i] += (force_[i] * invMass + gravity_) * halfDt;
-    angularMomentum_[i] += torque_[i] * halfDt;
-  }
+// One grain's half kick: v += (F/m + g) dt/2, L += T dt/2.
+void DemEngine::kick(std::size_t i, double halfDt) {
+  velocity_[i] += (force_[i] * (1.0 / mass_) + gravity_) * halfDt;
+  angularMomentum_[i] += torque_[i] * halfDt;
 }
 
-void DemEngine::predictVelocities(double halfDt) {
-  // The dashpot and the tangential law need the velocity at t + dt, where the positions are;
-  // the Verlet state holds it at t + dt/2. Extrapolating with the previous step's forces
-  // makes the velocity-dependent forces second order as well (the restitution error falls
-  // as dt² instead of dt; see the head-on convergence test).
-  const long n = static_cast<long>(position_.size());
-  const double invMass = 1.0 / mass_;
-#pragma omp parallel for schedule(static) num_threads(threads_)
-  for (long i = 0; i < n; ++i) {
-    predictedVelocity_[i] = velocity_[i] + (force_[i] * invMass + gravity_) * halfDt;
-    if (isotropic_) {
-      predictedAngularVelocity_[i] = (angularMomentum_[i] + torque_[i] * halfDt) * isotropicInverseInertia_;
-      continue;
-    }
-    const Vec3 lb = orientation_[i].conjugate() * (angularMomentum_[i] + torque_[i] * halfDt);
-    predictedAngularVelocity_[i] = orientation_[i] * lb.cwiseQuotient(principalInertia_);
+// The dashpot and the tangential law need the velocity at t + dt, where the positions are;
+// the Verlet state holds it at t + dt/2. Extrapolating with the previous step's forces
+// makes the velocity-dependent forces second order as well (the restitution error falls
+// as dt² instead of dt; see the head-on convergence test).
+void DemEngine::predictVelocity(std::size_t i, double halfDt) {
+  predictedVelocity_[i] = velocity_[i] + (force_[i] * (1.0 / mass_) + gravity_) * halfDt;
+  if (isotropic_) {
+    predictedAngularVelocity_[i] = (angularMomentum_[i] + torque_[i] * halfDt) * isotropicInverseInertia_;
+    return;
   }
+  const Vec3 lb = orientation_[i].conjugate() * (angularMomentum_[i] + torque_[i] * halfDt);
+  predictedAngularVelocity_[i] = orientation_[i] * lb.cwiseQuotient(principalInertia_);
+}
+
+void DemEngine::placeChildren(std::size_t i) {
+  const Eigen::Matrix3d r = orientation_[i].toRotationMatrix();
+  const std::size_t k = static_cast<std::size_t>(childrenPerGrain_);
+  for (std::size_t c = 0; c < k; ++c) childWorld_[i * k + c] = position_[i] + r * bodyChildren_[c];
 }
 
 void DemEngine::step(double dt) {
   auto start = Clock::now();
-  kick(0.5 * dt);
-  const long n = static_cast<long>(position_.size());
-#pragma omp parallel for schedule(static) num_threads(threads_)
-  for (long i = 0; i < n; ++i) {
-    position_[i] += velocity_[i] * dt;
-    rotateFreely(static_cast<std::size_t>(i), dt);
-    refreshAngularVelocity(static_cast<std::size_t>(i));
-  }
   time_ += dt;
   if (drive_) pose_ = drive_(time_);
-  updateChildPositions();
-  predictVelocities(0.5 * dt);
+  // Kick, drift, rotate, place the children, extrapolate the velocities: all per grain, in one
+  // parallel region (short regions cost more in fork/join than they compute). The same loop
+  // finds the largest child displacement since the neighbour list was built.
+  const long n = static_cast<long>(position_.size());
+  const std::size_t k = static_cast<std::size_t>(childrenPerGrain_);
+  double moved2 = 0.0;
+#pragma omp parallel for schedule(static) num_threads(threads_) reduction(max : moved2)
+  for (long g = 0; g < n; ++g) {
+    const std::size_t i = static_cast<std::size_t>(g);
+    kick(i, 0.5 * dt);
+    position_[i] += velocity_[i] * dt;
+    rotateFreely(i, dt);
+    refreshAngularVelocity(i);
+    placeChildren(i);
+    predictVelocity(i, 0.5 * dt);
+    for (std::size_t c = i * k; c < (i + 1) * k; ++c) moved2 = std::max(moved2, (childWorld_[c] - childAtBuild_[c]).squaredNorm());
+  }
   profile_.integration += secondsSince(start);
 
-  if (listIsStale()) {
+  if (moved2 > 0.25 * skin_ * skin_) {
     start = Clock::now();
     rebuildNeighbourList();
     profile_.broadphase += secondsSince(start);
@@ -240,29 +244,19 @@ void DemEngine::step(double dt) {
   computeForces();
 
   start = Clock::now();
-  kick(0.5 * dt);
 #pragma omp parallel for schedule(static) num_threads(threads_)
-  for (long i = 0; i < n; ++i) refreshAngularVelocity(static_cast<std::size_t>(i));
+  for (long g = 0; g < n; ++g) {
+    kick(static_cast<std::size_t>(g), 0.5 * dt);
+    refreshAngularVelocity(static_cast<std::size_t>(g));
+  }
   profile_.integration += secondsSince(start);
   ++counters_.steps;
 }
 
 void DemEngine::updateChildPositions() {
   const long n = static_cast<long>(position_.size());
-  const int k = childrenPerGrain_;
 #pragma omp parallel for schedule(static) num_threads(threads_)
-  for (long i = 0; i < n; ++i) {
-    const Eigen::Matrix3d r = orientation_[i].toRotationMatrix();
-    for (int c = 0; c < k; ++c) childWorld_[i * k + c] = position_[i] + r * bodyChildren_[c];
-  }
-}
-
-bool DemEngine::listIsStale() const {
-  const double limit2 = 0.25 * skin_ * skin_;
-  for (std::size_t c = 0; c < childWorld_.size(); ++c) {
-    if ((childWorld_[c] - childAtBuild_[c]).squaredNorm() > limit2) return true;
-  }
-  return false;
+  for (long i = 0; i < n; ++i) placeChildren(static_cast<std::size_t>(i));
 }
 
 void DemEngine::rebuildNeighbourList() {

@@ -69,15 +69,15 @@ class DemEngine final : public Engine {
 
   static ContactRecord toRecord(const PairResult& r, int grainA, int childA, int grainB, int childB);
   void updateChildPositions();
-  bool listIsStale() const;
+  void placeChildren(std::size_t grain);
   void rebuildNeighbourList();
   void computeForces();
   void applyLaw(const contact::PairLaw& law, const Vec3& relative, PairResult& r, long& normalCalls,
                 long& tangentialCalls) const;
   void rotateFreely(std::size_t grain, double dt);
   void refreshAngularVelocity(std::size_t grain);
-  void kick(double halfDt);
-  void predictVelocities(double halfDt);
+  void kick(std::size_t grain, double halfDt);
+  void predictVelocity(std::size_t grain, double halfDt);
 
   // Shape, in the principal frame.
   int childrenPerGrain_ = 1;
