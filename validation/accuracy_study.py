@@ -32,12 +32,11 @@ FRACTIONS = [5, 10, 20, 50, 100, 200]
 STIFFNESSES = [1e4, 1e5, 1e6]
 ENGINES = ["dem", "bullet"]
 # (c): (engine, k_n, n, extra --set overrides, label). The DEM covers the grid; Bullet (about 4x
-# the DEM's cost per step) two settings at k_n = 1e5 (1e4 is too soft for the free-fall fill:
-# the overlap guard stops it). Finest: DEM, 1e6, n = 40.
+# the DEM's cost per step) one setting, k_n = 1e5 at the default n = 20. Finest: DEM, 1e6, n = 40.
 LOOSE_RELAX = ("relax.max_speed=0.05", "relax.min_duration=0.01")
 PACKING_GRID = ([("dem", k, n, (), "") for k in STIFFNESSES for n in [5, 10, 20, 40]] +
                 [("dem", 1e6, 20, LOOSE_RELAX, "loose relax")] +
-                [("bullet", 1e5, n, (), "") for n in [10, 20]])
+                [("bullet", 1e5, 20, (), "")])
 FINEST = ("dem", 1e6, 40, (), "")
 PACKING_SEEDS = [1, 2, 3]
 PACKING_SETS = ["fill.count=300", "container.radius=0.03"]  # 6 D cylinder: a pile about 10 D high
@@ -83,9 +82,14 @@ def packing_run(job):
            "--no-progress"]
     for s in PACKING_SETS + [f"contact.normal_stiffness={k}", f"integration.dt_fraction={n}"] + list(extra):
         cmd += ["--set", s]
+    done = None
     if os.path.exists(out + ".part"):
-        cmd.append("--resume")
-    done = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        done = subprocess.run(cmd + ["--resume"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        if done.returncode == 4:  # interrupted before its first rest state: nothing to resume
+            os.remove(out + ".part")
+            done = None
+    if done is None:
+        done = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     if done.returncode == 3:
         # The overlap guard stopped the run: a result of the study (this setting cannot do it).
         open(out + ".guard", "w").write(done.stderr)
@@ -101,8 +105,9 @@ def packing_study(jobs):
     from concurrent.futures import ThreadPoolExecutor
     os.makedirs(os.path.join(ROOT, "out", "accuracy"), exist_ok=True)
     todo = [(setting, seed) for setting in PACKING_GRID for seed in PACKING_SEEDS]
-    # Cheapest first: the cost of a run is about 1/dt ~ n sqrt(k_n).
-    todo.sort(key=lambda j: j[0][2] * math.sqrt(j[0][1]) * (4 if j[0][0] == "bullet" else 1))
+    # The reference first (every comparison needs it), then the cheapest: a run costs about
+    # 1/dt ~ n sqrt(k_n) steps.
+    todo.sort(key=lambda j: (j[0] != FINEST, j[0][2] * math.sqrt(j[0][1]) * (4 if j[0][0] == "bullet" else 1)))
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         for out in pool.map(packing_run, todo):
             print("  (c)", os.path.relpath(out, ROOT), flush=True)
