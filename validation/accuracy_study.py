@@ -8,7 +8,7 @@ Measures, for each engine, n in {5, 10, 20, 50, 100, 200} and k_n in {1e4, 1e5, 
   (b) the relative kinetic-energy error over a collision with epsilon = 1;
   (d) wall time per simulated second: `interlock bench` ms/step on a stored 1000-grain packing,
       divided by dt(n, k_n) (the cost per step barely depends on n and k_n; the step count does).
-and, on a smaller grid (PACKING_GRID below; each run is a fill and 20 taps of 300 grains):
+and, on a smaller grid for the DEM (PACKING_GRID below; each run is a fill and 20 taps of 300 grains):
   (c) eta, Z and C after the fill and after 20 taps, mean and standard error over 3 seeds,
       against the finest setting (k_n = 1e6 N/m, the paper's, at the largest n of the grid),
       plus one looser relaxation criterion.
@@ -31,12 +31,12 @@ BIN = os.path.join(ROOT, "build", "app", "interlock")
 FRACTIONS = [5, 10, 20, 50, 100, 200]
 STIFFNESSES = [1e4, 1e5, 1e6]
 ENGINES = ["dem", "bullet"]
-# (c): (engine, k_n, n, extra --set overrides, label). The DEM covers the grid; Bullet (about 4x
-# the DEM's cost per step) one setting, k_n = 1e5 at the default n = 20. Finest: DEM, 1e6, n = 40.
+# (c): (engine, k_n, n, extra --set overrides, label). DEM only: Bullet evaluates the same law at
+# the same positions ((a) and (b) give identical numbers) at about 4x the cost per step, which
+# the session's compute could not afford. Finest: k_n = 1e6 (the paper's), n = 40.
 LOOSE_RELAX = ("relax.max_speed=0.05", "relax.min_duration=0.01")
-PACKING_GRID = ([("dem", k, n, (), "") for k in STIFFNESSES for n in [5, 10, 20, 40]] +
-                [("dem", 1e6, 20, LOOSE_RELAX, "loose relax")] +
-                [("bullet", 1e5, 20, (), "")])
+PACKING_GRID = ([("dem", k, n, (), "") for k in STIFFNESSES for n in [5, 10, 20, 40] if n < 40 or k == 1e6] +
+                [("dem", 1e6, 20, LOOSE_RELAX, "loose relax")])
 FINEST = ("dem", 1e6, 40, (), "")
 PACKING_SEEDS = [1, 2, 3]
 PACKING_SETS = ["fill.count=300", "container.radius=0.03"]  # 6 D cylinder: a pile about 10 D high
@@ -182,7 +182,7 @@ def packing_section(rows, ms_per_step):
             if "stopped" in r:
                 continue
             cost = ms_per_step[r["engine"]] * 1e-3 / r["dt"]
-            marker = "x" if r["engine"] == "bullet" else ("s" if r["label"] else "o")
+            marker = "s" if r["label"] else "o"
             ax.errorbar(cost, r["d" + key], yerr=r["d" + key + "_se"], marker=marker, color=colors[r["k_n"]],
                         capsize=2, linestyle="none")
             ax.annotate(str(r["n"]), (cost, r["d" + key]), fontsize=7, xytext=(3, 3), textcoords="offset points")
@@ -192,7 +192,6 @@ def packing_section(rows, ms_per_step):
         ax.set_title(f"(c) Δ{title} after {PACKING_TAPS} taps vs the finest setting")
     for k, c in colors.items():
         axes[0].plot([], [], "o", color=c, label=f"DEM, k_n = {k:.0e} N/m (label: n)")
-    axes[0].plot([], [], "x", color="tab:orange", label="Bullet, k_n = 1e5")
     axes[0].plot([], [], "s", color="tab:green", label="DEM, loose relaxation")
     axes[0].legend(fontsize=7)
     fig.tight_layout()
