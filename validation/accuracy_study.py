@@ -35,8 +35,9 @@ ENGINES = ["dem", "bullet"]
 # the same positions ((a) and (b) give identical numbers) at about 4x the cost per step, which
 # the session's compute could not afford. Finest: k_n = 1e6 (the paper's), n = 40.
 LOOSE_RELAX = ("relax.max_speed=0.05", "relax.min_duration=0.01")
-PACKING_GRID = ([("dem", k, n, (), "") for k in STIFFNESSES for n in [5, 10, 20, 40] if n < 40 or k == 1e6] +
-                [("dem", 1e6, 20, LOOSE_RELAX, "loose relax")])
+PACKING_GRID = [("dem", k, n, (), "") for k in STIFFNESSES for n in [5, 10, 20, 40] if n < 40 or k == 1e6]
+# A looser relaxation criterion (add ("dem", 1e6, 20, LOOSE_RELAX, "loose relax") to the grid) is
+# the other lever on the cost of a tap; it was not run in this session.
 FINEST = ("dem", 1e6, 40, (), "")
 PACKING_SEEDS = [1, 2, 3]
 PACKING_SETS = ["fill.count=300", "container.radius=0.03"]  # 6 D cylinder: a pile about 10 D high
