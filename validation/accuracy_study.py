@@ -39,6 +39,7 @@ PACKING_GRID = [("dem", k, n, (), "") for k in STIFFNESSES for n in [5, 10, 20, 
 # A looser relaxation criterion (add ("dem", 1e6, 20, LOOSE_RELAX, "loose relax") to the grid) is
 # the other lever on the cost of a tap; it was not run in this session.
 FINEST = ("dem", 1e6, 40, (), "")
+DEFAULT = ("dem", 1e6, 20, (), "")  # the shipped defaults: the paper's k_n, dt = t_c/20
 PACKING_SEEDS = [1, 2, 3]
 PACKING_SETS = ["fill.count=300", "container.radius=0.03"]  # 6 D cylinder: a pile about 10 D high
 PACKING_TAPS = 20
@@ -106,9 +107,9 @@ def packing_study(jobs):
     from concurrent.futures import ThreadPoolExecutor
     os.makedirs(os.path.join(ROOT, "out", "accuracy"), exist_ok=True)
     todo = [(setting, seed) for setting in PACKING_GRID for seed in PACKING_SEEDS]
-    # The reference first (every comparison needs it), then the cheapest: a run costs about
-    # 1/dt ~ n sqrt(k_n) steps.
-    todo.sort(key=lambda j: (j[0] != FINEST, j[0][2] * math.sqrt(j[0][1]) * (4 if j[0][0] == "bullet" else 1)))
+    # The reference and the default first (every comparison needs the one, the docs the other),
+    # then the cheapest: a run costs about 1/dt ~ n sqrt(k_n) steps.
+    todo.sort(key=lambda j: (j[0] != FINEST, j[0] != DEFAULT, j[0][2] * math.sqrt(j[0][1])))
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         for out in pool.map(packing_run, todo):
             print("  (c)", os.path.relpath(out, ROOT), flush=True)
