@@ -11,7 +11,7 @@ Measures, for each engine, n in {5, 10, 20, 50, 100, 200} and k_n in {1e4, 1e5, 
 and, on a smaller grid for the DEM (PACKING_GRID below; each run is a fill and 20 taps of 300 grains):
   (c) eta, Z and C after the fill and after 20 taps, mean and standard error over 3 seeds,
       against the finest setting (k_n = 1e6 N/m, the paper's, at the largest n of the grid),
-      plus one looser relaxation criterion.
+      (a looser relaxation criterion is prepared in LOOSE_RELAX but not in the grid).
 The packing runs are kept in out/accuracy/ and reused, so an interrupted study resumes.
 Writes docs/accuracy.md, docs/accuracy.png and docs/accuracy_packing.png.
 """
@@ -102,11 +102,12 @@ def packing_run(job):
     return out
 
 
-def packing_study(jobs):
-    """(c): run the grid (in parallel, `jobs` runs at a time), return one row per setting."""
+def packing_study(jobs, run=True):
+    """(c): run the grid (in parallel, `jobs` runs at a time; with run=False only what is already
+    in out/accuracy/ is used), return one row per setting."""
     from concurrent.futures import ThreadPoolExecutor
     os.makedirs(os.path.join(ROOT, "out", "accuracy"), exist_ok=True)
-    todo = [(setting, seed) for setting in PACKING_GRID for seed in PACKING_SEEDS]
+    todo = [(setting, seed) for setting in PACKING_GRID for seed in PACKING_SEEDS] if run else []
     # The reference and the default first (every comparison needs the one, the docs the other),
     # then the cheapest: a run costs about 1/dt ~ n sqrt(k_n) steps.
     todo.sort(key=lambda j: (j[0] != FINEST, j[0] != DEFAULT, j[0][2] * math.sqrt(j[0][1])))
@@ -118,23 +119,31 @@ def packing_study(jobs):
         per_seed = []
         guards = [packing_path(setting, seed) + ".guard" for seed in PACKING_SEEDS]
         if any(os.path.exists(g) for g in guards):
-            stopped[setting] = [open(g).read().strip().splitlines()[0] for g in guards if os.path.exists(g)]
+            stopped[setting] = [next((line for line in open(g).read().splitlines() if "instability" in line),
+                                     open(g).read().strip()[:200]) for g in guards if os.path.exists(g)]
             continue
         for seed in PACKING_SEEDS:
+            if not os.path.exists(packing_path(setting, seed)):
+                continue
             with h5py.File(packing_path(setting, seed), "r") as f:
                 t = f["taps"]
                 per_seed.append({"eta0": t["eta"][0], "Z0": t["Z"][0], "C0": t["C"][0], "eta": t["eta"][-1],
                                  "Z": t["Z"][-1], "C": t["C"][-1], "wall": t["wall_seconds"][-1],
                                  "dt": float(f.attrs["dt"]), "steps": t["steps"][-1]})
-        values[setting] = per_seed
+        if len(per_seed) >= 2:
+            values[setting] = per_seed
     rows = []
     for setting in PACKING_GRID:
+        if setting not in stopped and (setting not in values or FINEST not in values):
+            rows.append({"engine": setting[0], "k_n": setting[1], "n": setting[2], "label": setting[4],
+                         "missing": True})
+            continue
         if setting in stopped:
             rows.append({"engine": setting[0], "k_n": setting[1], "n": setting[2], "label": setting[4],
                          "stopped": stopped[setting]})
             continue
         row = {"engine": setting[0], "k_n": setting[1], "n": setting[2], "label": setting[4],
-               "dt": values[setting][0]["dt"], "wall": float(np.mean([v["wall"] for v in values[setting]])),
+               "seeds": len(values[setting]), "dt": values[setting][0]["dt"], "wall": float(np.mean([v["wall"] for v in values[setting]])),
                "steps": float(np.mean([v["steps"] for v in values[setting]]))}
         for key in ["eta0", "Z0", "C0", "eta", "Z", "C"]:
             x = np.array([v[key] for v in values[setting]])
@@ -145,6 +154,14 @@ def packing_study(jobs):
             row["d" + key + "_se"] = float(math.sqrt(x.var(ddof=1) / len(x) + ref.var(ddof=1) / len(ref)))
         rows.append(row)
     return rows
+
+
+def guard_summary(message):
+    """'... at step N (t = T s): the contact ... overlaps by X m, beyond ...' -> 't = T s, overlap X m'."""
+    import re
+    t = re.search(r"t = ([\d.e+-]+) s", message)
+    x = re.search(r"overlaps by ([\d.e+-]+) m", message)
+    return f"t = {t.group(1)} s, overlap {float(x.group(1)) * 1e3:.2f} mm" if t and x else message[:80]
 
 
 def packing_section(rows, ms_per_step):
@@ -158,12 +175,18 @@ def packing_section(rows, ms_per_step):
            "seeds, ± the combined standard error. Cost: (ms/step of the 1000-grain bench) / dt, as in (d); the "
            "measured wall time per run is from a machine running other jobs at the same time and only indicative.",
            "", "| engine | k_n | n | dt (s) | η0 | Δη0 | ΔZ0 | ΔC0 | η (20 taps) | Δη | ΔZ | ΔC | wall s per sim s | "
-           "wall s per run |", "| --- " * 14 + "|"]
+           "steps (fill + 20 taps) | wall s per run |", "| --- " * 15 + "|"]
     for r in rows:
-        name = f"{r['n']}" + (f" ({r['label']})" if r["label"] else "")
+        name = f"{r['n']}" + (f" ({r['label']})" if r["label"] else "") + (
+            f" ({r['seeds']} seeds)" if r.get("seeds", len(PACKING_SEEDS)) != len(PACKING_SEEDS) else "")
         if "stopped" in r:
-            out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | | stopped by the overlap guard: "
-                       f"{r['stopped'][0][:150]}... | | | | | | | | | |")
+            out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | | stopped by the guard "
+                       f"({len(r['stopped'])} of {len(PACKING_SEEDS)} seeds): {guard_summary(r['stopped'][0])} "
+                       "| | | | | | | | | | |")
+            continue
+        if "missing" in r:
+            out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | | not run in this session (fewer than 2 seeds "
+                       "finished) | | | | | | | | | | |")
             continue
         cost = ms_per_step[r["engine"]] * 1e-3 / r["dt"]
 
@@ -171,7 +194,7 @@ def packing_section(rows, ms_per_step):
             return f"{r['d' + key]:+.3f} ± {r['d' + key + '_se']:.3f}"
         out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | {r['dt']:.2e} | {r['eta0']:.3f} | {d('eta0')} | "
                    f"{d('Z0')} | {d('C0')} | {r['eta']:.3f} | {d('eta')} | {d('Z')} | {d('C')} | {cost:.0f} | "
-                   f"{r['wall']:.0f} |")
+                   f"{r['steps']:.3g} | {r['wall']:.0f} |")
     out += ["", "![packing observables against cost](accuracy_packing.png)", ""]
 
     import matplotlib
@@ -181,7 +204,7 @@ def packing_section(rows, ms_per_step):
     colors = {1e4: "tab:blue", 1e5: "tab:orange", 1e6: "tab:green"}
     for ax, key, title in zip(axes, ["eta", "Z", "C"], ["η", "Z", "C"]):
         for r in rows:
-            if "stopped" in r:
+            if "stopped" in r or "missing" in r:
                 continue
             cost = ms_per_step[r["engine"]] * 1e-3 / r["dt"]
             marker = "s" if r["label"] else "o"
@@ -207,9 +230,11 @@ def main():
     p.add_argument("--packing", default=os.path.join(ROOT, "data/packings/settled-phi0.798-n1000.h5"))
     p.add_argument("--jobs", type=int, default=2, help="packing runs at a time (c)")
     p.add_argument("--interlock", default=BIN, help="the interlock binary")
+    p.add_argument("--no-packing-runs", action="store_true",
+                   help="(c) from the runs already in out/accuracy/ only; settings without them are listed as not run")
     args = p.parse_args()
     BIN = args.interlock
-    packing_rows = packing_study(args.jobs)
+    packing_rows = packing_study(args.jobs, run=not args.no_packing_runs)
 
     bench = subprocess.run([BIN, "bench", args.packing, "--threads", "1", "--steps", "300", "--json"], check=True,
                            capture_output=True, text=True).stdout
