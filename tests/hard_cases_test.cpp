@@ -188,6 +188,34 @@ TEST_P(HardCases, StrongTapsAndTheSuddenStop) {
   expectHealthy(*c, 0.05, kEnergyTolerance);
 }
 
+// The viscous tangential law has its own limit, independent of k_n: k_t dt / m_min < 1. With
+// soft contacts dt = t_c/20 crosses it (k_n = 1e4 N/m: dt = 2.9e-5 s > m_min/k_t = 1.4e-5 s);
+// the scene is refused with the limit and the dt_fraction that satisfies it, which must then
+// be accepted. Without friction there is no tangential force and no such limit.
+TEST(TimeStep, BeyondTheTangentialDampingLimitIsRefusedWithTheFractionThatWorks) {
+  const std::string soft = pile(0.798, 30, "[contact]\nnormal_stiffness = 1e4\n");
+  const scene::Scene s = scene::parseScene(soft, "soft.toml");
+  const engine::WorldSpec w = protocol::buildWorld(s);
+  const double limit = engine::smallestPairMass(w) / w.law.tangentialDamping;
+  std::string message;
+  try {
+    protocol::timeStep(s, w);
+  } catch (const scene::SceneError& e) {
+    message = e.what();
+  }
+  ASSERT_NE(message.find("beyond the stability limit m_min/k_t"), std::string::npos) << message;
+  EXPECT_NE(message.find("soft.toml: [integration] dt_fraction"), std::string::npos) << message;
+  const std::size_t at = message.find("use dt_fraction >= ");
+  ASSERT_NE(at, std::string::npos) << message;
+  const int fraction = std::stoi(message.substr(at + 19));
+  const scene::Scene fixed = scene::parseScene(soft, "soft.toml", {"integration.dt_fraction=" + std::to_string(fraction)});
+  EXPECT_LT(protocol::timeStep(fixed, protocol::buildWorld(fixed)), limit);
+  std::string frictionless = soft;
+  frictionless.erase(frictionless.find("[friction]\n"), 11);
+  const scene::Scene noFriction = scene::parseScene(frictionless, "soft.toml");
+  EXPECT_NO_THROW(protocol::timeStep(noFriction, protocol::buildWorld(noFriction)));
+}
+
 TEST_P(HardCases, TimeStepBelowTheLimitIsStableAboveItStopsWithAMessage) {
   // The single-contact limit of the explicit scheme is 2 sqrt(m_min/k_n).
   auto settle = makeCase(GetParam(), pile(0.798, 30));

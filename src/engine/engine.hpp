@@ -158,4 +158,8 @@ double stableTimeStep(const WorldSpec& spec, double fraction);
 /// The critical contact time itself (unit: s).
 double criticalContactTime(const WorldSpec& spec);
 
+/// The smallest effective mass of a grain-grain contact, off-centre (unit: kg): the mass both
+/// the normal and the tangential law see in the stiffest case.
+double smallestPairMass(const WorldSpec& spec);
+
 }  // namespace interlock::engine

@@ -14,14 +14,14 @@ PrincipalFrame principalFrame(const geometry::GrainShape& shape, double mass) {
   return frame;
 }
 
-double criticalContactTime(const WorldSpec& spec) {
+double smallestPairMass(const WorldSpec& spec) {
   const double mass = spec.density * spec.shape.volume;
   const double smallestMoment =
       Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(spec.shape.inertiaOverMass * mass).eigenvalues().minCoeff();
-  const double grainGrain =
-      contact::smallestEffectiveMass(mass, smallestMoment, spec.shape.maxChildOffset, /*wall=*/false);
-  return contact::contactTime(grainGrain, spec.law);
+  return contact::smallestEffectiveMass(mass, smallestMoment, spec.shape.maxChildOffset, /*wall=*/false);
 }
+
+double criticalContactTime(const WorldSpec& spec) { return contact::contactTime(smallestPairMass(spec), spec.law); }
 
 double stableTimeStep(const WorldSpec& spec, double fraction) {
   if (!(fraction > 0.0)) throw std::invalid_argument("time-step fraction n of dt = t_c/n must be positive");

@@ -59,17 +59,36 @@ engine::WorldSpec buildWorld(const scene::Scene& scene) {
 
 double timeStep(const scene::Scene& scene, const engine::WorldSpec& world) {
   const double tc = engine::criticalContactTime(world);
-  if (!scene.run.dt) return tc / scene.integration.dtFraction;
-  // t_c = sqrt(m/k) sqrt(ln²ε + π²), so the undamped leapfrog limit 2 sqrt(m/k) is:
-  const double lnE = std::log(world.law.restitution);
-  const double limit = 2.0 * tc / std::sqrt(lnE * lnE + M_PI * M_PI);
-  if (*scene.run.dt >= limit) {
-    std::ostringstream os;
-    os << scene.fileName << ": [run] dt: " << *scene.run.dt << " s is beyond the stability limit " << limit
-       << " s of the explicit scheme (2 sqrt(m_min/k_n); t_c = " << tc << " s); use dt <= t_c/10";
-    throw scene::SceneError(os.str());
+  const char* key = scene.run.dt ? "[run] dt" : "[integration] dt_fraction";
+  const double dt = scene.run.dt ? *scene.run.dt : tc / scene.integration.dtFraction;
+  if (scene.run.dt) {
+    // t_c = sqrt(m/k) sqrt(ln²ε + π²), so the undamped leapfrog limit 2 sqrt(m/k) is:
+    const double lnE = std::log(world.law.restitution);
+    const double limit = 2.0 * tc / std::sqrt(lnE * lnE + M_PI * M_PI);
+    if (dt >= limit) {
+      std::ostringstream os;
+      os << scene.fileName << ": " << key << ": " << dt << " s is beyond the stability limit " << limit
+         << " s of the explicit scheme (2 sqrt(m_min/k_n); t_c = " << tc << " s); use dt <= t_c/10";
+      throw scene::SceneError(os.str());
+    }
   }
-  return *scene.run.dt;
+  // The viscous tangential force F_t = -k_t v_t, integrated with the step's extrapolated
+  // velocity, is stable only for k_t dt / m < 1 (the amplification of the velocity-Verlet step
+  // with the extrapolation has |λ| < 1 iff k_t dt/m < 1; docs/physics.md). The Coulomb bound
+  // keeps an unstable tangential force finite, so nothing blows up: grains jitter at μ F_n and
+  // the pile never comes to rest. That limit is independent of k_n: soft contacts hit it.
+  if (world.friction && world.law.tangentialDamping > 0.0) {
+    const double mMin = engine::smallestPairMass(world);
+    const double limit = mMin / world.law.tangentialDamping;
+    if (dt >= limit) {
+      std::ostringstream os;
+      os << scene.fileName << ": " << key << ": dt = " << dt << " s is beyond the stability limit m_min/k_t = " << limit
+         << " s of the viscous tangential law (k_t = " << world.law.tangentialDamping << " N s/m, m_min = " << mMin
+         << " kg); use dt_fraction >= " << std::ceil(tc / limit * 1.0001) << " or a smaller [friction] tangential_damping";
+      throw scene::SceneError(os.str());
+    }
+  }
+  return dt;
 }
 
 }  // namespace interlock::protocol
