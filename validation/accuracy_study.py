@@ -92,6 +92,10 @@ def packing_run(job):
             done = None
     if done is None:
         done = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    if done.returncode == 2 and "viscous tangential law" in done.stderr:
+        # Refused up front: dt is beyond the tangential law's limit m_min/k_t (docs/physics.md).
+        open(out + ".guard", "w").write(done.stderr)
+        return out + ".guard"
     if done.returncode == 3:
         # The overlap guard stopped the run: a result of the study (this setting cannot do it).
         open(out + ".guard", "w").write(done.stderr)
@@ -119,7 +123,8 @@ def packing_study(jobs, run=True):
         per_seed = []
         guards = [packing_path(setting, seed) + ".guard" for seed in PACKING_SEEDS]
         if any(os.path.exists(g) for g in guards):
-            stopped[setting] = [next((line for line in open(g).read().splitlines() if "instability" in line),
+            stopped[setting] = [next((line for line in open(g).read().splitlines()
+                                      if "instability" in line or "tangential law" in line),
                                      open(g).read().strip()[:200]) for g in guards if os.path.exists(g)]
             continue
         for seed in PACKING_SEEDS:
@@ -156,9 +161,18 @@ def packing_study(jobs, run=True):
     return rows
 
 
+def tangential_number(r):
+    """k_t dt / m_min of a row: the viscous tangential law is unstable at 1 or more (docs/physics.md)."""
+    ln = math.log(0.25)
+    m_min = (r["n"] * r["dt"]) ** 2 * r["k_n"] / (ln * ln + math.pi ** 2)  # t_c = sqrt(m/k) sqrt(ln² + π²)
+    return 20.0 * r["dt"] / m_min
+
+
 def guard_summary(message):
     """'... at step N (t = T s): the contact ... overlaps by X m, beyond ...' -> 't = T s, overlap X m'."""
     import re
+    if "tangential law" in message:
+        return "refused: dt beyond the tangential law's limit m_min/k_t"
     t = re.search(r"t = ([\d.e+-]+) s", message)
     x = re.search(r"overlaps by ([\d.e+-]+) m", message)
     return f"t = {t.group(1)} s, overlap {float(x.group(1)) * 1e3:.2f} mm" if t and x else message[:80]
@@ -174,25 +188,30 @@ def packing_section(rows, ms_per_step):
            f"Reference: {f[0]}, k_n = {f[1]:.0e} N/m, n = {f[2]}. Δ = mean(setting) − mean(reference) over the "
            "seeds, ± the combined standard error. Cost: (ms/step of the 1000-grain bench) / dt, as in (d); the "
            "measured wall time per run is from a machine running other jobs at the same time and only indicative.",
-           "", "| engine | k_n | n | dt (s) | η0 | Δη0 | ΔZ0 | ΔC0 | η (20 taps) | Δη | ΔZ | ΔC | wall s per sim s | "
-           "steps (fill + 20 taps) | wall s per run |", "| --- " * 15 + "|"]
+           "", "k_t dt/m_min ≥ 1 (marked ⚠) means the viscous tangential law was integrated beyond its stability "
+           "limit (docs/physics.md): those runs were made before `interlock run` refused such a dt, and are kept "
+           "because they show what the instability does to a packing.", "",
+           "| engine | k_n | n | dt (s) | k_t dt/m_min | η0 | Δη0 | ΔZ0 | ΔC0 | η (20 taps) | Δη | ΔZ | ΔC | "
+           "wall s per sim s | steps (fill + 20 taps) | wall s per run |", "| --- " * 16 + "|"]
     for r in rows:
         name = f"{r['n']}" + (f" ({r['label']})" if r["label"] else "") + (
             f" ({r['seeds']} seeds)" if r.get("seeds", len(PACKING_SEEDS)) != len(PACKING_SEEDS) else "")
         if "stopped" in r:
             out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | | stopped by the guard "
                        f"({len(r['stopped'])} of {len(PACKING_SEEDS)} seeds): {guard_summary(r['stopped'][0])} "
-                       "| | | | | | | | | | |")
+                       "| | | | | | | | | | | |")
             continue
         if "missing" in r:
             out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | | not run in this session (fewer than 2 seeds "
-                       "finished) | | | | | | | | | | |")
+                       "finished) | | | | | | | | | | | |")
             continue
         cost = ms_per_step[r["engine"]] * 1e-3 / r["dt"]
 
         def d(key):
             return f"{r['d' + key]:+.3f} ± {r['d' + key + '_se']:.3f}"
-        out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | {r['dt']:.2e} | {r['eta0']:.3f} | {d('eta0')} | "
+        gamma = tangential_number(r)
+        flag = f"{gamma:.2f}" + (" ⚠" if gamma >= 1 else "")
+        out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | {r['dt']:.2e} | {flag} | {r['eta0']:.3f} | {d('eta0')} | "
                    f"{d('Z0')} | {d('C0')} | {r['eta']:.3f} | {d('eta')} | {d('Z')} | {d('C')} | {cost:.0f} | "
                    f"{r['steps']:.3g} | {r['wall']:.0f} |")
     out += ["", "![packing observables against cost](accuracy_packing.png)", ""]
