@@ -294,6 +294,9 @@ def main():
               "evaluate the same law at the same positions and extrapolated velocities.", "",
               ]
     lines += packing_section(packing_rows, ms_per_step)
+    notes = os.path.join(ROOT, "validation", "accuracy_notes.md")
+    if os.path.exists(notes):  # the hand-written reading and the recommendation
+        lines += [open(notes).read().strip(), ""]
     open(os.path.join(ROOT, "docs/accuracy.md"), "w").write("\n".join(lines) + "\n")
 
     import matplotlib

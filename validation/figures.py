@@ -125,7 +125,7 @@ def mean_se(values):
     v = np.array([x for x in values if np.isfinite(x)])
     if len(v) == 0:
         return np.nan, np.nan
-    return v.mean(), (v.std(ddof=1) / np.sqrt(len(v)) if len(v) > 1 else 0.0)
+    return v.mean(), (v.std(ddof=1) / np.sqrt(len(v)) if len(v) > 1 else np.nan)  # one seed: no error bar
 
 
 def main():
@@ -263,7 +263,7 @@ def main():
             cells = []
             for name, index in [("eta", 0), ("eta", -1), ("Z", -1), ("C", -1)]:
                 m, e = mean_se([r["taps"][name][index] for r in group if name in r["taps"]])
-                cells.append(f"{m:.3f} ± {e:.3f}")
+                cells.append(f"{m:.3f} ± {e:.3f}" if np.isfinite(e) else f"{m:.3f}")
             taps = len(group[0]["taps"]["time"]) - 1
             lines.append(f"| {phi} | {shape['feret_min']:.3f} | {shape['feret_max']:.3f} | {engine} | " +
                          " | ".join(cells) + f" | {len(group)} | {taps} |")
