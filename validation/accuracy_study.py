@@ -134,14 +134,23 @@ def packing_study(jobs, run=True):
                 t = f["taps"]
                 per_seed.append({"eta0": t["eta"][0], "Z0": t["Z"][0], "C0": t["C"][0], "eta": t["eta"][-1],
                                  "Z": t["Z"][-1], "C": t["C"][-1], "wall": t["wall_seconds"][-1],
-                                 "dt": float(f.attrs["dt"]), "steps": t["steps"][-1]})
+                                 "dt": float(f.attrs["dt"]), "steps": t["steps"][-1],
+                                 "rest": float(np.mean(t["relax_reached_rest"][:]))})
         if len(per_seed) >= 2:
             values[setting] = per_seed
     rows = []
     for setting in PACKING_GRID:
         if setting not in stopped and (setting not in values or FINEST not in values):
+            # Unfinished: what the partial files (completed rest states) already show.
+            partial = []
+            for seed in PACKING_SEEDS:
+                for path in (packing_path(setting, seed), packing_path(setting, seed) + ".part"):
+                    if os.path.exists(path):
+                        with h5py.File(path, "r") as f:
+                            partial.append((len(f["taps"]["eta"]) - 1, f["taps"]["relax_reached_rest"][:]))
+                        break
             rows.append({"engine": setting[0], "k_n": setting[1], "n": setting[2], "label": setting[4],
-                         "missing": True})
+                         "missing": True, "partial": partial})
             continue
         if setting in stopped:
             rows.append({"engine": setting[0], "k_n": setting[1], "n": setting[2], "label": setting[4],
@@ -149,7 +158,8 @@ def packing_study(jobs, run=True):
             continue
         row = {"engine": setting[0], "k_n": setting[1], "n": setting[2], "label": setting[4],
                "seeds": len(values[setting]), "dt": values[setting][0]["dt"], "wall": float(np.mean([v["wall"] for v in values[setting]])),
-               "steps": float(np.mean([v["steps"] for v in values[setting]]))}
+               "steps": float(np.mean([v["steps"] for v in values[setting]])),
+               "rest": float(np.mean([v["rest"] for v in values[setting]]))}
         for key in ["eta0", "Z0", "C0", "eta", "Z", "C"]:
             x = np.array([v[key] for v in values[setting]])
             ref = np.array([v[key] for v in values[FINEST]])
@@ -192,18 +202,22 @@ def packing_section(rows, ms_per_step):
            "limit (docs/physics.md): those runs were made before `interlock run` refused such a dt, and are kept "
            "because they show what the instability does to a packing.", "",
            "| engine | k_n | n | dt (s) | k_t dt/m_min | η0 | Δη0 | ΔZ0 | ΔC0 | η (20 taps) | Δη | ΔZ | ΔC | "
-           "wall s per sim s | steps (fill + 20 taps) | wall s per run |", "| --- " * 16 + "|"]
+           "wall s per sim s | steps (fill + 20 taps) | relaxations at rest | wall s per run |", "| --- " * 17 + "|"]
     for r in rows:
         name = f"{r['n']}" + (f" ({r['label']})" if r["label"] else "") + (
             f" ({r['seeds']} seeds)" if r.get("seeds", len(PACKING_SEEDS)) != len(PACKING_SEEDS) else "")
         if "stopped" in r:
             out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | | stopped by the guard "
                        f"({len(r['stopped'])} of {len(PACKING_SEEDS)} seeds): {guard_summary(r['stopped'][0])} "
-                       "| | | | | | | | | | | |")
+                       "| | | | | | | | | | | | |")
             continue
         if "missing" in r:
-            out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | | not run in this session (fewer than 2 seeds "
-                       "finished) | | | | | | | | | | | |")
+            text = "not finished in this session"
+            if r["partial"]:
+                rests = np.concatenate([p[1] for p in r["partial"]])
+                text += (f": {len(r['partial'])} seeds reached taps {', '.join(str(p[0]) for p in r['partial'])}; "
+                         f"{int(rests.sum())} of {len(rests)} relaxations met the rest criterion before max_time")
+            out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | | {text} | | | | | | | | | | | | |")
             continue
         cost = ms_per_step[r["engine"]] * 1e-3 / r["dt"]
 
@@ -213,7 +227,7 @@ def packing_section(rows, ms_per_step):
         flag = f"{gamma:.2f}" + (" ⚠" if gamma >= 1 else "")
         out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | {r['dt']:.2e} | {flag} | {r['eta0']:.3f} | {d('eta0')} | "
                    f"{d('Z0')} | {d('C0')} | {r['eta']:.3f} | {d('eta')} | {d('Z')} | {d('C')} | {cost:.0f} | "
-                   f"{r['steps']:.3g} | {r['wall']:.0f} |")
+                   f"{r['steps']:.3g} | {r['rest']:.0%} | {r['wall']:.0f} |")
     out += ["", "![packing observables against cost](accuracy_packing.png)", ""]
 
     import matplotlib
