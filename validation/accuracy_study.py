@@ -240,7 +240,7 @@ def packing_section(rows, ms_per_step):
             if "stopped" in r or "missing" in r:
                 continue
             cost = ms_per_step[r["engine"]] * 1e-3 / r["dt"]
-            marker = "s" if r["label"] else "o"
+            marker = "x" if tangential_number(r) >= 1 else ("s" if r["label"] else "o")
             ax.errorbar(cost, r["d" + key], yerr=r["d" + key + "_se"], marker=marker, color=colors[r["k_n"]],
                         capsize=2, linestyle="none")
             ax.annotate(str(r["n"]), (cost, r["d" + key]), fontsize=7, xytext=(3, 3), textcoords="offset points")
@@ -250,7 +250,9 @@ def packing_section(rows, ms_per_step):
         ax.set_title(f"(c) Δ{title} after {PACKING_TAPS} taps vs the finest setting")
     for k, c in colors.items():
         axes[0].plot([], [], "o", color=c, label=f"DEM, k_n = {k:.0e} N/m (label: n)")
-    axes[0].plot([], [], "s", color="tab:green", label="DEM, loose relaxation")
+    axes[0].plot([], [], "x", color="k", label="k_t dt/m_min ≥ 1 (now refused)")
+    if any(r.get("label") for r in rows):
+        axes[0].plot([], [], "s", color="tab:green", label="DEM, loose relaxation")
     axes[0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(os.path.join(ROOT, "docs/accuracy_packing.png"), dpi=110)
