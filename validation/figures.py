@@ -172,7 +172,7 @@ def main():
                     m, e = mean_se([r["analysis"][key] if r["analysis"][key] is not None else np.nan
                                     for r in groups[(engine, phi)]])
                     xs.append(phi), ys.append(m), es.append(e)
-            b.errorbar(xs, ys, yerr=es, marker=marker, linestyle=styles.get(engine, "-"), label=f"{engine}: {label}")
+            b.errorbar(xs, ys, yerr=np.nan_to_num(np.asarray(es, dtype=float)), marker=marker, linestyle=styles.get(engine, "-"), label=f"{engine}: {label}")
     b.plot(list(PAPER), [v["eta0"] for v in PAPER.values()], "k*", label="paper η0")
     b.plot(list(PAPER), [v["eta500"] for v in PAPER.values()], "kX", label="paper η500")
     b.set_xlabel("sphericity φ")
@@ -212,7 +212,7 @@ def main():
                         m, e = mean_se([r["taps"][name][index] for r in groups[(engine, phi)]])
                         xs.append(phi), ys.append(m), es.append(e)
                 if xs:
-                    ax.errorbar(xs, ys, yerr=es, marker=marker, linestyle=styles.get(engine, "-"),
+                    ax.errorbar(xs, ys, yerr=np.nan_to_num(np.asarray(es, dtype=float)), marker=marker, linestyle=styles.get(engine, "-"),
                                 label=f"{engine} {name}, {label}")
     axes[0].plot(list(PAPER), [v["Z500"] for v in PAPER.values()], "k*", label="paper Z500")
     axes[0].plot(list(PAPER), [v["C500"] for v in PAPER.values()], "kX", label="paper C500")

@@ -19,6 +19,7 @@ import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SHAPES = [0.959, 0.798, 0.621, 0.494]
+PAPER_ETA0 = {0.959: 0.532, 0.798: 0.471, 0.621: 0.412, 0.494: 0.314}  # Table I
 
 
 def runs_in(directory):
@@ -72,8 +73,8 @@ def main():
 
     # 1. Single collision.
     L += ["## 1. A single collision: the engines agree to integration error", "",
-          "Scene `data/scenes/collision-head-on.toml` (two φ = 0.798 grains, head-on, centre to centre), "
-          "`interlock compare`, one run per engine:", "", "```", open(a.collision).read().strip(), "```", ""]
+          "Scene `data/scenes/collision-head-on.toml` (two spheres, φ = 1, head-on at 1 m/s each), "
+          "`interlock compare`, one run per engine:", "", "```", open(a.collision).read().rstrip(), "```", ""]
 
     # 2. Fills.
     L += ["## 2. Fills of 500 grains: the engines agree statistically", "",
@@ -94,11 +95,18 @@ def main():
         verdict = [ln.strip() for ln in open(txt) if ln.strip() in ("AGREE", "DISAGREE")]
         L.append(f"| {phi} | verdict | | | {verdict[0] if verdict else '?'} | | |")
     L.append("")
+    L += ["η0 of these fills (the paper's geometry: 10 D cylinder) against Table I:", "",
+          "| φ | paper η0 | DEM η0 | Bullet η0 |", "| --- | --- | --- | --- |"]
+    for phi in SHAPES:
+        cells = [fmt(*mean_se([r["taps"]["eta"][0] for r in fills if r["phi"] == phi and r["engine"] == e]))
+                 for e in ("dem", "bullet")]
+        L.append(f"| {phi} | {PAPER_ETA0[phi]} | {cells[0]} | {cells[1]} |")
+    L.append("")
 
     # 3. The reduced sweep.
     seeds = {e: sorted({r["seed"] for r in reduced if r["engine"] == e}) for e in ("dem", "bullet")}
-    taps = sorted({len(r["taps"]["eta"]) - 1 for r in reduced})
-    grains = sorted({r["grains"] for r in reduced})
+    taps = ", ".join(str(t) for t in sorted({len(r["taps"]["eta"]) - 1 for r in reduced}))
+    grains = ", ".join(str(g) for g in sorted({r["grains"] for r in reduced}))
     L += ["## 3. The reduced sweep: the paper's trends", "",
           f"Scene `data/scenes/paper.toml` with `--set fill.count={grains} --set container.radius=0.03` (a 6 D "
           f"cylinder) and `--set grain.sphericity=φ`, fill + {taps} taps at Γ = 4, f = 25 Hz; DEM seeds "
