@@ -68,12 +68,12 @@ TEST(Cli, ImpossibleRequestsAreRefused) {
   r = runCli("run " + scene + " --set contact.normal_stifness=1e5" + out);
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("did you mean 'normal_stiffness'"), std::string::npos) << r.err;
-  // A missing scene file and an unknown engine.
   // Soft contacts at the default dt_fraction cross the viscous tangential law's limit.
   r = runCli("run " + (kSource / "data/scenes/quick.toml").string() + " --set contact.normal_stiffness=1e4" + out);
   EXPECT_EQ(r.code, 2) << r.err;
   EXPECT_NE(r.err.find("of the viscous tangential law"), std::string::npos) << r.err;
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << "one message: " << r.err;
+  // A missing scene file and an unknown engine.
   EXPECT_EQ(runCli("run /nonexistent.toml" + out).code, 2);
   EXPECT_EQ(runCli("run " + scene + " --engine physx" + out).code, 2);
   // Resuming a file that does not exist.

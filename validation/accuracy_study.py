@@ -22,6 +22,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import tomllib
 
 import h5py
 import numpy as np
@@ -132,7 +133,11 @@ def packing_study(jobs, run=True):
                 continue
             with h5py.File(packing_path(setting, seed), "r") as f:
                 t = f["taps"]
-                per_seed.append({"eta0": t["eta"][0], "Z0": t["Z"][0], "C0": t["C"][0], "eta": t["eta"][-1],
+                recorded = tomllib.loads(f.attrs["scene"])  # the scene as run, overrides applied
+                # data/scenes/paper.toml sets both keys, so the recorded scene has them.
+                per_seed.append({"restitution": recorded["contact"]["restitution"],
+                                 "tangential_damping": recorded["friction"]["tangential_damping"],
+                                 "eta0": t["eta"][0], "Z0": t["Z"][0], "C0": t["C"][0], "eta": t["eta"][-1],
                                  "Z": t["Z"][-1], "C": t["C"][-1], "wall": t["wall_seconds"][-1],
                                  "dt": float(f.attrs["dt"]), "steps": t["steps"][-1],
                                  "rest": float(np.mean(t["relax_reached_rest"][:]))})
@@ -157,7 +162,9 @@ def packing_study(jobs, run=True):
                          "stopped": stopped[setting]})
             continue
         row = {"engine": setting[0], "k_n": setting[1], "n": setting[2], "label": setting[4],
-               "seeds": len(values[setting]), "dt": values[setting][0]["dt"], "wall": float(np.mean([v["wall"] for v in values[setting]])),
+               "seeds": len(values[setting]), "dt": values[setting][0]["dt"],
+               "restitution": values[setting][0]["restitution"],
+               "tangential_damping": values[setting][0]["tangential_damping"], "wall": float(np.mean([v["wall"] for v in values[setting]])),
                "steps": float(np.mean([v["steps"] for v in values[setting]])),
                "rest": float(np.mean([v["rest"] for v in values[setting]]))}
         for key in ["eta0", "Z0", "C0", "eta", "Z", "C"]:
@@ -172,10 +179,11 @@ def packing_study(jobs, run=True):
 
 
 def tangential_number(r):
-    """k_t dt / m_min of a row: the viscous tangential law is unstable at 1 or more (docs/physics.md)."""
-    ln = math.log(0.25)
-    m_min = (r["n"] * r["dt"]) ** 2 * r["k_n"] / (ln * ln + math.pi ** 2)  # t_c = sqrt(m/k) sqrt(ln² + π²)
-    return 20.0 * r["dt"] / m_min
+    """k_t dt / m_min of a row: the viscous tangential law is unstable at 1 or more (docs/physics.md).
+    m_min from t_c = n dt = sqrt(m_min/k_n) sqrt(ln²ε + π²); ε and k_t as the runs recorded them."""
+    ln = math.log(r["restitution"])
+    m_min = (r["n"] * r["dt"]) ** 2 * r["k_n"] / (ln * ln + math.pi ** 2)
+    return r["tangential_damping"] * r["dt"] / m_min
 
 
 def guard_summary(message):

@@ -128,6 +128,21 @@ def mean_se(values):
     return v.mean(), (v.std(ddof=1) / np.sqrt(len(v)) if len(v) > 1 else np.nan)  # one seed: no error bar
 
 
+def against_phi(ax, phis, groups, engine, values, **style):
+    """Mean ± standard error over seeds of values(group) for each φ of one engine, as an errorbar
+    plot (one seed: no bar). values returns None where a group lacks the observable."""
+    xs, ys, es = [], [], []
+    for phi in phis:
+        group = groups.get((engine, phi))
+        v = values(group) if group else None
+        if v is None:
+            continue
+        m, e = mean_se(v)
+        xs.append(phi), ys.append(m), es.append(e)
+    if xs:
+        ax.errorbar(xs, ys, yerr=np.nan_to_num(np.asarray(es, dtype=float)), **style)
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("runs", nargs="+")
@@ -166,13 +181,9 @@ def main():
     a.legend(fontsize=7)
     for engine in engines:
         for key, marker, label in [("eta0", "o", "η0"), ("eta_last", "s", "η last"), ("eta_infinity", "^", "η∞ (fit)")]:
-            xs, ys, es = [], [], []
-            for phi in phis:
-                if (engine, phi) in groups:
-                    m, e = mean_se([r["analysis"][key] if r["analysis"][key] is not None else np.nan
-                                    for r in groups[(engine, phi)]])
-                    xs.append(phi), ys.append(m), es.append(e)
-            b.errorbar(xs, ys, yerr=np.nan_to_num(np.asarray(es, dtype=float)), marker=marker, linestyle=styles.get(engine, "-"), label=f"{engine}: {label}")
+            against_phi(b, phis, groups, engine,
+                        lambda g: [r["analysis"][key] if r["analysis"][key] is not None else np.nan for r in g],
+                        marker=marker, linestyle=styles.get(engine, "-"), label=f"{engine}: {label}")
     b.plot(list(PAPER), [v["eta0"] for v in PAPER.values()], "k*", label="paper η0")
     b.plot(list(PAPER), [v["eta500"] for v in PAPER.values()], "kX", label="paper η500")
     b.set_xlabel("sphericity φ")
@@ -206,14 +217,9 @@ def main():
             for ax, name in [(axes[0], "Z"), (axes[0], "C"), (axes[1], "mu_r"), (axes[2], "C_over_lambda")]:
                 if name == "mu_r" and index == 0:
                     continue
-                xs, ys, es = [], [], []
-                for phi in phis:
-                    if (engine, phi) in groups and name in groups[(engine, phi)][0]["taps"]:
-                        m, e = mean_se([r["taps"][name][index] for r in groups[(engine, phi)]])
-                        xs.append(phi), ys.append(m), es.append(e)
-                if xs:
-                    ax.errorbar(xs, ys, yerr=np.nan_to_num(np.asarray(es, dtype=float)), marker=marker, linestyle=styles.get(engine, "-"),
-                                label=f"{engine} {name}, {label}")
+                against_phi(ax, phis, groups, engine,
+                            lambda g: [r["taps"][name][index] for r in g] if name in g[0]["taps"] else None,
+                            marker=marker, linestyle=styles.get(engine, "-"), label=f"{engine} {name}, {label}")
     axes[0].plot(list(PAPER), [v["Z500"] for v in PAPER.values()], "k*", label="paper Z500")
     axes[0].plot(list(PAPER), [v["C500"] for v in PAPER.values()], "kX", label="paper C500")
     for ax, title in zip(axes, ["Fig. 4: Z and C", "Fig. 5: rotational mobility μr (rad)", "Fig. 6 (bottom): C/λ (mg)"]):

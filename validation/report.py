@@ -17,6 +17,8 @@ import shutil
 import h5py
 import numpy as np
 
+from figures import mean_se  # one seed: no standard error (nan)
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SHAPES = [0.959, 0.798, 0.621, 0.494]
 PAPER_ETA0 = {0.959: 0.532, 0.798: 0.471, 0.621: 0.412, 0.494: 0.314}  # Table I
@@ -33,13 +35,6 @@ def runs_in(directory):
                             version=f.attrs["version"], overrides=f.attrs.get("overrides", ""),
                             dt=float(f.attrs["dt"])))
     return out
-
-
-def mean_se(values):
-    v = np.asarray([x for x in values if np.isfinite(x)], dtype=float)
-    if len(v) == 0:
-        return np.nan, np.nan
-    return v.mean(), (v.std(ddof=1) / np.sqrt(len(v)) if len(v) > 1 else np.nan)
 
 
 def fmt(m, e, digits=3):

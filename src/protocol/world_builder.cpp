@@ -75,8 +75,9 @@ double timeStep(const scene::Scene& scene, const engine::WorldSpec& world) {
   // The viscous tangential force F_t = -k_t v_t, integrated with the step's extrapolated
   // velocity, is stable only for k_t dt / m < 1 (the amplification of the velocity-Verlet step
   // with the extrapolation has |λ| < 1 iff k_t dt/m < 1; docs/physics.md). The Coulomb bound
-  // keeps an unstable tangential force finite, so nothing blows up: grains jitter at μ F_n and
-  // the pile never comes to rest. That limit is independent of k_n: soft contacts hit it.
+  // keeps an unstable tangential force finite, so nothing blows up: the force flips sign at
+  // μ F_n from step to step and the packing is wrong (docs/accuracy.md). That limit is
+  // independent of k_n: soft contacts hit it.
   if (world.friction && world.law.tangentialDamping > 0.0) {
     const double mMin = engine::smallestPairMass(world);
     const double limit = mMin / world.law.tangentialDamping;

@@ -36,8 +36,7 @@ Statistic statistic(const std::vector<double>& v) {
 
 /// Why the run file at r.output cannot stand for the run r would make ("" when it can).
 std::string unusable(const RunOptions& r) {
-  const std::vector<std::string> overrides = runOverrides(r);
-  const std::string sceneText = scene::loadScene(r.scenePath, overrides).text;
+  const std::string sceneText = scene::loadScene(r.scenePath, runOverrides(r)).text;
   io::RunRecord record;
   try {
     record = io::readRun(r.output);
@@ -45,9 +44,7 @@ std::string unusable(const RunOptions& r) {
     return std::string("unreadable (") + e.what() + ")";
   }
   if (!record.complete) return "the run is not complete";
-  std::string joined;
-  for (const auto& s : overrides) joined += (joined.empty() ? "" : "\n") + s;
-  if (record.overrides != joined) return "made with different overrides";
+  if (record.overrides != recordedOverrides(r)) return "made with different overrides";
   if (record.sceneText != sceneText) return "made from a different scene text";
   return "";
 }

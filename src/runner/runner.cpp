@@ -94,6 +94,8 @@ std::vector<std::string> runOverrides(const RunOptions& options) {
   return overrides;
 }
 
+std::string recordedOverrides(const RunOptions& options) { return join(runOverrides(options), "\n"); }
+
 int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   const auto wallStart = Clock::now();
   std::string outputPath = options.output;
@@ -146,7 +148,7 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   if (!options.resume) {
     record.sceneText = scene.text;
     record.sceneFile = scene.fileName;
-    record.overrides = join(overrides, "\n");
+    record.overrides = recordedOverrides(options);
     record.engine = scene.run.engine;
     record.version = options.version;
     record.effects = join(effects, " ");

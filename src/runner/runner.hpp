@@ -27,7 +27,9 @@ struct RunOptions {
 int runScene(const RunOptions& options, std::ostream& out, std::ostream& err);
 
 /// The scene overrides a run applies, in order: the --set list, then engine, taps and seed.
-/// A run file records them (attribute `overrides`, one per line).
 std::vector<std::string> runOverrides(const RunOptions& options);
+
+/// The same overrides as a run file records them (attribute `overrides`, one per line).
+std::string recordedOverrides(const RunOptions& options);
 
 }  // namespace interlock::runner

@@ -336,11 +336,10 @@ void DemEngine::computeForces() {
   // The deepest pair and wall contact of each thread's chunk. With schedule(static) the chunks
   // are contiguous and in thread order, so merging them in that order with a strict ">" finds
   // the first deepest contact, as a serial scan would, for any thread count.
-  struct alignas(64) Deepest {  // one cache line each: no false sharing between threads
-    double overlap = 0.0;
-    long index = -1;
-  };
-  std::vector<Deepest> deepestPair(static_cast<std::size_t>(threads_)), deepestWall(static_cast<std::size_t>(threads_));
+  std::vector<ThreadDeepest>& deepestPair = deepestPair_;
+  std::vector<ThreadDeepest>& deepestWall = deepestWall_;
+  deepestPair.assign(static_cast<std::size_t>(threads_), {});
+  deepestWall.assign(static_cast<std::size_t>(threads_), {});
 
   // Pass 1: each child pair, into its own slot.
 #pragma omp parallel for schedule(static) num_threads(threads_) reduction(+ : normalCalls, tangentialCalls)
@@ -359,7 +358,7 @@ void DemEngine::computeForces() {
     const double dist = std::sqrt(dist2);
     const int ga = pair.a / k, gb = pair.b / k;
     out.overlap = ra + rb - dist;
-    Deepest& mine = deepestPair[static_cast<std::size_t>(omp_get_thread_num())];
+    ThreadDeepest& mine = deepestPair[static_cast<std::size_t>(omp_get_thread_num())];
     if (out.overlap > mine.overlap) mine = {out.overlap, p};
     out.normal = d / dist;
     out.point = childWorld_[pair.b] + out.normal * (rb - 0.5 * out.overlap);
@@ -421,7 +420,7 @@ void DemEngine::computeForces() {
           const Vec3 relative =
               predictedVelocity_[g] + predictedAngularVelocity_[g].cross(r.point - position_[g]) - wallVelocity;
           applyLaw(wallLaw_, relative, r, normalCalls, tangentialCalls);
-          Deepest& mine = deepestWall[static_cast<std::size_t>(omp_get_thread_num())];
+          ThreadDeepest& mine = deepestWall[static_cast<std::size_t>(omp_get_thread_num())];
           if (r.overlap > mine.overlap) mine = {r.overlap, static_cast<long>(child) * 3 + w};
           f += r.force;
           t += (r.point - position_[g]).cross(r.force);
@@ -433,13 +432,13 @@ void DemEngine::computeForces() {
   }
   // The deepest contact, for the run's overlap guard: pairs first, then walls (ties keep the first).
   deepest_ = {};
-  for (const Deepest& d : deepestPair) {
+  for (const ThreadDeepest& d : deepestPair) {
     if (d.index < 0 || !(d.overlap > deepest_.overlap)) continue;
     const ChildPair& pair = pairs_[static_cast<std::size_t>(d.index)];
     deepest_ = {d.overlap, pair.a / k, pair.b / k, pair.a % k, pair.b % k};
   }
   static constexpr int kWall[3] = {kCylinderWall, kFloor, kLid};
-  for (const Deepest& d : deepestWall) {
+  for (const ThreadDeepest& d : deepestWall) {
     if (d.index < 0 || !(d.overlap > deepest_.overlap)) continue;
     const int child = static_cast<int>(d.index / 3);
     deepest_ = {d.overlap, child / k, kWall[d.index % 3], child % k, -1};

@@ -116,6 +116,13 @@ class DemEngine final : public Engine {
   std::vector<std::array<PairResult, 3>> wallResults_;
   std::vector<unsigned char> nearWall_;
 
+  // Per-thread deepest contact of the last force evaluation (scratch, reused every step).
+  struct alignas(64) ThreadDeepest {  // one cache line each: no false sharing between threads
+    double overlap = 0.0;
+    long index = -1;
+  };
+  std::vector<ThreadDeepest> deepestPair_, deepestWall_;
+
   double time_ = 0.0;
   DeepestContact deepest_;
   EngineCounters counters_;
