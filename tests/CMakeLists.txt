@@ -52,3 +52,8 @@ gtest_discover_tests(test_cli DISCOVERY_TIMEOUT 60)
 add_executable(test_hard_cases hard_cases_test.cpp)
 target_link_libraries(test_hard_cases PRIVATE interlock_engines interlock_protocol interlock_scene GTest::gtest_main interlock_warnings)
 gtest_discover_tests(test_hard_cases DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")
+
+# The linearised-step analysis of validation/step_stability.py against the one-degree-of-freedom
+# limits it must reproduce (omega dt < 2 undamped, c dt < 1 viscous; docs/physics.md).
+add_test(NAME StepStability.SelfTestReproducesTheOneDegreeOfFreedomLimits
+  COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/validation/step_stability.py --self-test)

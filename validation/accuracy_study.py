@@ -8,11 +8,14 @@ Measures, for each engine, n in {5, 10, 20, 50, 100, 200} and k_n in {1e4, 1e5, 
   (b) the relative kinetic-energy error over a collision with epsilon = 1;
   (d) wall time per simulated second: `interlock bench` ms/step on a stored 1000-grain packing,
       divided by dt(n, k_n) (the cost per step barely depends on n and k_n; the step count does).
-and, on a smaller grid for the DEM (PACKING_GRID below; each run is a fill and 20 taps of 300 grains):
+and, on a smaller grid (PACKING_GRID below; each run is a fill and 20 taps of 300 grains):
   (c) eta, Z and C after the fill and after 20 taps, mean and standard error over 3 seeds,
-      against the finest setting (k_n = 1e6 N/m, the paper's, at the largest n of the grid),
-      (a looser relaxation criterion is prepared in LOOSE_RELAX but not in the grid).
+      against the finest setting (k_n = 1e6 N/m, the paper's, at the largest n of the grid), for
+      the DEM at n in {5, 10, 20, 40} and k_n in {1e4, 1e5, 1e6}, with a looser relaxation
+      criterion at the default, and for Bullet at the default.
 The packing runs are kept in out/accuracy/ and reused, so an interrupted study resumes.
+and (e) whether a pile at rest is a stable state of the step (validation/step_stability.py on the
+reference runs, and short runs at n between 10 and 20 that test what it predicts).
 Writes docs/accuracy.md, docs/accuracy.png and docs/accuracy_packing.png.
 """
 import argparse
@@ -32,13 +35,14 @@ BIN = os.path.join(ROOT, "build", "app", "interlock")
 FRACTIONS = [5, 10, 20, 50, 100, 200]
 STIFFNESSES = [1e4, 1e5, 1e6]
 ENGINES = ["dem", "bullet"]
-# (c): (engine, k_n, n, extra --set overrides, label). DEM only: Bullet evaluates the same law at
-# the same positions ((a) and (b) give identical numbers) at about 4x the cost per step, which
-# the session's compute could not afford. Finest: k_n = 1e6 (the paper's), n = 40.
+# (c): (engine, k_n, n, extra --set overrides, label). The DEM over the whole grid; Bullet, which
+# costs about 5x the DEM per step, at the shipped default only (k_n = 1e6, n = 20), against the
+# same reference: both engines integrate the same model, so the finest DEM setting is the
+# reference for both. Finest: k_n = 1e6 (the paper's), n = 40. A looser relaxation criterion
+# (LOOSE_RELAX) at the default k_n and n is the other lever on the cost of a tap.
 LOOSE_RELAX = ("relax.max_speed=0.05", "relax.min_duration=0.01")
-PACKING_GRID = [("dem", k, n, (), "") for k in STIFFNESSES for n in [5, 10, 20, 40] if n < 40 or k == 1e6]
-# A looser relaxation criterion (add ("dem", 1e6, 20, LOOSE_RELAX, "loose relax") to the grid) is
-# the other lever on the cost of a tap; it was not run in this session.
+PACKING_GRID = ([("dem", k, n, (), "") for k in STIFFNESSES for n in [5, 10, 20, 40] if n < 40 or k >= 1e5]
+                + [("dem", 1e6, 20, LOOSE_RELAX, "loose relax"), ("bullet", 1e6, 20, (), "")])
 FINEST = ("dem", 1e6, 40, (), "")
 DEFAULT = ("dem", 1e6, 20, (), "")  # the shipped defaults: the paper's k_n, dt = t_c/20
 PACKING_SEEDS = [1, 2, 3]
@@ -114,8 +118,8 @@ def packing_study(jobs, run=True):
     os.makedirs(os.path.join(ROOT, "out", "accuracy"), exist_ok=True)
     todo = [(setting, seed) for setting in PACKING_GRID for seed in PACKING_SEEDS] if run else []
     # The reference and the default first (every comparison needs the one, the docs the other),
-    # then the cheapest: a run costs about 1/dt ~ n sqrt(k_n) steps.
-    todo.sort(key=lambda j: (j[0] != FINEST, j[0] != DEFAULT, j[0][2] * math.sqrt(j[0][1])))
+    # then Bullet (its runs are the longest), then the cheapest: a run costs ~ n sqrt(k_n) steps.
+    todo.sort(key=lambda j: (j[0] != FINEST, j[0] != DEFAULT, j[0][0] != "bullet", j[0][2] * math.sqrt(j[0][1])))
     with ThreadPoolExecutor(max_workers=jobs) as pool:
         for out in pool.map(packing_run, todo):
             print("  (c)", os.path.relpath(out, ROOT), flush=True)
@@ -267,6 +271,108 @@ def packing_section(rows, ms_per_step):
     return out
 
 
+# (e) Is a pile at rest a stable state of the step? The linearised step (validation/step_stability.py)
+# about the reference runs' rested piles, and, as the nonlinear test of what it predicts, short
+# runs (fill + SCAN_TAPS taps, seed 1) at n between the grid's 10 and 20: do they come to rest?
+STABILITY_N = [10, 12, 14, 16, 20, 30, 40]
+STABILITY_EXTRA = ("data/packings/settled-phi0.494-n1000.h5", [20, 40, 60])  # the most interlocked shape
+SCAN_N = [12, 14, 16]
+SCAN_TAPS = 2
+
+
+def scan_path(n):
+    return os.path.join(ROOT, "out", "accuracy", f"scan-dem-k1e+06-n{n}-seed1.h5")
+
+
+def scan_run(n):
+    """Fill + SCAN_TAPS taps at dt = t_c/n (skipped when the file exists; a partial file from an
+    interrupted run counts for the rest states it holds)."""
+    out = scan_path(n)
+    if os.path.exists(out):
+        return out
+    cmd = [BIN, "run", os.path.join(ROOT, "data/scenes/paper.toml"), "--engine", "dem", "--seed", "1", "--taps",
+           str(SCAN_TAPS), "-o", out, "--no-progress"]
+    for x in PACKING_SETS + [f"integration.dt_fraction={n}"]:
+        cmd += ["--set", x]
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    return out
+
+
+def rest_summary(path):
+    """Rest states, mean |F_n|/mg and the median angular speed after the fill of one run file."""
+    with h5py.File(path, "r") as f:
+        t = f["taps"]
+        w = np.linalg.norm(f["snapshots"]["00000"]["angular_velocity"][:], axis=1)
+        return {"rest": t["relax_reached_rest"][:].astype(int).tolist(), "force0": float(t["mean_force_over_mg"][0]),
+                "omega0": float(np.median(w))}
+
+
+def stability_section(run=True):
+    """(e) as Markdown. The linear analyses are cached in out/accuracy/stability-*.json."""
+    sys.path.insert(0, os.path.join(ROOT, "validation"))
+    import step_stability
+
+    def cached(path, ns):
+        cache = os.path.join(ROOT, "out", "accuracy", "stability-" + os.path.basename(path) + ".json")
+        if os.path.exists(cache):
+            result = json.load(open(cache))
+            if [r["n"] for r in result["steps"]] == ns:
+                return result
+        result = step_stability.analyse(path, ns=ns)
+        json.dump(result, open(cache, "w"))
+        return result
+    if run:
+        for n in SCAN_N:
+            scan_run(n)
+    refs = [packing_path(FINEST, seed) for seed in PACKING_SEEDS if os.path.exists(packing_path(FINEST, seed))]
+    out = ["## (e) Is a pile at rest a stable state of the time step?", "",
+           "dt = t_c/n is chosen from one contact. In a pile the dashpots of all of a grain's contacts act on "
+           "the same rotation, so the fastest damping rate of the contact network is several times the single "
+           "contact's. `/usr/bin/python3 validation/step_stability.py RUN.h5` linearises the DEM's step about a "
+           "stored snapshot (every overlapping child pair and wall contact: spring k_n and dashpot γ_n along n, "
+           "viscous k_t in the tangent plane, acting at the contact point) and iterates it from a random "
+           "disturbance. Growth per step > 1: the pile at rest is not a fixed point of the step; a disturbance "
+           "grows until the Coulomb bound (tangential) or the opening of contacts (normal) stops it. "
+           "c_max dt: the network's fastest damping rate times dt (one degree of freedom: stable iff < 1); "
+           "ω_max dt: its fastest undamped frequency times dt (stable iff < 2); k_t dt/m_min: the "
+           "single-contact number `interlock run` checks.", "",
+           f"Rested piles of the reference runs (k_n = 1e6 N/m, n = {FINEST[2]}, 300 grains, φ = 0.798, after "
+           f"{PACKING_TAPS} taps), seeds {PACKING_SEEDS[:len(refs)]}: mean (min–max over the seeds).", "",
+           "| n | ω_max dt | c_max dt, normal dashpots | c_max dt, tangential dashpots | k_t dt/m_min | growth per step |",
+           "| --- | --- | --- | --- | --- | --- |"]
+    results = [cached(p, STABILITY_N) for p in refs]
+    if results:
+        for i, n in enumerate(STABILITY_N):
+            def cell(key, digits=2):
+                x = [r["steps"][i][key] for r in results]
+                return f"{np.mean(x):.{digits}f} ({min(x):.{digits}f}–{max(x):.{digits}f})"
+            out.append(f"| {n} | {cell('omega_max_dt')} | {cell('normal_damping_dt')} | {cell('tangential_damping_dt')} | "
+                       f"{cell('single_contact_tangential_dt')} | {cell('growth_per_step', 3)} |")
+    extra, ns = STABILITY_EXTRA
+    if os.path.exists(os.path.join(ROOT, extra)):
+        r = cached(os.path.join(ROOT, extra), ns)
+        out += ["", f"The most interlocked shape, `{extra}` ({r['grains']} grains at rest, φ = 0.494): "
+                + "; ".join(f"n = {x['n']}: c_max dt normal {x['normal_damping_dt']:.2f}, tangential "
+                            f"{x['tangential_damping_dt']:.2f}, growth {x['growth_per_step']:.3f}" for x in r["steps"]) + "."]
+    out += ["", f"Does a pile come to rest? Seed 1, 300 grains, k_n = 1e6 N/m, the fill and the first taps "
+            f"(n = {', '.join(map(str, SCAN_N))}: `interlock run data/scenes/paper.toml --taps {SCAN_TAPS}` with the (c) "
+            "overrides; n = 10, 20, 40: the (c) runs). Rest: the relaxations that met the rest criterion before "
+            "max_time. The mean normal force and the median angular speed after the fill show the jitter.", "",
+            "| n | relaxations at rest (fill, taps) | mean F_n/mg after the fill | median angular speed after the fill (rad/s) |",
+            "| --- | --- | --- | --- |"]
+    paths = {n: scan_path(n) for n in SCAN_N}
+    paths.update({n: packing_path(("dem", 1e6, n, (), ""), 1) for n in [10, 20, 40]})
+    for n in sorted(paths):
+        if not os.path.exists(paths[n]):
+            out.append(f"| {n} | not run | | |")
+            continue
+        r = rest_summary(paths[n])
+        first = "".join("y" if x else "n" for x in r["rest"][:SCAN_TAPS + 1])
+        more = f" (all {len(r['rest'])}: {sum(r['rest'])} at rest)" if len(r["rest"]) > SCAN_TAPS + 1 else ""
+        out.append(f"| {n} | {first}{more} | {r['force0']:.2f} | {r['omega0']:.3f} |")
+    return out + [""]
+
+
 def main():
     global BIN
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -318,6 +424,7 @@ def main():
               "evaluate the same law at the same positions and extrapolated velocities.", "",
               ]
     lines += packing_section(packing_rows, ms_per_step)
+    lines += stability_section(run=not args.no_packing_runs)
     notes = os.path.join(ROOT, "validation", "accuracy_notes.md")
     if os.path.exists(notes):  # the hand-written reading and the recommendation
         lines += [open(notes).read().strip(), ""]
