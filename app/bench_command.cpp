@@ -15,6 +15,9 @@ void registerBench(CLI::App& app) {
   cmd->add_option("--threads", options->threads, "Thread counts to time")->capture_default_str();
   cmd->add_option("--steps", options->steps, "Timed steps per configuration")->capture_default_str();
   cmd->add_flag("--json", options->json, "One JSON object per configuration");
+  cmd->add_option("--set", options->overrides,
+                  "Override a key of the packing's scene: section.key=value (TOML value), e.g. integration.verlet_skin=1; "
+                  "dt follows from the scene as in a run");
   cmd->callback([options]() { setExitCode(runner::bench(*options, std::cout, std::cerr)); });
 }
 

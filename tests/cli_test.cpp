@@ -78,6 +78,15 @@ TEST(Cli, ImpossibleRequestsAreRefused) {
   EXPECT_EQ(runCli("run " + scene + " --engine physx" + out).code, 2);
   // Resuming a file that does not exist.
   EXPECT_NE(runCli("run " + scene + " -o /nonexistent/x.h5 --resume --no-progress").code, 0);
+  // bench --set is checked like run --set: a typo, and a dt beyond the tangential limit.
+  const std::string packing = (kSource / "data/packings/settled-phi0.798-n1000.h5").string();
+  r = runCli("bench " + packing + " --engines dem --threads 1 --steps 1 --set integration.verlet_skn=1");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("did you mean 'verlet_skin'"), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << "one message: " << r.err;
+  r = runCli("bench " + packing + " --engines dem --threads 1 --steps 1 --set contact.normal_stiffness=1e4");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("of the viscous tangential law"), std::string::npos) << r.err;
 }
 
 TEST(Cli, ShapeRejectsBadSphericities) {

@@ -128,3 +128,21 @@ TEST_P(EnginePacking, ContactsEqualABruteForceRecount) {
 
 INSTANTIATE_TEST_SUITE_P(AllEngines, EnginePacking, ::testing::ValuesIn(engine::engineNames()),
                          [](const ::testing::TestParamInfo<std::string>& p) { return p.param; });
+
+// The DEM's Verlet skin is a cost knob only (docs/accuracy.md, (d)): the list holds every child
+// pair within 2 r + skin and is rebuilt before any pair can close that gap, so no contact is
+// missed whatever the skin, and the forces are summed per grain in a fixed order. A pile forming
+// for 3000 steps with a skin of 0.05 and of 2 smallest child radii must give the same bits; a
+// missed or late contact would change them at once.
+TEST(DemVerletSkin, ChangesTheCostNotTheTrajectory) {
+  std::vector<std::vector<double>> states;
+  for (double skin : {0.05, 2.0}) {
+    WorldSpec w = pileWorld(0.621, 120, 1);
+    w.verletSkin = skin;
+    auto e = engine::makeEngine("dem", w);
+    const double dt = engine::stableTimeStep(w, 20);
+    for (int s = 0; s < 3000; ++s) e->step(dt);
+    states.push_back(flatState(*e));
+  }
+  EXPECT_TRUE(bitIdentical(states[0], states[1]));
+}

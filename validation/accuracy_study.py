@@ -36,14 +36,19 @@ FRACTIONS = [5, 10, 20, 50, 100, 200]
 STIFFNESSES = [1e4, 1e5, 1e6]
 ENGINES = ["dem", "bullet"]
 # (c): (engine, k_n, n, extra --set overrides, label). The DEM over the whole grid; Bullet, which
-# costs about 5x the DEM per step, at the shipped default only (k_n = 1e6, n = 20), against the
-# same reference: both engines integrate the same model, so the finest DEM setting is the
-# reference for both. Finest: k_n = 1e6 (the paper's), n = 40. A looser relaxation criterion
+# costs several times the DEM per step, at the shipped default (k_n = 1e6, n = 20) and at its own
+# finest setting. Each engine is compared with its own finest setting (k_n = 1e6, the paper's,
+# n = 40), and the two finest settings with each other. A looser relaxation criterion
 # (LOOSE_RELAX) at the default k_n and n is the other lever on the cost of a tap.
 LOOSE_RELAX = ("relax.max_speed=0.05", "relax.min_duration=0.01")
 PACKING_GRID = ([("dem", k, n, (), "") for k in STIFFNESSES for n in [5, 10, 20, 40] if n < 40 or k >= 1e5]
-                + [("dem", 1e6, 20, LOOSE_RELAX, "loose relax"), ("bullet", 1e6, 20, (), "")])
+                + [("dem", 1e6, 20, LOOSE_RELAX, "loose relax"), ("bullet", 1e6, 20, (), ""), ("bullet", 1e6, 40, (), "")])
 FINEST = ("dem", 1e6, 40, (), "")
+
+
+def reference(setting):
+    """The finest setting of the setting's engine."""
+    return (setting[0],) + FINEST[1:]
 DEFAULT = ("dem", 1e6, 20, (), "")  # the shipped defaults: the paper's k_n, dt = t_c/20
 PACKING_SEEDS = [1, 2, 3]
 PACKING_SETS = ["fill.count=300", "container.radius=0.03"]  # 6 D cylinder: a pile about 10 D high
@@ -149,7 +154,7 @@ def packing_study(jobs, run=True):
             values[setting] = per_seed
     rows = []
     for setting in PACKING_GRID:
-        if setting not in stopped and (setting not in values or FINEST not in values):
+        if setting not in stopped and (setting not in values or reference(setting) not in values):
             # Unfinished: what the partial files (completed rest states) already show.
             partial = []
             for seed in PACKING_SEEDS:
@@ -173,7 +178,7 @@ def packing_study(jobs, run=True):
                "rest": float(np.mean([v["rest"] for v in values[setting]]))}
         for key in ["eta0", "Z0", "C0", "eta", "Z", "C"]:
             x = np.array([v[key] for v in values[setting]])
-            ref = np.array([v[key] for v in values[FINEST]])
+            ref = np.array([v[key] for v in values[reference(setting)]])
             row[key] = float(x.mean())
             row[key + "_se"] = float(x.std(ddof=1) / math.sqrt(len(x)))
             row["d" + key] = float(x.mean() - ref.mean())
@@ -207,8 +212,9 @@ def packing_section(rows, ms_per_step):
            f"Each setting: `interlock run data/scenes/paper.toml --taps {PACKING_TAPS} --seed s` with "
            + " ".join(f"`--set {x}`" for x in PACKING_SETS) +
            f" and the setting's `contact.normal_stiffness`, `integration.dt_fraction`; seeds {PACKING_SEEDS}. "
-           f"Reference: {f[0]}, k_n = {f[1]:.0e} N/m, n = {f[2]}. Δ = mean(setting) − mean(reference) over the "
-           "seeds, ± the combined standard error. Cost: (ms/step of the 1000-grain bench) / dt, as in (d); the "
+           f"Reference: the finest setting of the same engine, k_n = {f[1]:.0e} N/m, n = {f[2]} (both engines "
+           "integrate the same model; the last line compares their finest settings). Δ = mean(setting) − "
+           "mean(reference) over the seeds, ± the combined standard error. Cost: (ms/step of the 1000-grain bench) / dt, as in (d); the "
            "measured wall time per run is from a machine running other jobs at the same time and only indicative.",
            "", "k_t dt/m_min ≥ 1 (marked ⚠) means the viscous tangential law was integrated beyond its stability "
            "limit (docs/physics.md): those runs were made before `interlock run` refused such a dt, and are kept "
@@ -240,6 +246,15 @@ def packing_section(rows, ms_per_step):
         out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | {r['dt']:.2e} | {flag} | {r['eta0']:.3f} | {d('eta0')} | "
                    f"{d('Z0')} | {d('C0')} | {r['eta']:.3f} | {d('eta')} | {d('Z')} | {d('C')} | {cost:.0f} | "
                    f"{r['steps']:.3g} | {r['rest']:.0%} | {r['wall']:.0f} |")
+    finest = {r["engine"]: r for r in rows if "eta" in r and (r["engine"],) + FINEST[1:] == (r["engine"], r["k_n"], r["n"], (), r["label"])}
+    if len(finest) == 2:
+        b, d = finest["bullet"], finest["dem"]
+
+        def engines(key):
+            return f"{b[key] - d[key]:+.3f} ± {math.hypot(b[key + '_se'], d[key + '_se']):.3f}"
+        out += ["", f"Bullet − DEM at the finest setting (k_n = {FINEST[1]:.0e} N/m, n = {FINEST[2]}, {b['seeds']} and "
+                f"{d['seeds']} seeds): after the fill Δη0 {engines('eta0')}, ΔZ0 {engines('Z0')}, ΔC0 {engines('C0')}; "
+                f"after {PACKING_TAPS} taps Δη {engines('eta')}, ΔZ {engines('Z')}, ΔC {engines('C')}."]
     out += ["", "![packing observables against cost](accuracy_packing.png)", ""]
 
     import matplotlib
@@ -252,7 +267,7 @@ def packing_section(rows, ms_per_step):
             if "stopped" in r or "missing" in r:
                 continue
             cost = ms_per_step[r["engine"]] * 1e-3 / r["dt"]
-            marker = "x" if tangential_number(r) >= 1 else ("s" if r["label"] else "o")
+            marker = "x" if tangential_number(r) >= 1 else ("s" if r["label"] else ("D" if r["engine"] == "bullet" else "o"))
             ax.errorbar(cost, r["d" + key], yerr=r["d" + key + "_se"], marker=marker, color=colors[r["k_n"]],
                         capsize=2, linestyle="none")
             ax.annotate(str(r["n"]), (cost, r["d" + key]), fontsize=7, xytext=(3, 3), textcoords="offset points")
@@ -263,6 +278,8 @@ def packing_section(rows, ms_per_step):
     for k, c in colors.items():
         axes[0].plot([], [], "o", color=c, label=f"DEM, k_n = {k:.0e} N/m (label: n)")
     axes[0].plot([], [], "x", color="k", label="k_t dt/m_min ≥ 1 (now refused)")
+    if any(r["engine"] == "bullet" and "eta" in r for r in rows):
+        axes[0].plot([], [], "D", color="tab:green", label="Bullet, k_n = 1e+06 N/m (vs its own finest)")
     if any(r.get("label") for r in rows):
         axes[0].plot([], [], "s", color="tab:green", label="DEM, loose relaxation")
     axes[0].legend(fontsize=7)
@@ -373,6 +390,40 @@ def stability_section(run=True):
     return out + [""]
 
 
+# (d') The DEM's Verlet skin: a cost knob only (the test DemVerletSkin.ChangesTheCostNotTheTrajectory
+# shows the same bits for skins of 0.05 and 2), timed on the fill and one tap of the (c) scene.
+SKINS = [0.1, 0.25, 0.5, 1.0, 2.0]
+
+
+def skin_section(run=True):
+    rows = []
+    for skin in SKINS:
+        out = os.path.join(ROOT, "out", "accuracy", f"skin-{skin:g}.h5")
+        if run and not os.path.exists(out):
+            cmd = [BIN, "run", os.path.join(ROOT, "data/scenes/paper.toml"), "--engine", "dem", "--seed", "1", "--taps", "1",
+                   "-o", out + ".part", "--no-progress"]
+            for x in PACKING_SETS + [f"integration.verlet_skin={skin}"]:
+                cmd += ["--set", x]
+            subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+            os.replace(out + ".part", out)
+        if os.path.exists(out):
+            with h5py.File(out, "r") as f:
+                t = f["taps"]
+                rows.append((skin, float(t["wall_seconds"][-1]), int(t["steps"][-1]), float(t["eta"][-1]), float(t["Z"][-1])))
+    if not rows:
+        return []
+    out = ["## (d') The DEM's Verlet skin", "",
+           "The skin (`[integration] verlet_skin`, in smallest child radii) trades list size against rebuilds; it does "
+           "not change the result: the neighbour list holds every pair within 2 r + skin and is rebuilt before any "
+           "pair can close the gap, and forces are summed in a fixed order, so the trajectory is the same to the bit "
+           "(test `DemVerletSkin.ChangesTheCostNotTheTrajectory`, and η, Z below). Timed on the fill and one tap of the "
+           "(c) scene (300 grains, seed 1, k_n = 1e6 N/m, n = 20, 1 thread); wall times from a machine that may be "
+           "running other jobs.", "",
+           "| skin | wall s (fill + 1 tap) | steps | η | Z |", "| --- | --- | --- | --- | --- |"]
+    out += [f"| {skin:g} | {wall:.0f} | {steps} | {eta:.4f} | {z:.3f} |" for skin, wall, steps, eta, z in rows]
+    return out + [""]
+
+
 def main():
     global BIN
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -423,6 +474,7 @@ def main():
               "the error is not monotonic (5.6% at n = 50). Both engines show the same numbers, because both "
               "evaluate the same law at the same positions and extrapolated velocities.", "",
               ]
+    lines += skin_section(run=not args.no_packing_runs)
     lines += packing_section(packing_rows, ms_per_step)
     lines += stability_section(run=not args.no_packing_runs)
     notes = os.path.join(ROOT, "validation", "accuracy_notes.md")

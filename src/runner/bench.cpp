@@ -26,7 +26,10 @@ int bench(const BenchOptions& o, std::ostream& out, std::ostream& err) {
     scene::Scene scene;
     try {
       record = io::readRun(path);
-      scene = scene::parseScene(record.sceneText, path + ":/scene");
+      scene = scene::parseScene(record.sceneText, path + ":/scene", o.overrides);
+    } catch (const scene::SceneError& e) {  // a bad --set: exit 2, as for `interlock run`
+      err << "interlock bench: " << e.what() << "\n";
+      return 2;
     } catch (const std::exception& e) {
       err << "interlock bench: " << e.what() << "\n";
       return 4;
@@ -39,12 +42,20 @@ int bench(const BenchOptions& o, std::ostream& out, std::ostream& err) {
       for (int threads : o.threads) {
         engine::WorldSpec world = protocol::buildWorld(scene);
         world.grains = record.snapshots.back().grains;
+        // With overrides the step is the one a run of the changed scene would take.
+        double dt = record.dt;
+        try {
+          if (!o.overrides.empty()) dt = protocol::timeStep(scene, world);
+        } catch (const std::exception& e) {
+          err << "interlock bench: " << e.what() << "\n";
+          return 2;
+        }
         world.threads = threads;
         auto e = engine::makeEngine(engineName, world);
-        for (int s = 0; s < 200; ++s) e->step(record.dt);
+        for (int s = 0; s < 200; ++s) e->step(dt);
         const engine::StepProfile p0 = e->profile();
         const auto start = std::chrono::steady_clock::now();
-        for (long s = 0; s < o.steps; ++s) e->step(record.dt);
+        for (long s = 0; s < o.steps; ++s) e->step(dt);
         const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
         const engine::StepProfile p1 = e->profile();
         const double n = static_cast<double>(o.steps);
@@ -58,7 +69,7 @@ int bench(const BenchOptions& o, std::ostream& out, std::ostream& err) {
                         "\"ms_per_step\": %.5f, \"broadphase\": %.5f, \"narrowphase\": %.5f, \"forces\": %.5f, "
                         "\"integration\": %.5f, \"other\": %.5f, \"dt\": %.6g}\n",
                         path.c_str(), world.grains.size(), record.sphericity, engineName.c_str(), threads, ms, broad,
-                        narrow, forces, integration, other, record.dt);
+                        narrow, forces, integration, other, dt);
         } else {
           std::snprintf(line, sizeof line, "%-34s %-7s %3d %9.4f %9.4f %9.4f %9.4f %9.4f %9.4f\n", path.c_str(),
                         engineName.c_str(), threads, ms, broad, narrow, forces, integration, other);

@@ -12,6 +12,7 @@ struct BenchOptions {
   std::vector<int> threads = {1, 2};
   long steps = 2000;                        ///< timed steps per configuration (after 200 warm-up steps)
   bool json = false;
+  std::vector<std::string> overrides;       ///< "section.key=value" applied to each packing's scene
 };
 
 int bench(const BenchOptions& options, std::ostream& out, std::ostream& err);
