@@ -147,7 +147,8 @@ def packing_study(jobs, run=True):
                 per_seed.append({"restitution": recorded["contact"]["restitution"],
                                  "tangential_damping": recorded["friction"]["tangential_damping"],
                                  "eta0": t["eta"][0], "Z0": t["Z"][0], "C0": t["C"][0], "eta": t["eta"][-1],
-                                 "Z": t["Z"][-1], "C": t["C"][-1], "wall": t["wall_seconds"][-1],
+                                 "Z": t["Z"][-1], "C": t["C"][-1], "mu_r": float(np.nanmean(t["mu_r"][1:])),
+                                 "wall": t["wall_seconds"][-1],
                                  "dt": float(f.attrs["dt"]), "steps": t["steps"][-1],
                                  "rest": float(np.mean(t["relax_reached_rest"][:]))})
         if len(per_seed) >= 2:
@@ -176,7 +177,7 @@ def packing_study(jobs, run=True):
                "tangential_damping": values[setting][0]["tangential_damping"], "wall": float(np.mean([v["wall"] for v in values[setting]])),
                "steps": float(np.mean([v["steps"] for v in values[setting]])),
                "rest": float(np.mean([v["rest"] for v in values[setting]]))}
-        for key in ["eta0", "Z0", "C0", "eta", "Z", "C"]:
+        for key in ["eta0", "Z0", "C0", "eta", "Z", "C", "mu_r"]:
             x = np.array([v[key] for v in values[setting]])
             ref = np.array([v[key] for v in values[reference(setting)]])
             row[key] = float(x.mean())
@@ -219,15 +220,16 @@ def packing_section(rows, ms_per_step):
            "", "k_t dt/m_min ≥ 1 (marked ⚠) means the viscous tangential law was integrated beyond its stability "
            "limit (docs/physics.md): those runs were made before `interlock run` refused such a dt, and are kept "
            "because they show what the instability does to a packing.", "",
-           "| engine | k_n | n | dt (s) | k_t dt/m_min | η0 | Δη0 | ΔZ0 | ΔC0 | η (20 taps) | Δη | ΔZ | ΔC | "
-           "wall s per sim s | steps (fill + 20 taps) | relaxations at rest | wall s per run |", "| --- " * 17 + "|"]
+           "Δμr: the rotational mobility (eq. 6), mean over the taps.", "",
+           "| engine | k_n | n | dt (s) | k_t dt/m_min | η0 | Δη0 | ΔZ0 | ΔC0 | η (20 taps) | Δη | ΔZ | ΔC | Δμr (rad) | "
+           "wall s per sim s | steps (fill + 20 taps) | relaxations at rest | wall s per run |", "| --- " * 18 + "|"]
     for r in rows:
         name = f"{r['n']}" + (f" ({r['label']})" if r["label"] else "") + (
             f" ({r['seeds']} seeds)" if r.get("seeds", len(PACKING_SEEDS)) != len(PACKING_SEEDS) else "")
         if "stopped" in r:
             out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | | stopped by the guard "
                        f"({len(r['stopped'])} of {len(PACKING_SEEDS)} seeds): {guard_summary(r['stopped'][0])} "
-                       "| | | | | | | | | | | | |")
+                       "| | | | | | | | | | | | | |")
             continue
         if "missing" in r:
             text = "not finished in this session"
@@ -235,7 +237,7 @@ def packing_section(rows, ms_per_step):
                 rests = np.concatenate([p[1] for p in r["partial"]])
                 text += (f": {len(r['partial'])} seeds reached taps {', '.join(str(p[0]) for p in r['partial'])}; "
                          f"{int(rests.sum())} of {len(rests)} relaxations met the rest criterion before max_time")
-            out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | | {text} | | | | | | | | | | | | |")
+            out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | | {text} | | | | | | | | | | | | | |")
             continue
         cost = ms_per_step[r["engine"]] * 1e-3 / r["dt"]
 
@@ -244,7 +246,7 @@ def packing_section(rows, ms_per_step):
         gamma = tangential_number(r)
         flag = f"{gamma:.2f}" + (" ⚠" if gamma >= 1 else "")
         out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | {r['dt']:.2e} | {flag} | {r['eta0']:.3f} | {d('eta0')} | "
-                   f"{d('Z0')} | {d('C0')} | {r['eta']:.3f} | {d('eta')} | {d('Z')} | {d('C')} | {cost:.0f} | "
+                   f"{d('Z0')} | {d('C0')} | {r['eta']:.3f} | {d('eta')} | {d('Z')} | {d('C')} | {d('mu_r')} | {cost:.0f} | "
                    f"{r['steps']:.3g} | {r['rest']:.0%} | {r['wall']:.0f} |")
     finest = {r["engine"]: r for r in rows if "eta" in r and (r["engine"],) + FINEST[1:] == (r["engine"], r["k_n"], r["n"], (), r["label"])}
     if len(finest) == 2:
