@@ -5,6 +5,7 @@
 #include <H5Cpp.h>
 
 #include <filesystem>
+#include <fstream>
 #include <sstream>
 
 #include "analysis/coordination.hpp"
@@ -68,6 +69,16 @@ TEST_P(Run, ShortTappingRunWritesEveryName) {
     EXPECT_TRUE(f.openGroup("/").attrExists(attribute)) << attribute;
   EXPECT_TRUE(fs::exists(fs::path(out).replace_extension(".xdmf")));
   const io::RunRecord r = io::readRun(out);
+  {
+    // A run written as X.part (renamed to X by its workflow when done) gets the XDMF of X,
+    // referring to X, so the view still opens after the rename.
+    const std::string part = tempFile("renamed-" + GetParam() + ".h5") + ".part";
+    io::writeRun(part, r);
+    std::stringstream xdmf;
+    xdmf << std::ifstream(fs::path(part.substr(0, part.size() - 5)).replace_extension(".xdmf")).rdbuf();
+    EXPECT_NE(xdmf.str().find("renamed-" + GetParam() + ".h5:/snapshots/"), std::string::npos) << xdmf.str().substr(0, 400);
+    EXPECT_EQ(xdmf.str().find(".part"), std::string::npos);
+  }
   ASSERT_EQ(r.tapCount(), 11u);
   EXPECT_TRUE(r.complete);
   // Z and C in the file equal a brute-force recount from the last snapshot's positions and

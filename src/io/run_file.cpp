@@ -94,8 +94,13 @@ std::string baseName(const std::string& path) {
 }
 
 // ParaView opens FILE.xdmf: each snapshot as points at the child sphere centres with their
-// radius, to be drawn with a sphere glyph scaled by "radius".
-void writeXdmf(const std::string& path, const RunRecord& r) {
+// radius, to be drawn with a sphere glyph scaled by "radius". An output named X.part is a run
+// that its workflow renames to X when done (validation/Snakefile, validation/accuracy_study.py):
+// its XDMF is the one of X and refers to X, so it stays valid after the rename.
+void writeXdmf(const std::string& written, const RunRecord& r) {
+  const std::string suffix = ".part";
+  const bool part = written.size() > suffix.size() && written.compare(written.size() - suffix.size(), suffix.size(), suffix) == 0;
+  const std::string path = part ? written.substr(0, written.size() - suffix.size()) : written;
   const std::size_t k = r.childCenters.size();
   std::ostringstream x;
   x << "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n<Domain>\n"
