@@ -262,9 +262,9 @@ def packing_section(rows, ms_per_step):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    fig, axes = plt.subplots(1, 4, figsize=(18, 4.2))
     colors = {1e4: "tab:blue", 1e5: "tab:orange", 1e6: "tab:green"}
-    for ax, key, title in zip(axes, ["eta", "Z", "C"], ["η", "Z", "C"]):
+    for ax, key, title in zip(axes, ["eta", "Z", "C", "mu_r"], ["η", "Z", "C", "μr (mean over the taps)"]):
         for r in rows:
             if "stopped" in r or "missing" in r:
                 continue
@@ -276,7 +276,7 @@ def packing_section(rows, ms_per_step):
         ax.axhline(0, color="k", lw=0.5)
         ax.set_xscale("log")
         ax.set_xlabel("wall seconds per simulated second (1000 grains, 1 thread)")
-        ax.set_title(f"(c) Δ{title} after {PACKING_TAPS} taps vs the finest setting")
+        ax.set_title(f"(c) Δ{title}" + ("" if key == "mu_r" else f" after {PACKING_TAPS} taps") + " vs the finest", fontsize=9)
     for k, c in colors.items():
         axes[0].plot([], [], "o", color=c, label=f"DEM, k_n = {k:.0e} N/m (label: n)")
     axes[0].plot([], [], "x", color="k", label="k_t dt/m_min ≥ 1 (now refused)")
