@@ -215,21 +215,22 @@ def packing_section(rows, ms_per_step):
            f" and the setting's `contact.normal_stiffness`, `integration.dt_fraction`; seeds {PACKING_SEEDS}. "
            f"Reference: the finest setting of the same engine, k_n = {f[1]:.0e} N/m, n = {f[2]} (both engines "
            "integrate the same model; the last line compares their finest settings). Δ = mean(setting) − "
-           "mean(reference) over the seeds, ± the combined standard error. Cost: (ms/step of the 1000-grain bench) / dt, as in (d); the "
-           "measured wall time per run is from a machine running other jobs at the same time and only indicative.",
+           "mean(reference) over the seeds, ± the combined standard error. Cost: (ms/step of the 1000-grain bench) / dt, as in (d), and "
+           "the cost of the protocol, its steps × that ms/step (what the plot shows: it counts the relaxations, "
+           "which a coarse step or a loose rest criterion lengthen or shorten); the measured wall time per run is from a machine running other jobs at the same time and only indicative.",
            "", "k_t dt/m_min ≥ 1 (marked ⚠) means the viscous tangential law was integrated beyond its stability "
            "limit (docs/physics.md): those runs were made before `interlock run` refused such a dt, and are kept "
            "because they show what the instability does to a packing.", "",
            "Δμr: the rotational mobility (eq. 6), mean over the taps.", "",
            "| engine | k_n | n | dt (s) | k_t dt/m_min | η0 | Δη0 | ΔZ0 | ΔC0 | η (20 taps) | Δη | ΔZ | ΔC | Δμr (rad) | "
-           "wall s per sim s | steps (fill + 20 taps) | relaxations at rest | wall s per run |", "| --- " * 18 + "|"]
+           "wall s per sim s | steps (fill + 20 taps) | cost: steps × ms/step (s) | relaxations at rest | wall s per run |", "| --- " * 19 + "|"]
     for r in rows:
         name = f"{r['n']}" + (f" ({r['label']})" if r["label"] else "") + (
             f" ({r['seeds']} seeds)" if r.get("seeds", len(PACKING_SEEDS)) != len(PACKING_SEEDS) else "")
         if "stopped" in r:
             out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | | stopped by the guard "
                        f"({len(r['stopped'])} of {len(PACKING_SEEDS)} seeds): {guard_summary(r['stopped'][0])} "
-                       "| | | | | | | | | | | | | |")
+                       "| | | | | | | | | | | | | | |")
             continue
         if "missing" in r:
             text = "not finished in this session"
@@ -237,7 +238,7 @@ def packing_section(rows, ms_per_step):
                 rests = np.concatenate([p[1] for p in r["partial"]])
                 text += (f": {len(r['partial'])} seeds reached taps {', '.join(str(p[0]) for p in r['partial'])}; "
                          f"{int(rests.sum())} of {len(rests)} relaxations met the rest criterion before max_time")
-            out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | | {text} | | | | | | | | | | | | | |")
+            out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | | {text} | | | | | | | | | | | | | | |")
             continue
         cost = ms_per_step[r["engine"]] * 1e-3 / r["dt"]
 
@@ -247,7 +248,7 @@ def packing_section(rows, ms_per_step):
         flag = f"{gamma:.2f}" + (" ⚠" if gamma >= 1 else "")
         out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | {r['dt']:.2e} | {flag} | {r['eta0']:.3f} | {d('eta0')} | "
                    f"{d('Z0')} | {d('C0')} | {r['eta']:.3f} | {d('eta')} | {d('Z')} | {d('C')} | {d('mu_r')} | {cost:.0f} | "
-                   f"{r['steps']:.3g} | {r['rest']:.0%} | {r['wall']:.0f} |")
+                   f"{r['steps']:.3g} | {ms_per_step[r['engine']] * 1e-3 * r['steps']:.0f} | {r['rest']:.0%} | {r['wall']:.0f} |")
     finest = {r["engine"]: r for r in rows if "eta" in r and (r["engine"],) + FINEST[1:] == (r["engine"], r["k_n"], r["n"], (), r["label"])}
     if len(finest) == 2:
         b, d = finest["bullet"], finest["dem"]
@@ -268,23 +269,24 @@ def packing_section(rows, ms_per_step):
         for r in rows:
             if "stopped" in r or "missing" in r:
                 continue
-            cost = ms_per_step[r["engine"]] * 1e-3 / r["dt"]
+            cost = ms_per_step[r["engine"]] * 1e-3 * r["steps"]
             marker = "x" if tangential_number(r) >= 1 else ("s" if r["label"] else ("D" if r["engine"] == "bullet" else "o"))
             ax.errorbar(cost, r["d" + key], yerr=r["d" + key + "_se"], marker=marker, color=colors[r["k_n"]],
                         capsize=2, linestyle="none")
             ax.annotate(str(r["n"]), (cost, r["d" + key]), fontsize=7, xytext=(3, 3), textcoords="offset points")
         ax.axhline(0, color="k", lw=0.5)
         ax.set_xscale("log")
-        ax.set_xlabel("wall seconds per simulated second (1000 grains, 1 thread)")
+        ax.set_xlabel("cost of the protocol: its steps × bench ms/step (s)")
         ax.set_title(f"(c) Δ{title}" + ("" if key == "mu_r" else f" after {PACKING_TAPS} taps") + " vs the finest", fontsize=9)
+    legend = axes[3]  # the emptiest panel
     for k, c in colors.items():
-        axes[0].plot([], [], "o", color=c, label=f"DEM, k_n = {k:.0e} N/m (label: n)")
-    axes[0].plot([], [], "x", color="k", label="k_t dt/m_min ≥ 1 (now refused)")
+        legend.plot([], [], "o", color=c, label=f"DEM, k_n = {k:.0e} N/m (label: n)")
+    legend.plot([], [], "x", color="k", label="k_t dt/m_min ≥ 1 (now refused)")
     if any(r["engine"] == "bullet" and "eta" in r for r in rows):
-        axes[0].plot([], [], "D", color="tab:green", label="Bullet, k_n = 1e+06 N/m (vs its own finest)")
+        legend.plot([], [], "D", color="tab:green", label="Bullet, k_n = 1e+06 N/m (vs its own finest)")
     if any(r.get("label") for r in rows):
-        axes[0].plot([], [], "s", color="tab:green", label="DEM, loose relaxation")
-    axes[0].legend(fontsize=7)
+        legend.plot([], [], "s", color="tab:green", label="DEM, loose relaxation")
+    legend.legend(fontsize=7, loc="center left")
     fig.tight_layout()
     fig.savefig(os.path.join(ROOT, "docs/accuracy_packing.png"), dpi=110)
     return out
