@@ -51,6 +51,12 @@ def reference(setting):
     return (setting[0],) + FINEST[1:]
 DEFAULT = ("dem", 1e6, 20, (), "")  # the shipped defaults: the paper's k_n, dt = t_c/20
 PACKING_SEEDS = [1, 2, 3]
+# The two finest settings carry the comparison of the engines (and every Δ): two more seeds each.
+EXTRA_SEEDS = {FINEST: [4, 5], ("bullet",) + FINEST[1:]: [4, 5]}
+
+
+def seeds_of(setting):
+    return PACKING_SEEDS + EXTRA_SEEDS.get(setting, [])
 PACKING_SETS = ["fill.count=300", "container.radius=0.03"]  # 6 D cylinder: a pile about 10 D high
 PACKING_TAPS = 20
 
@@ -121,7 +127,7 @@ def packing_study(jobs, run=True):
     in out/accuracy/ is used), return one row per setting."""
     from concurrent.futures import ThreadPoolExecutor
     os.makedirs(os.path.join(ROOT, "out", "accuracy"), exist_ok=True)
-    todo = [(setting, seed) for setting in PACKING_GRID for seed in PACKING_SEEDS] if run else []
+    todo = [(setting, seed) for setting in PACKING_GRID for seed in seeds_of(setting)] if run else []
     # The reference and the default first (every comparison needs the one, the docs the other),
     # then Bullet (its runs are the longest), then the cheapest: a run costs ~ n sqrt(k_n) steps.
     todo.sort(key=lambda j: (j[0] != FINEST, j[0] != DEFAULT, j[0][0] != "bullet", j[0][2] * math.sqrt(j[0][1])))
@@ -131,13 +137,13 @@ def packing_study(jobs, run=True):
     values, stopped = {}, {}
     for setting in PACKING_GRID:
         per_seed = []
-        guards = [packing_path(setting, seed) + ".guard" for seed in PACKING_SEEDS]
+        guards = [packing_path(setting, seed) + ".guard" for seed in seeds_of(setting)]
         if any(os.path.exists(g) for g in guards):
             stopped[setting] = [next((line for line in open(g).read().splitlines()
                                       if "instability" in line or "tangential law" in line),
                                      open(g).read().strip()[:200]) for g in guards if os.path.exists(g)]
             continue
-        for seed in PACKING_SEEDS:
+        for seed in seeds_of(setting):
             if not os.path.exists(packing_path(setting, seed)):
                 continue
             with h5py.File(packing_path(setting, seed), "r") as f:
@@ -158,7 +164,7 @@ def packing_study(jobs, run=True):
         if setting not in stopped and (setting not in values or reference(setting) not in values):
             # Unfinished: what the partial files (completed rest states) already show.
             partial = []
-            for seed in PACKING_SEEDS:
+            for seed in seeds_of(setting):
                 for path in (packing_path(setting, seed), packing_path(setting, seed) + ".part"):
                     if os.path.exists(path):
                         with h5py.File(path, "r") as f:
@@ -212,7 +218,8 @@ def packing_section(rows, ms_per_step):
     out = ["## (c) Packing observables against the finest setting", "",
            f"Each setting: `interlock run data/scenes/paper.toml --taps {PACKING_TAPS} --seed s` with "
            + " ".join(f"`--set {x}`" for x in PACKING_SETS) +
-           f" and the setting's `contact.normal_stiffness`, `integration.dt_fraction`; seeds {PACKING_SEEDS}. "
+           f" and the setting's `contact.normal_stiffness`, `integration.dt_fraction`; seeds {PACKING_SEEDS} "
+           f"(the finest settings also {EXTRA_SEEDS[FINEST]}). "
            f"Reference: the finest setting of the same engine, k_n = {f[1]:.0e} N/m, n = {f[2]} (both engines "
            "integrate the same model; the last line compares their finest settings). Δ = mean(setting) − "
            "mean(reference) over the seeds, ± the combined standard error. Cost: (ms/step of the 1000-grain bench) / dt, as in (d), and "
