@@ -129,7 +129,7 @@ TEST_P(EnginePacking, ContactsEqualABruteForceRecount) {
 INSTANTIATE_TEST_SUITE_P(AllEngines, EnginePacking, ::testing::ValuesIn(engine::engineNames()),
                          [](const ::testing::TestParamInfo<std::string>& p) { return p.param; });
 
-// The DEM's Verlet skin is a cost knob only (docs/accuracy.md, (d)): the list holds every child
+// The DEM's Verlet skin is a cost knob only (docs/accuracy.md, (d')): the list holds every child
 // pair within 2 r + skin and is rebuilt before any pair can close that gap, so no contact is
 // missed whatever the skin, and the forces are summed per grain in a fixed order. A pile forming
 // for 3000 steps with a skin of 0.05 and of 2 smallest child radii must give the same bits; a

@@ -21,6 +21,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from snapshot_contacts import child_contacts  # noqa: E402
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BIN = os.path.join(ROOT, "build", "app", "interlock")
 # Table I of the paper.
@@ -60,21 +62,8 @@ def figure1(run, path):
     centres = snap["position"][:]
     # Contacts between children of different grains: overlapping spheres.
     contacts = collections.defaultdict(list)  # (i, j) -> contact points
-    order = np.argsort(x[:, 0])
-    reach = 2 * r.max()
-    for a_pos, a in enumerate(order):
-        for b in order[a_pos + 1:]:
-            if x[b, 0] - x[a, 0] > reach:
-                break
-            if g[a] == g[b]:
-                continue
-            d = x[a] - x[b]
-            dist = np.linalg.norm(d)
-            if dist < r[a] + r[b]:
-                n = d / dist
-                point = x[b] + n * (r[b] - 0.5 * (r[a] + r[b] - dist))
-                key = (min(g[a], g[b]), max(g[a], g[b]))
-                contacts[key].append(point)
+    for a, b, point, _ in child_contacts(snap):
+        contacts[(min(a, b), max(a, b))].append(point)
     per_grain = collections.Counter()
     for (i, j), pts in contacts.items():
         per_grain[i] += len(pts)

@@ -37,7 +37,8 @@ import h5py
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from scipy.spatial import cKDTree
+
+from snapshot_contacts import child_contacts
 
 
 def quat_matrix(q):
@@ -52,16 +53,7 @@ def contacts(snap, floor_z, radius):
     p = snap["child_position"][:]
     r = snap["child_radius"][:]
     g = snap["child_grain"][:].astype(int)
-    out = []
-    tree = cKDTree(p)
-    for a, b in tree.query_pairs(2 * r.max()):
-        if g[a] == g[b]:
-            continue
-        d = p[a] - p[b]
-        dist = np.linalg.norm(d)
-        if dist < r[a] + r[b]:
-            n = d / dist
-            out.append((g[a], g[b], p[b] + n * (r[b] - 0.5 * (r[a] + r[b] - dist)), n))
+    out = child_contacts(snap)
     for a in range(len(p)):
         if p[a, 2] - r[a] < floor_z:
             out.append((g[a], -1, np.array([p[a, 0], p[a, 1], floor_z]), np.array([0.0, 0.0, 1.0])))

@@ -42,11 +42,12 @@ int bench(const BenchOptions& o, std::ostream& out, std::ostream& err) {
       for (int threads : o.threads) {
         engine::WorldSpec world = protocol::buildWorld(scene);
         world.grains = record.snapshots.back().grains;
-        // With overrides the step is the one a run of the changed scene would take.
-        double dt = record.dt;
+        // The step a run of the scene (with any --set applied) takes; for the stored scene it is
+        // the run's own dt.
+        double dt = 0.0;
         try {
-          if (!o.overrides.empty()) dt = protocol::timeStep(scene, world);
-        } catch (const std::exception& e) {
+          dt = protocol::timeStep(scene, world);
+        } catch (const scene::SceneError& e) {
           err << "interlock bench: " << e.what() << "\n";
           return 2;
         }
