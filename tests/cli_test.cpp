@@ -68,25 +68,21 @@ TEST(Cli, ImpossibleRequestsAreRefused) {
   r = runCli("run " + scene + " --set contact.normal_stifness=1e5" + out);
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("did you mean 'normal_stiffness'"), std::string::npos) << r.err;
-  // Soft contacts at the default dt_fraction cross the viscous tangential law's limit.
-  r = runCli("run " + (kSource / "data/scenes/quick.toml").string() + " --set contact.normal_stiffness=1e4" + out);
-  EXPECT_EQ(r.code, 2) << r.err;
-  EXPECT_NE(r.err.find("of the viscous tangential law"), std::string::npos) << r.err;
-  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << "one message: " << r.err;
   // A missing scene file and an unknown engine.
   EXPECT_EQ(runCli("run /nonexistent.toml" + out).code, 2);
   EXPECT_EQ(runCli("run " + scene + " --engine physx" + out).code, 2);
   // Resuming a file that does not exist.
   EXPECT_NE(runCli("run " + scene + " -o /nonexistent/x.h5 --resume --no-progress").code, 0);
-  // bench --set is checked like run --set: a typo, and a dt beyond the tangential limit.
+  // bench --set is checked like run --set: a typo, and a step fraction below the spring's limit.
   const std::string packing = (kSource / "data/packings/settled-phi0.798-n1000.h5").string();
   r = runCli("bench " + packing + " --engines dem --threads 1 --steps 1 --set integration.verlet_skn=1");
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("did you mean 'verlet_skin'"), std::string::npos) << r.err;
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << "one message: " << r.err;
-  r = runCli("bench " + packing + " --engines dem --threads 1 --steps 1 --set contact.normal_stiffness=1e4");
+  r = runCli("bench " + packing + " --engines dem --threads 1 --steps 1 --set integration.dt_fraction=1");
   EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.err.find("of the viscous tangential law"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("dt_fraction"), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << "one message: " << r.err;
 }
 
 TEST(Cli, ShapeRejectsBadSphericities) {

@@ -37,38 +37,58 @@ double sphereGap(const engine::Engine& e) {
   return kDiameter - (e.grain(0).position - e.grain(1).position).norm();
 }
 
-struct HeadOnErrors {
-  double restitution, contactTime;
+// The phases of the onset within a step: shifting one body by a fraction of the distance the
+// pair closes in one step moves the onset through the whole step.
+constexpr int kPhases = 8;
+double phaseShift(double dt, int phase, double closingSpeed) { return closingSpeed * dt * phase / kPhases; }
+
+struct PhaseErrors {
+  double worstRestitution = 0.0, worstContactTime = 0.0;
 };
 
-HeadOnErrors headOnErrors(const std::string& engineName, double fraction) {
-  const WorldSpec w = headOn(1.0);
-  const double tc = contact::contactTime(0.5 * mass(w), w.law);
-  auto e = engine::makeEngine(engineName, w);
-  const CollisionResult r = collide(*e, tc / fraction, 0, sphereGap);
-  const double restitution = -r.velocityOut.x() / 1.0;
-  return {std::abs(restitution / w.law.restitution - 1.0), std::abs(r.contactTime / tc - 1.0)};
+PhaseErrors headOnOverPhases(const std::string& engineName, double fraction, bool dampingForStep) {
+  PhaseErrors out;
+  contact::ContactLawSettings law;
+  law.dampingForStep = dampingForStep;
+  const double tc = contact::contactTime(0.5 * mass(headOn(1.0)), law);
+  for (int phase = 0; phase < kPhases; ++phase) {
+    WorldSpec w = headOn(1.0, law);
+    w.grains[1].position.x() += phaseShift(tc / fraction, phase, 2.0);
+    auto e = engine::makeEngine(engineName, w);
+    const CollisionResult r = collide(*e, tc / fraction, 0, sphereGap);
+    out.worstRestitution = std::max(out.worstRestitution, std::abs(-r.velocityOut.x() / law.restitution - 1.0));
+    out.worstContactTime = std::max(out.worstContactTime, std::abs(r.contactTime / tc - 1.0));
+  }
+  return out;
 }
 
 }  // namespace
 
-TEST_P(EnginePhysics, HeadOnRestitutionAndContactTimeMatchTheSpringDashpot) {
-  // Issue: restitution within 0.5% and contact time within 1% at dt = t_c/50.
-  const HeadOnErrors e = headOnErrors(GetParam(), 50);
-  EXPECT_LT(e.restitution, 0.005);
-  EXPECT_LT(e.contactTime, 0.01);
+TEST_P(EnginePhysics, HeadOnRestitutionIsRightAtEveryPhaseOfTheOnset) {
+  // Issue 15's target: |e - ε|/ε <= 0.5% at dt = t_c/20 whatever the phase of the onset and
+  // end within a step, and at non-integer step counts. Before the windowed force the error
+  // swung between 2% and 9% with the phase (first order in dt); the step-calibrated γ_n
+  // removes the remaining 2.2% bulk error of the scheme at t_c/20. Contact time within 1%.
+  for (double fraction : {20.0, 20.25, 20.5, 20.75, 33.3, 50.5}) {
+    const PhaseErrors e = headOnOverPhases(GetParam(), fraction, true);
+    std::printf("  dt = t_c/%-6.2f worst over %d phases: restitution %.2e, contact time %.2e\n", fraction, kPhases,
+                e.worstRestitution, e.worstContactTime);
+    EXPECT_LT(e.worstRestitution, 0.005) << "fraction " << fraction;
+    EXPECT_LT(e.worstContactTime, 0.01) << "fraction " << fraction;
+  }
 }
 
-TEST_P(EnginePhysics, HeadOnErrorShrinksWithTheTimeStep) {
-  // The scheme is first order in the dashpot (half-step velocity), so halving dt must at
-  // least about halve the restitution error: demand a factor > 1.6 per halving, and the
-  // observed order is printed.
-  double previous = headOnErrors(GetParam(), 25).restitution;
-  for (double fraction : {50.0, 100.0, 200.0}) {
-    const double current = headOnErrors(GetParam(), fraction).restitution;
-    std::printf("  dt = t_c/%-4.0f  restitution error %.3e  observed order %.2f\n", fraction, current,
+TEST_P(EnginePhysics, HeadOnErrorOfTheContinuumDampingFallsAsTheSquareOfTheStep) {
+  // With the continuum γ_n the scheme's own error remains; it must be second order at any
+  // phase: non-integer step counts (where the old onset error did not cancel) and the worst
+  // of eight phases. Demand a factor > 3 per halving of dt (order > 1.58; the old first-order
+  // onset error gave 2), and print the observed order.
+  double previous = headOnOverPhases(GetParam(), 25.5, false).worstRestitution;
+  for (double fraction : {50.5, 100.5, 200.5}) {
+    const double current = headOnOverPhases(GetParam(), fraction, false).worstRestitution;
+    std::printf("  dt = t_c/%-6.1f worst restitution error %.3e  observed order %.2f\n", fraction, current,
                 std::log2(previous / current));
-    EXPECT_GT(previous / current, 1.6) << "fraction " << fraction;
+    EXPECT_GT(previous / current, 3.0) << "fraction " << fraction;
     previous = current;
   }
 }
@@ -155,13 +175,8 @@ TEST_P(EnginePhysics, FreelySpinningGrainKeepsItsAngularMomentum) {
 }
 
 TEST_P(EnginePhysics, FreelySpinningAnisotropicClumpKeepsItsAngularMomentum) {
-  if (GetParam() == "bullet") {
-    // Bullet's rotation update (ω += I⁻¹T dt, then the exponential map) is first order for an
-    // anisotropic body even with the implicit gyroscopic step the engine adds: measured
-    // |ΔL|/|L| = 2.7e-4 here, against 1e-10 for the DEM's splitting. Every grain of the paper's
-    // family is isotropic, where the gyroscopic term vanishes and both are exact.
-    GTEST_SKIP() << "Bullet's rotation integrator is first order for anisotropic bodies (docs/bullet.md)";
-  }
+  // Both engines rotate with engine::rotateFreely. Bullet's own update (ω += I⁻¹T dt, then the
+  // exponential map, with or without its gyroscopic step) gave |ΔL|/|L| = 2.7e-4 here.
   // An anisotropic clump (two overlapping spheres, exact union inertia) spinning about a
   // non-principal axis: L is conserved to rounding, the energy stays bounded (symplectic).
   WorldSpec w;

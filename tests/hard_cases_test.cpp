@@ -126,10 +126,13 @@ class HardCases : public ::testing::TestWithParam<std::string> {};
 }  // namespace
 
 TEST_P(HardCases, MostInterlockedShapePackedAndTapped) {
-  auto c = makeCase(GetParam(), pile(0.494, 60, "[tapping]\ntaps = 2\n"));
-  c->protocol->relax();
-  c->protocol->tap();
-  c->protocol->tap();
+  // At the default dt = t_c/20 and the paper's rest criterion: the fill and every tap must end
+  // at rest (with the explicit tangential law this shape needed about t_c/60).
+  auto c = makeCase(GetParam(), pile(0.494, 60, "[tapping]\ntaps = 2\n"), 0.0,
+                    {"relax.kinetic_energy=1e-8", "relax.max_speed=0.01", "relax.min_duration=0.02", "relax.max_time=2.0"});
+  EXPECT_TRUE(c->protocol->relax().reachedRest) << "the fill";
+  EXPECT_TRUE(c->protocol->tap().reachedRest) << "tap 1";
+  EXPECT_TRUE(c->protocol->tap().reachedRest) << "tap 2";
   expectHealthy(*c, 0.05, kEnergyTolerance);
 }
 
@@ -188,32 +191,18 @@ TEST_P(HardCases, StrongTapsAndTheSuddenStop) {
   expectHealthy(*c, 0.05, kEnergyTolerance);
 }
 
-// The viscous tangential law has its own limit, independent of k_n: k_t dt / m_min < 1. With
-// soft contacts dt = t_c/20 crosses it (k_n = 1e4 N/m: dt = 2.9e-5 s > m_min/k_t = 1.4e-5 s);
-// the scene is refused with the limit and the dt_fraction that satisfies it, which must then
-// be accepted. Without friction there is no tangential force and no such limit.
-TEST(TimeStep, BeyondTheTangentialDampingLimitIsRefusedWithTheFractionThatWorks) {
-  const std::string soft = pile(0.798, 30, "[contact]\nnormal_stiffness = 1e4\n");
-  const scene::Scene s = scene::parseScene(soft, "soft.toml");
-  const engine::WorldSpec w = protocol::buildWorld(s);
-  const double limit = engine::smallestPairMass(w) / w.law.tangentialDamping;
-  std::string message;
-  try {
-    protocol::timeStep(s, w);
-  } catch (const scene::SceneError& e) {
-    message = e.what();
-  }
-  ASSERT_NE(message.find("beyond the stability limit m_min/k_t"), std::string::npos) << message;
-  EXPECT_NE(message.find("soft.toml: [integration] dt_fraction"), std::string::npos) << message;
-  const std::size_t at = message.find("use dt_fraction >= ");
-  ASSERT_NE(at, std::string::npos) << message;
-  const int fraction = std::stoi(message.substr(at + 19));
-  const scene::Scene fixed = scene::parseScene(soft, "soft.toml", {"integration.dt_fraction=" + std::to_string(fraction)});
-  EXPECT_LT(protocol::timeStep(fixed, protocol::buildWorld(fixed)), limit);
-  std::string frictionless = soft;
-  frictionless.erase(frictionless.find("[friction]\n"), 11);
-  const scene::Scene noFriction = scene::parseScene(frictionless, "soft.toml");
-  EXPECT_NO_THROW(protocol::timeStep(noFriction, protocol::buildWorld(noFriction)));
+// The explicit viscous tangential law had a limit of its own, k_t dt / m_min < 1, which soft
+// contacts crossed at dt = t_c/20 (k_n = 1e4 N/m: k_t dt/m_min = 2.0) and a pile never came to
+// rest there; such scenes were refused. The implicit law (contact::tangentialForce) has no
+// such limit: the scene is accepted at t_c/20 and its pile must come to rest.
+TEST_P(HardCases, SoftContactsBeyondTheExplicitTangentialLimitComeToRest) {
+  auto c = makeCase(GetParam(), pile(0.798, 30, "[contact]\nnormal_stiffness = 1e4\n"), 0.0,
+                    {"relax.kinetic_energy=1e-8", "relax.max_speed=0.01", "relax.min_duration=0.02", "relax.max_time=2.0"});
+  const double explicitLimit = engine::smallestPairMass(c->world) / c->world.law.tangentialDamping;
+  ASSERT_GT(c->protocol->dt(), 1.5 * explicitLimit) << "the case must lie beyond the old limit";
+  const protocol::RelaxResult r = c->protocol->relax();
+  EXPECT_TRUE(r.reachedRest) << "relaxation stopped at max_time after " << r.duration << " s";
+  expectHealthy(*c, 0.5, kEnergyTolerance);
 }
 
 TEST_P(HardCases, TimeStepBelowTheLimitIsStableAboveItStopsWithAMessage) {
@@ -249,9 +238,10 @@ TEST_P(HardCases, PileAtRestForTwoSecondsOnlyCreeps) {
   // steadily and slowly (measured: about 2 mm/s at the surface of this pile, docs/physics.md).
   // What must not happen is an acceleration: no grain may move farther than its creep speed at
   // the start sustains over 2 s (with 1 mm/s of slack), and the energy must not grow.
-  auto c = makeCase(GetParam(), pile(0.798, 30, "[integration]\ndt_fraction = 10\n"), 0.0,
+  // At the default dt = t_c/20, where the explicit tangential law made rest unstable.
+  auto c = makeCase(GetParam(), pile(0.798, 30), 0.0,
                     {"relax.kinetic_energy=1e-8", "relax.max_speed=0.01", "relax.min_duration=0.02", "relax.max_time=2.0"});
-  c->protocol->relax();
+  ASSERT_TRUE(c->protocol->relax().reachedRest);
   std::vector<engine::Vec3> before;
   for (std::size_t i = 0; i < c->engine->grainCount(); ++i) before.push_back(c->engine->grain(i).position);
   const double creep = protocol::kineticState(*c->engine, c->world.shape).maxSpeed;

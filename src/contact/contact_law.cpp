@@ -18,7 +18,34 @@ double contactTime(double effectiveMass, const ContactLawSettings& s) {
   return std::sqrt(effectiveMass / s.normalStiffness) * std::sqrt(lnE * lnE + kPi * kPi);
 }
 
-PairLaw makePairLaw(double effectiveMass, const ContactLawSettings& s) {
+double centralCollisionRestitution(const PairLaw& law, double effectiveMass, double networkMobility, double dt) {
+  // The relative coordinate of the pair: overlap δ, its rate r = dδ/dt (approach at 1 m/s;
+  // the law is linear, so the result does not depend on the speed). One step is the DEM's
+  // kick-drift-kick; Bullet's symplectic Euler with the same extrapolation is the same map.
+  constexpr int kPhases = 4;
+  double sum = 0.0;
+  for (int phase = 0; phase < kPhases; ++phase) {
+    const double approach = 1.0;
+    double overlap = -(0.5 + static_cast<double>(phase) / kPhases) * approach * dt;
+    double rate = approach, acceleration = 0.0, damping = 0.0;
+    // Ten undamped half periods: far longer than any damped contact.
+    const int maxSteps = 100 + static_cast<int>(10.0 * kPi * std::sqrt(effectiveMass / law.stiffness) / dt);
+    for (int step = 0; step < maxSteps; ++step) {
+      rate += 0.5 * dt * acceleration;
+      overlap += rate * dt;
+      const double predicted = rate + 0.5 * dt * acceleration;
+      const NormalContact contact = normalForce(law, overlap, -predicted, dt, damping, networkMobility);
+      damping = contact.damping;
+      acceleration = -contact.force / effectiveMass;
+      rate += 0.5 * dt * acceleration;
+      if (rate < 0.0 && overlap < -windowReach(std::abs(rate), dt)) break;  // apart, beyond the window
+    }
+    sum += -rate / approach;
+  }
+  return sum / kPhases;
+}
+
+PairLaw makePairLaw(double effectiveMass, const ContactLawSettings& s, double dt, double networkMobility) {
   if (!(effectiveMass > 0.0)) throw std::invalid_argument("contact law: effective mass must be positive");
   PairLaw law;
   law.stiffness = s.normalStiffness;
@@ -26,12 +53,37 @@ PairLaw makePairLaw(double effectiveMass, const ContactLawSettings& s) {
   law.friction = s.friction;
   law.tangentialDamping = s.tangentialDamping;
   law.clampAttractive = s.clampAttractiveNormalForce;
+  if (!(dt > 0.0) || !s.dampingForStep || law.clampAttractive || !(s.restitution < 1.0)) return law;  // ε = 1: γ_n = 0 exactly
+  // Bisection: the restitution falls monotonically with γ_n.
+  double low = 0.5 * law.damping, high = 1.5 * law.damping;
+  for (int i = 0; i < 50; ++i) {
+    law.damping = 0.5 * (low + high);
+    (centralCollisionRestitution(law, effectiveMass, networkMobility, dt) > s.restitution ? low : high) = law.damping;
+  }
+  law.damping = 0.5 * (low + high);
   return law;
 }
 
 double smallestEffectiveMass(double mass, double smallestPrincipalInertia, double maxChildOffset, bool wall) {
   const double perBody = 1.0 / mass + maxChildOffset * maxChildOffset / smallestPrincipalInertia;
   return 1.0 / (wall ? perBody : 2.0 * perBody);
+}
+
+}  // namespace interlock::contact
+
+namespace interlock::contact {
+
+StepLaws::StepLaws(double grainMass, double normalMobility, const ContactLawSettings& settings)
+    : grainMass_(grainMass), normalMobility_(normalMobility), settings_(settings) {
+  grain_ = makePairLaw(0.5 * grainMass_, settings_);
+  wall_ = makePairLaw(grainMass_, settings_);
+}
+
+void StepLaws::prepare(double dt) {
+  if (dt == dt_) return;
+  dt_ = dt;
+  grain_ = makePairLaw(0.5 * grainMass_, settings_, dt, 2.0 * normalMobility_);
+  wall_ = makePairLaw(grainMass_, settings_, dt, normalMobility_);
 }
 
 }  // namespace interlock::contact

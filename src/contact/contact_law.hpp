@@ -18,6 +18,7 @@
 // These are pure functions: no world access, so both engines call exactly this code.
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
 
 namespace interlock::contact {
@@ -34,11 +35,13 @@ struct ContactLawSettings {
   /// "a purely numerical constant" and gives no value. Default 20 N s/m: about the normal
   /// damping γ_n of a central grain-grain contact at the paper's k_n, ε and a 1 cm glass
   /// grain (γ_n = 20.6 N s/m), so tangential and normal relative motion are damped on the
-  /// same time scale. It must satisfy k_t dt << m_eff (explicit stability): at dt = t_c/20
-  /// the product is about 1e-4 kg, against m_eff of order 1e-4..1e-3 kg.
+  /// same time scale. Its integration is implicit (tangentialForce), so it sets no limit on dt.
   double tangentialDamping = 20.0;
   /// Clamp F_n at zero (no attractive dashpot force at the end of a contact).
   bool clampAttractiveNormalForce = false;
+  /// γ_n for the step actually taken: the damping whose discrete central collision rebounds
+  /// with ε (makePairLaw). false: the continuum formula normalDamping at every dt.
+  bool dampingForStep = true;
 };
 
 /// The constants of the law for one kind of pair (grain-grain or grain-wall).
@@ -60,7 +63,43 @@ double contactTime(double effectiveMass, const ContactLawSettings& settings);
 
 /// The law for pairs whose translational effective mass is m_eff (unit: kg).
 /// Grain-grain: m_eff = m/2 for equal grains; grain-wall: m_eff = m (the wall is immovable).
-PairLaw makePairLaw(double effectiveMass, const ContactLawSettings& settings);
+///
+/// With a step dt > 0, γ_n is the damping for which the engines' discrete step (leapfrog, the
+/// dashpot's velocity extrapolated half a step, the force averaged over the impulse window:
+/// `centralCollisionRestitution`) gives a central collision of that mass the restitution ε,
+/// instead of the continuum formula `normalDamping`. Why: the paper defines γ_n as the function
+/// of k_n and ε that yields ε; the continuum formula, stepped at dt = t_c/20, yields a
+/// restitution 2.2% below ε (the error falls as dt², so the correction vanishes as dt -> 0:
+/// γ_n changes by 1.6% at t_c/20). With `clampAttractiveNormalForce` the continuum formula
+/// is kept (its restitution is not ε in the continuum either).
+PairLaw makePairLaw(double effectiveMass, const ContactLawSettings& settings, double dt = 0.0,
+                    double networkMobility = 0.0);
+
+/// The grain-grain (m_eff = m/2) and grain-wall (m_eff = m) laws of one grain mass, for the
+/// step the engine takes: rebuilt only when dt changes (dt = 0: the continuum γ_n).
+/// `normalMobility`: BodyMobility::normal of one grain (1/kg); an isolated pair's network
+/// mobility is twice it, an isolated wall contact's once.
+class StepLaws {
+ public:
+  StepLaws() = default;
+  StepLaws(double grainMass, double normalMobility, const ContactLawSettings& settings);
+  /// Make the laws those of step dt (unit: s); cheap when dt is unchanged.
+  void prepare(double dt);
+  const PairLaw& grain() const { return grain_; }
+  const PairLaw& wall() const { return wall_; }
+
+ private:
+  double grainMass_ = 0.0, normalMobility_ = 0.0;
+  ContactLawSettings settings_;
+  double dt_ = 0.0;
+  PairLaw grain_, wall_;
+};
+
+/// The restitution of a central collision of effective mass m_eff (kg) under `law`, stepped
+/// at dt (s) exactly as the engines step it (the dashpot's network mobility D, 1/kg, that of
+/// an isolated pair), averaged over four phases of the onset within a step (the windowed force
+/// makes it nearly independent of the phase).
+double centralCollisionRestitution(const PairLaw& law, double effectiveMass, double networkMobility, double dt);
 
 /// The smallest effective mass an off-centre contact of two such grains can see (unit: kg):
 /// 1/m_eff = 1/m_a + 1/m_b + |r_a × n|²/I_a + |r_b × n|²/I_b, maximised over contact points.
@@ -69,18 +108,113 @@ PairLaw makePairLaw(double effectiveMass, const ContactLawSettings& settings);
 /// is immovable.
 double smallestEffectiveMass(double mass, double smallestPrincipalInertia, double maxChildOffset, bool wall);
 
-/// Scalar normal force F_n (unit: N) from overlap δ (m, > 0) and normal relative velocity
-/// v·n (m/s, < 0 while approaching). Eqs. (1)-(2).
-inline double normalForce(const PairLaw& law, double overlap, double normalVelocity) {
-  const double f = law.stiffness * overlap - law.damping * normalVelocity;
-  return law.clampAttractive ? std::max(f, 0.0) : f;
+/// What one contact exerts over one step, averaged over the step's impulse window.
+struct NormalContact {
+  double force = 0.0;     ///< F_n averaged over the window (unit: N), on A along n
+  double damping = 0.0;   ///< its dashpot part (unit: N): the history of the next step
+  double fraction = 0.0;  ///< the share of the window during which the spheres overlap (0..1)
+};
+
+/// Normal force F_n (unit: N), eqs. (1)-(2), averaged over the impulse window of a step, its
+/// dashpot integrated implicitly.
+///
+/// Why a window: both engines take a leapfrog step, in which the force evaluated at the
+/// positions of time t is the impulse of the whole interval [t - dt/2, t + dt/2]. A contact
+/// that begins or ends inside that interval then receives a full step's spring-dashpot force
+/// or none: an error of up to γ_n |v_n| dt/2 in the impulse, first order in dt and set by the
+/// phase of the onset within the step (the restitution of a head-on collision swung by 5% at
+/// dt = t_c/20 between whole and half-integer step counts). Here the overlap is taken as
+/// linear in time across the window, δ(s) = δ + (dδ/dt) s, and the piecewise law (zero while
+/// apart) is averaged over it exactly: inside the contact the average is the law itself,
+/// across the onset or the end it is the in-contact fraction f of the window times the law at
+/// the mean overlap of that part. The pair must therefore be evaluated as soon as the window
+/// reaches it, i.e. while δ > -|dδ/dt| dt/2 (both engines search that far).
+///
+/// The dashpot f γ_n dδ/dt is taken implicitly in the same way as the tangential force (see
+/// tangentialForce for the derivation and the stability bound), from this contact's previous
+/// dashpot force `previousDamping` (0 for a new contact) and its network mobility D: in a pile
+/// the explicit dashpots of all a grain's contacts act together, and at dt = t_c/10 they made
+/// rest an unstable state of the step. The spring stays explicit (leapfrog).
+///
+/// `overlap` δ (m, > 0 when the spheres interpenetrate), `normalVelocity` v·n (m/s, < 0 while
+/// approaching; dδ/dt = -v·n), `dt` the step (s), `networkMobility` D (1/kg). dt = 0 gives the
+/// instantaneous law.
+inline NormalContact normalForce(const PairLaw& law, double overlap, double normalVelocity, double dt,
+                                 double previousDamping = 0.0, double networkMobility = 0.0) {
+  const double rate = -normalVelocity;              // dδ/dt
+  const double half = 0.5 * std::abs(rate) * dt;    // |change of δ| over half the window
+  NormalContact out;
+  double spring = 0.0;
+  if (overlap - half >= 0.0) {                      // in contact over the whole window
+    out.fraction = 1.0;
+    spring = law.stiffness * overlap;
+  } else if (overlap + half > 0.0) {                // the onset or the end falls in the window
+    const double deepest = overlap + half;          // the overlap at the window's deeper end
+    out.fraction = deepest / (2.0 * half);
+    spring = out.fraction * law.stiffness * 0.5 * deepest;
+  } else {
+    return out;
+  }
+  const double damping = out.fraction * law.damping;
+  const double y = 0.5 * damping * networkMobility * dt;
+  out.damping = (y * previousDamping + damping * rate) / (1.0 + y);
+  out.force = spring + out.damping;
+  if (law.clampAttractive) out.force = std::max(out.force, 0.0);
+  return out;
 }
 
-/// Tangential force on A (unit: N), eq. (3): viscous, bounded by μ |F_n|.
+/// How far apart (unit: m) two surfaces closing at `closingSpeed` (m/s) can be and still meet
+/// the impulse window of a step dt: the search reach of normalForce's window.
+inline double windowReach(double closingSpeed, double dt) { return 0.5 * closingSpeed * dt; }
+
+/// The relative-velocity response of a contact point to a unit force at another contact point
+/// of the same body, bounded over the body's contact points (unit: 1/kg): 1/m + ρ²/I_min with
+/// ρ the lever arm. Along a normal, which passes through a child sphere's centre, the arm is at
+/// most the largest child offset d_max (the sphere's 1/m exactly); in the tangent plane at most
+/// the bounding radius.
+struct BodyMobility {
+  double normal = 0.0;      ///< 1/m + d_max²/I_min (unit: 1/kg)
+  double tangential = 0.0;  ///< 1/m + ρ_bound²/I_min (unit: 1/kg)
+};
+inline BodyMobility bodyMobility(double mass, double smallestPrincipalInertia, double maxChildOffset,
+                                 double boundingRadius) {
+  return {1.0 / mass + maxChildOffset * maxChildOffset / smallestPrincipalInertia,
+          1.0 / mass + boundingRadius * boundingRadius / smallestPrincipalInertia};
+}
+
+/// Tangential force on A (unit: N), eq. (3): viscous, bounded by μ |F_n|, integrated
+/// implicitly so that no tangential dashpot, alone or in a network, can drive the step unstable.
+///
+/// Why: the explicit F_t = -k_t v_t is stable only while k_t dt times the largest mobility of
+/// the contact network stays below one; in a pile that mobility is the sum over all the
+/// contacts a grain has (about 8 times the single contact's at φ = 0.798), so at dt = t_c/20
+/// the resting pile was not a stable state of the step and the most-contacted grains jittered
+/// at the Coulomb bound. The force here is the implicit (backward) one, F = -k_t v_t(t + dt),
+/// linearised in this contact's own force with the contact's collective mobility D:
+///
+///   v_t(t + dt) = v_pred + (dt/2) D (F - F_prev)   (v_pred extrapolated with F_prev, as now)
+///   F = (y F_prev - f k_t v_pred) / (1 + y),  y = f k_t D dt / 2,
+///
+/// F_prev this contact's tangential force at the previous step (projected on the new tangent
+/// plane; zero for a new contact), f the in-contact fraction of the window. D is a
+/// Gershgorin bound of the contact's row of the network's mobility matrix, the sum of
+/// `BodyMobility` times the number of contacts over the two bodies (`networkMobility`), so the
+/// linear step is stable for any k_t dt: per eigenmode of mobility a <= D the step map has
+/// determinant (y - b)/(1 + y) and trace (1 + 2y - 3b)/(1 + y), b = f k_t a dt/2, inside the
+/// unit circle for 0 < b < y + 1/2. At constant relative velocity (a grain creeping under a
+/// steady load L) F = -k_t v_t exactly: the steady creep of the viscous law is unchanged; as
+/// dt -> 0, F -> -k_t v_t. The Coulomb bound caps the result.
+///
+/// `networkMobility` D (unit: 1/kg), `dt` the step (s), `fraction` from normalForce.
 inline Eigen::Vector3d tangentialForce(const PairLaw& law, double normalForceValue,
-                                       const Eigen::Vector3d& relativeVelocity, const Eigen::Vector3d& normal) {
+                                       const Eigen::Vector3d& relativeVelocity, const Eigen::Vector3d& normal,
+                                       const Eigen::Vector3d& previousForce, double networkMobility, double dt,
+                                       double fraction) {
   const Eigen::Vector3d vt = relativeVelocity - relativeVelocity.dot(normal) * normal;
-  Eigen::Vector3d ft = -law.tangentialDamping * vt;
+  const Eigen::Vector3d previous = previousForce - previousForce.dot(normal) * normal;
+  const double damping = fraction * law.tangentialDamping;
+  const double y = 0.5 * damping * networkMobility * dt;
+  Eigen::Vector3d ft = (y * previous - damping * vt) / (1.0 + y);
   const double bound = law.friction * std::abs(normalForceValue);
   const double magnitude2 = ft.squaredNorm();
   if (magnitude2 > bound * bound) ft *= bound / std::sqrt(magnitude2);

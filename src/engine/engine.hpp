@@ -152,6 +152,15 @@ struct PrincipalFrame {
 };
 PrincipalFrame principalFrame(const geometry::GrainShape& shape, double mass);
 
+/// A rigid body's free (torque-free) rotation over dt, shared by both engines. `q` rotates the
+/// principal frame into the world, `angularMomentum` L (world frame, unit: kg m²/s) is conserved,
+/// `principalMoments` (unit: kg m²). Isotropic bodies (every grain of the paper's family):
+/// the exact rotation by |ω| dt about ω = L/I. Otherwise the splitting of Dullweber,
+/// Leimkuhler & McLachlan (1997), x(h/2) y(h/2) z(h) y(h/2) x(h/2) about the principal axes:
+/// second order, symplectic, |L| kept exactly, correct for any inertia tensor. An Euler update
+/// of ω with a gyroscopic term (Bullet's, and many DEM codes') is first order.
+Quat rotateFreely(const Quat& q, const Vec3& angularMomentum, const Vec3& principalMoments, bool isotropic, double dt);
+
 /// Time step of dt = t_c / fraction for this world (unit: s), t_c of the smallest effective
 /// mass an off-centre grain-grain contact can have (contact::smallestEffectiveMass).
 double stableTimeStep(const WorldSpec& spec, double fraction);

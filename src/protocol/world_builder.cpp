@@ -72,23 +72,8 @@ double timeStep(const scene::Scene& scene, const engine::WorldSpec& world) {
       throw scene::SceneError(os.str());
     }
   }
-  // The viscous tangential force F_t = -k_t v_t, integrated with the step's extrapolated
-  // velocity, is stable only for k_t dt / m < 1 (the amplification of the velocity-Verlet step
-  // with the extrapolation has |λ| < 1 iff k_t dt/m < 1; docs/physics.md). The Coulomb bound
-  // keeps an unstable tangential force finite, so nothing blows up: the force flips sign at
-  // μ F_n from step to step and the packing is wrong (docs/accuracy.md). That limit is
-  // independent of k_n: soft contacts hit it.
-  if (world.friction && world.law.tangentialDamping > 0.0) {
-    const double mMin = engine::smallestPairMass(world);
-    const double limit = mMin / world.law.tangentialDamping;
-    if (dt >= limit) {
-      std::ostringstream os;
-      os << scene.fileName << ": " << key << ": dt = " << dt << " s is beyond the stability limit m_min/k_t = " << limit
-         << " s of the viscous tangential law (k_t = " << world.law.tangentialDamping << " N s/m, m_min = " << mMin
-         << " kg); use dt_fraction >= " << std::ceil(tc / limit * 1.0001) << " or a smaller [friction] tangential_damping";
-      throw scene::SceneError(os.str());
-    }
-  }
+  // The viscous tangential force sets no limit: it is integrated implicitly
+  // (contact::tangentialForce), stable for any k_t dt.
   return dt;
 }
 

@@ -288,6 +288,7 @@ Scene readScene(Value data, const std::string& name, const std::string& original
     r.real("normal_stiffness", s.contact.normalStiffness, 0.0, inf, "N/m", true, true);
     r.real("restitution", s.contact.restitution, 0.0, 1.0, "", true, false);
     r.boolean("clamp_attractive", s.contact.clampAttractiveNormalForce);
+    r.boolean("damping_for_step", s.contact.dampingForStep);
   }
   if (const Value* t = section("friction")) {
     FrictionSection f;

@@ -37,36 +37,10 @@ std::uint64_t canonicalKey(const ContactRecord& c) {
          (static_cast<std::uint64_t>(c.childA) << 7) | childB;
 }
 
-// Bullet's BT_ENABLE_GYROSCOPIC_FORCE_IMPLICIT_BODY takes one Newton step of the body-frame
-// Euler equations, but solves it with btMatrix3x3::solve33, whose determinant test uses an
-// absolute epsilon (SIMD_EPSILON): for centimetre grains (I ~ 1e-8 kg m², det ~ 1e-24) it
-// returns zero and the gyroscopic term silently vanishes. The same Newton step is taken here in
-// Eigen, scale-free, and handed to Bullet as the torque that produces it; the body flag is off.
-// For the isotropic grains of the paper's family the term is exactly zero.
-Vec3 gyroscopicTorque(const btRigidBody& body, double dt) {
-  const btVector3 local = body.getLocalInertia();
-  const Vec3 inertia(local.x(), local.y(), local.z());
-  if (inertia.maxCoeff() - inertia.minCoeff() <= 1e-12 * inertia.maxCoeff()) return Vec3::Zero();
-  const Quat q = fromBt(body.getWorldTransform().getRotation());
-  const Vec3 omegaWorld = fromBt(body.getAngularVelocity());
-  const Vec3 w = q.conjugate() * omegaWorld;  // body frame
-  const Eigen::Matrix3d I = inertia.asDiagonal();
-  auto skew = [](const Vec3& v) {
-    Eigen::Matrix3d m;
-    m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
-    return m;
-  };
-  const Vec3 residual = dt * w.cross(I * w);
-  const Eigen::Matrix3d jacobian = I + dt * (skew(w) * I - skew(I * w));
-  const Vec3 w2 = w - jacobian.partialPivLu().solve(residual);
-  // The torque whose impulse over dt changes ω by (w2 − w): T = R I (w2 − w) / dt.
-  return q * (I * (w2 - w)) / dt;
-}
-
 }  // namespace
 
-/// Bullet's world with the two hooks the engine needs: forces where manifolds are fresh, and
-/// a timed collision phase.
+/// Bullet's world with the three hooks the engine needs: forces where manifolds are fresh, a
+/// timed collision phase, and the rotation integrated by the DEM's free-rotor code.
 class World final : public btDiscreteDynamicsWorld {
  public:
   World(btDispatcher* d, btBroadphaseInterface* b, btConstraintSolver* s, btCollisionConfiguration* c,
@@ -94,6 +68,32 @@ class World final : public btDiscreteDynamicsWorld {
     profile_.forces += secondsSince(start);
     start = Clock::now();
     btDiscreteDynamicsWorld::solveConstraints(info);
+    profile_.integration += secondsSince(start);
+  }
+
+  // Bullet's own update (x += v dt, rotation by the exponential map of ω dt, an implicit
+  // gyroscopic step whose determinant test uses an absolute epsilon and so vanishes for
+  // centimetre grains, docs/bullet.md) is first order for anisotropic bodies. Here x += v dt as in Bullet, and the
+  // orientation is rotated by engine::rotateFreely with the angular momentum L = I(q) ω that
+  // Bullet's solver has just kicked; ω is then I(q')⁻¹ L. The body frame of every grain is its
+  // principal frame (the compound was built so), the container is kinematic and moved by the
+  // engine, not here.
+  void integrateTransforms(btScalar timeStep) override {
+    auto start = Clock::now();
+    for (int i = 0; i < m_nonStaticRigidBodies.size(); ++i) {
+      btRigidBody* body = m_nonStaticRigidBodies[i];
+      if (body->isKinematicObject() || body->getUserIndex() < 0) continue;
+      const btTransform& t = body->getWorldTransform();
+      const btVector3 local = body->getLocalInertia();
+      const Vec3 moments(local.x(), local.y(), local.z());
+      const Quat q0 = fromBt(t.getRotation());
+      const Vec3 angularMomentum = q0 * (moments.cwiseProduct(q0.conjugate() * fromBt(body->getAngularVelocity())));
+      const bool isotropic = moments.maxCoeff() - moments.minCoeff() <= 1e-9 * moments.maxCoeff();
+      const Quat q = rotateFreely(q0, angularMomentum, moments, isotropic, timeStep);
+      body->proceedToTransform(btTransform(toBt(q), t.getOrigin() + body->getLinearVelocity() * timeStep));
+      // Isotropic: ω = L/I is unchanged by the free rotation (and not round-tripped through L).
+      if (!isotropic) body->setAngularVelocity(toBt(q * (q.conjugate() * angularMomentum).cwiseQuotient(moments)));
+    }
     profile_.integration += secondsSince(start);
   }
 
@@ -180,9 +180,9 @@ BulletEngine::BulletEngine(const WorldSpec& spec) {
   cache.boundingRadius = shape.boundingRadius;
   cache.centres.assign(spec.grains.size() * shape.childCenters.size(), btVector3(0, 0, 0));
 
-  grainLaw_ = contact::makePairLaw(0.5 * mass_, spec.law);
-  wallLaw_ = contact::makePairLaw(mass_, spec.law);
   friction_ = spec.friction;
+  mobility_ = contact::bodyMobility(mass_, principalInertia_.minCoeff(), shape.maxChildOffset, shape.boundingRadius);
+  laws_ = contact::StepLaws(mass_, mobility_.normal, spec.law);
 
   if (spec.container) {
     containerShape_ = std::make_unique<ContainerShape>(spec.container->radius, spec.container->floorZ,
@@ -207,7 +207,7 @@ BulletEngine::BulletEngine(const WorldSpec& spec) {
     body->setActivationState(DISABLE_DEACTIVATION);  // Bullet's sleeping would freeze slow grains
     body->setSleepingThresholds(0, 0);
     body->setDamping(0, 0);
-    body->setFlags(0);  // the gyroscopic term is ours (gyroscopicTorque), see there why
+    body->setFlags(0);  // no gyroscopic term: the free rotation is ours (World::integrateTransforms)
     body->setUserIndex(static_cast<int>(i));
     infra_->world->addRigidBody(body.get());
     bodies_.push_back(std::move(body));
@@ -250,12 +250,16 @@ void BulletEngine::setGrains(const std::vector<GrainState>& grains) {
   }
   force_.assign(grains.size(), Vec3::Zero());
   torque_.assign(grains.size(), Vec3::Zero());
+  contactCount_.assign(grains.size(), 0);
+  history_.clear();
   placeContainer();
   infra_->world->updateAabbs();
   recordsFresh_ = false;
 }
 
-// Layout per body: origin(3) basis(9, row-major) v(3) ω(3) F(3) T(3) = 24, then time and pose.
+// Layout: per body origin(3) basis(9, row-major) v(3) ω(3) F(3) T(3) contacts(1) = 25; then
+// time and pose (3); then the dashpots' history: its length, and per contact the canonical
+// key in two 32-bit halves (exact as doubles), F_t and the normal dashpot's force.
 std::vector<double> BulletEngine::saveState() const {
   std::vector<double> out;
   for (std::size_t i = 0; i < bodies_.size(); ++i) {
@@ -267,18 +271,27 @@ std::vector<double> BulletEngine::saveState() const {
     for (int k = 0; k < 3; ++k) out.push_back(bodies_[i]->getAngularVelocity()[k]);
     for (int k = 0; k < 3; ++k) out.push_back(force_[i][k]);
     for (int k = 0; k < 3; ++k) out.push_back(torque_[i][k]);
+    out.push_back(static_cast<double>(contactCount_[i]));
   }
   out.push_back(time_);
   out.push_back(pose_.offset);
   out.push_back(pose_.velocity);
+  out.push_back(static_cast<double>(history_.size()));
+  for (const ContactHistory& h : history_) {
+    for (double v : {double(h.key >> 32), double(h.key & 0xffffffffULL), h.tangential.x(), h.tangential.y(),
+                     h.tangential.z(), h.damping})
+      out.push_back(v);
+  }
   return out;
 }
 
 void BulletEngine::restoreState(const std::vector<double>& state) {
   const std::size_t n = bodies_.size();
-  if (state.size() != n * 24 + 3) throw std::invalid_argument("bullet: checkpoint does not match this world");
+  const std::size_t head = n * 25 + 3;
+  if (state.size() < head + 1 || state.size() != head + 1 + 6 * static_cast<std::size_t>(state[head]))
+    throw std::invalid_argument("bullet: checkpoint does not match this world");
   for (std::size_t i = 0; i < n; ++i) {
-    const double* s = &state[i * 24];
+    const double* s = &state[i * 25];
     btTransform t;
     t.setOrigin(btVector3(s[0], s[1], s[2]));
     t.setBasis(btMatrix3x3(s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10], s[11]));
@@ -293,9 +306,16 @@ void BulletEngine::restoreState(const std::vector<double>& state) {
     b.updateInertiaTensor();
     force_[i] = Vec3(s[18], s[19], s[20]);
     torque_[i] = Vec3(s[21], s[22], s[23]);
+    contactCount_[i] = static_cast<int>(s[24]);
   }
-  time_ = state[n * 24];
-  pose_ = {state[n * 24 + 1], state[n * 24 + 2]};
+  time_ = state[n * 25];
+  pose_ = {state[n * 25 + 1], state[n * 25 + 2]};
+  history_.clear();
+  for (std::size_t e = 0; e < static_cast<std::size_t>(state[head]); ++e) {
+    const double* s = &state[head + 1 + 6 * e];
+    const std::uint64_t key = (static_cast<std::uint64_t>(s[0]) << 32) | static_cast<std::uint64_t>(s[1]);
+    history_.push_back({key, Vec3(s[2], s[3], s[4]), s[5]});
+  }
   placeContainer();
   infra_->world->updateAabbs();
   recordsFresh_ = false;
@@ -323,10 +343,25 @@ void BulletEngine::step(double dt) {
   if (drive_) pose_ = drive_(time_);
   placeContainer();
   lastDt_ = dt;
+  infra_->childCache.reach = closingReach(dt);
   infra_->world->stepSimulation(dt, 0);  // exactly one internal step of dt (NOTES §4)
   time_ += dt;
   recordsFresh_ = false;
   ++counters_.steps;
+}
+
+// The fastest material point at the time of the collision detection, with the velocities the
+// law will see (extrapolated half a step with the previous forces, as in evaluateContacts):
+// two grains close at most at twice it, a wall adds its own speed.
+double BulletEngine::closingReach(double dt) const {
+  double fastest = 0.0;
+  for (std::size_t i = 0; i < bodies_.size(); ++i) {
+    const btRigidBody& b = *bodies_[i];
+    const Vec3 v = fromBt(b.getLinearVelocity()) + (force_[i] / mass_ + gravity_) * (0.5 * dt);
+    const Vec3 w = fromBt(b.getAngularVelocity()) + fromBt(b.getInvInertiaTensorWorld() * toBt(torque_[i])) * (0.5 * dt);
+    fastest = std::max(fastest, v.norm() + w.norm() * infra_->childCache.boundingRadius);
+  }
+  return contact::windowReach(2.0 * fastest + std::abs(pose_.velocity), dt);
 }
 
 void BulletEngine::applyContactForces(double dt) {
@@ -334,6 +369,7 @@ void BulletEngine::applyContactForces(double dt) {
 }
 
 void BulletEngine::evaluateContacts(double dt, bool apply) const {
+  laws_.prepare(dt);
   const std::size_t n = bodies_.size();
   // Velocities at the time of the positions: Bullet's v is half a step behind the positions
   // in the x-sequence of symplectic Euler, so extrapolate with the previous step's forces
@@ -359,6 +395,8 @@ void BulletEngine::evaluateContacts(double dt, bool apply) const {
   force.assign(n, Vec3::Zero());
   torque.assign(n, Vec3::Zero());
   records_.clear();
+  scratchRelative_.clear();
+  scratchLaw_.clear();
   const Vec3 wallVelocity(0, 0, pose_.velocity);
   btDispatcher* dispatcher = infra_->world->getDispatcher();
   const int manifolds = dispatcher->getNumManifolds();
@@ -368,7 +406,7 @@ void BulletEngine::evaluateContacts(double dt, bool apply) const {
     const int index1 = manifold->getBody1()->getUserIndex();
     for (int p = 0; p < manifold->getNumContacts(); ++p) {
       const btManifoldPoint& pt = manifold->getContactPoint(p);
-      if (!(pt.getDistance() < 0.0)) continue;  // empty or merely near: no real overlap
+      // Points within the window's reach have a positive distance (a negative overlap).
       ContactRecord c;
       // A is always a grain. The normal points from body1 to body0.
       const bool flip = index0 == kContainerIndex;
@@ -392,60 +430,88 @@ void BulletEngine::evaluateContacts(double dt, bool apply) const {
         c.grainB = kWallIds[otherChild];
         c.childB = -1;
         relative = va - wallVelocity;
-        law = &wallLaw_;
+        law = &laws_.wall();
       } else {
         c.grainB = other;
         c.childB = otherChild;
         const std::size_t b = static_cast<std::size_t>(other);
         relative = va - (velocity[b] + angularVelocity[b].cross(c.point - position[b]));
-        law = &grainLaw_;
-      }
-      c.normalForce = contact::normalForce(*law, c.overlap, relative.dot(normal));
-      if (apply) ++counters_.normalKernelCalls;
-      if (friction_) {
-        c.tangentialForce = contact::tangentialForce(*law, c.normalForce, relative, normal);
-        if (apply) ++counters_.tangentialKernelCalls;
+        law = &laws_.grain();
       }
       if (c.grainB >= 0 && c.grainA > c.grainB) {
-        // Lower grain index first, as in the DEM: A and B swap, the normal and the force on A flip.
+        // Lower grain index first, as in the DEM: A and B swap, the normal and the velocity flip.
         std::swap(c.grainA, c.grainB);
         std::swap(c.childA, c.childB);
         c.normal = -c.normal;
-        c.tangentialForce = -c.tangentialForce;
+        relative = -relative;
       }
       records_.push_back(c);
+      scratchRelative_.push_back(relative);
+      scratchLaw_.push_back(law);
     }
   }
-  // Sum in a canonical order, not in the dispatcher's manifold order (which depends on the
-  // broadphase's history): a run restored from a checkpoint then adds the same forces in the
-  // same order as the uninterrupted run, bit for bit. Sorting packed integer keys is much
-  // cheaper than sorting the records themselves; the records stay where they are and are read
-  // through order_ (here and in forEachContact).
+  // Evaluate and sum in a canonical order, not in the dispatcher's manifold order (which
+  // depends on the broadphase's history): a run restored from a checkpoint then adds the same
+  // forces in the same order as the uninterrupted run, bit for bit, and the tangential history
+  // (sorted by the same key) is found by one merge. Sorting packed integer keys is much cheaper
+  // than sorting the records themselves; the records stay where they are and are read through
+  // order_ (here and in forEachContact).
   order_.resize(records_.size());
   for (std::size_t r = 0; r < records_.size(); ++r) order_[r] = {canonicalKey(records_[r]), static_cast<std::uint32_t>(r)};
   std::sort(order_.begin(), order_.end());
   deepest_ = {};
+  std::size_t kept = 0;
+  std::size_t previous = 0;
+  std::vector<ContactHistory> history;
+  if (apply) history.reserve(order_.size());
+  std::vector<int> counts(apply ? n : 0, 0);
   for (const auto& entry : order_) {
-    const ContactRecord& c = records_[entry.second];
+    ContactRecord& c = records_[entry.second];
+    const Vec3& relative = scratchRelative_[entry.second];
+    const contact::PairLaw& law = *scratchLaw_[entry.second];
+    while (previous < history_.size() && history_[previous].key < entry.first) ++previous;
+    const ContactHistory* had =
+        previous < history_.size() && history_[previous].key == entry.first ? &history_[previous] : nullptr;
+    const std::size_t a = static_cast<std::size_t>(c.grainA);
+    double contacts = std::max(contactCount_[a], 1);
+    if (c.grainB >= 0) contacts += std::max(contactCount_[static_cast<std::size_t>(c.grainB)], 1);
+    const contact::NormalContact normal =
+        contact::normalForce(law, c.overlap, relative.dot(c.normal), dt, had ? had->damping : 0.0,
+                             contacts * mobility_.normal);
+    if (apply) ++counters_.normalKernelCalls;
+    if (!(normal.fraction > 0.0)) continue;  // the window does not reach this near point
+    c.normalForce = normal.force;
+    if (friction_) {
+      c.tangentialForce = contact::tangentialForce(law, c.normalForce, relative, c.normal,
+                                                   had ? had->tangential : Vec3::Zero(),
+                                                   contacts * mobility_.tangential, dt, normal.fraction);
+      if (apply) ++counters_.tangentialKernelCalls;
+    }
+    if (apply) history.push_back({entry.first, c.tangentialForce, normal.damping});
+    order_[kept++] = entry;
     if (c.overlap > deepest_.overlap) deepest_ = {c.overlap, c.grainA, c.grainB, c.childA, c.childB};
     const Vec3 f = c.normalForce * c.normal + c.tangentialForce;
-    const std::size_t a = static_cast<std::size_t>(c.grainA);
     force[a] += f;
     torque[a] += (c.point - position[a]).cross(f);
+    if (apply) ++counts[a];
     if (c.grainB >= 0) {
       const std::size_t b = static_cast<std::size_t>(c.grainB);
       force[b] -= f;
       torque[b] -= (c.point - position[b]).cross(f);
+      if (apply) ++counts[b];
     }
   }
+  order_.resize(kept);
   recordsFresh_ = true;
   if (!apply) return;
   for (std::size_t i = 0; i < n; ++i) {
     bodies_[i]->applyCentralForce(toBt(force[i]));
-    bodies_[i]->applyTorque(toBt(torque[i] + gyroscopicTorque(*bodies_[i], dt)));
+    bodies_[i]->applyTorque(toBt(torque[i]));
   }
   force_.swap(force);
   torque_.swap(torque);
+  history_.swap(history);
+  contactCount_.swap(counts);
 }
 
 void BulletEngine::refreshContacts() const {
@@ -457,7 +523,9 @@ void BulletEngine::refreshContacts() const {
 
 void BulletEngine::forEachContact(const std::function<void(const ContactRecord&)>& visit) const {
   if (!recordsFresh_) refreshContacts();
-  for (const auto& entry : order_) visit(records_[entry.second]);
+  // A point the window reached before the spheres meet has a force but no overlap: not a contact.
+  for (const auto& entry : order_)
+    if (records_[entry.second].overlap > 0.0) visit(records_[entry.second]);
 }
 
 ManifoldCounts BulletEngine::manifoldCounts() const {

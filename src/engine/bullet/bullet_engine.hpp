@@ -66,6 +66,7 @@ class BulletEngine final : public Engine {
   void placeContainer();
   void refreshContacts() const;  // collision detection at the current positions
   void evaluateContacts(double dt, bool apply) const;
+  double closingReach(double dt) const;  // contact::windowReach for the fastest pair this step
 
   std::unique_ptr<Infrastructure> infra_;
   std::vector<std::unique_ptr<btSphereShape>> childShapes_;
@@ -78,7 +79,7 @@ class BulletEngine final : public Engine {
   Quat principalToBody_ = Quat::Identity();
   Vec3 principalInertia_ = Vec3::Ones();
   std::vector<double> childRadius_;
-  contact::PairLaw grainLaw_, wallLaw_;
+  mutable contact::StepLaws laws_;  // grain-grain and grain-wall, for the step being taken
   bool friction_ = true;
   Vec3 gravity_ = Vec3::Zero();
   ContainerDrive drive_;
@@ -94,6 +95,19 @@ class BulletEngine final : public Engine {
   // Per-step scratch buffers, kept to avoid allocations.
   mutable std::vector<Vec3> scratchVelocity_, scratchAngularVelocity_, scratchPosition_, scratchForce_, scratchTorque_;
   mutable std::vector<std::pair<std::uint64_t, std::uint32_t>> order_;
+  mutable std::vector<Vec3> scratchRelative_;                 // per record: relative velocity at its point
+  mutable std::vector<const contact::PairLaw*> scratchLaw_;   // per record: grain or wall law
+  // The implicit dashpots' history (contact::normalForce, contact::tangentialForce): every
+  // contact of the last applied evaluation, by canonical key; and each grain's number of
+  // contacts there (the network mobility).
+  struct ContactHistory {
+    std::uint64_t key;
+    Vec3 tangential;  // F_t on A (unit: N)
+    double damping;   // the normal dashpot's part of F_n (unit: N)
+  };
+  mutable std::vector<ContactHistory> history_;
+  mutable std::vector<int> contactCount_;
+  contact::BodyMobility mobility_;  // of one grain, for the implicit dashpots
   mutable EngineCounters counters_;
   StepProfile profile_;
   double lastDt_ = 0.0;

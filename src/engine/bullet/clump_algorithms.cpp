@@ -43,22 +43,23 @@ void SphereClumpPairAlgorithm::processCollision(const btCollisionObjectWrapper* 
   for (ChildManifold& m : manifolds_) m.touched = false;
   const btVector3 originB = body1->getWorldTransform().getOrigin();
   const btVector3 originA = body0->getWorldTransform().getOrigin();
-  const double reach = 2.0 * bound;
+  const double window = cache_.reach;
+  const double reach = 2.0 * bound + window;
   if ((originA - originB).length2() < reach * reach) {
     // Only children of each grain that reach into the other's bounding sphere can touch.
     int candidates[64];
     int count = 0;
     for (int j = 0; j < n; ++j) {
-      const double toA = bound + radius[j];
+      const double toA = bound + radius[j] + window;
       if ((b[j] - originA).length2() < toA * toA) candidates[count++] = j;
     }
     for (int i = 0; i < n && count > 0; ++i) {
-      const double toB = bound + radius[i];
+      const double toB = bound + radius[i] + window;
       if ((a[i] - originB).length2() >= toB * toB) continue;
       for (int c = 0; c < count; ++c) {
         const int j = candidates[c];
         const btVector3 d = a[i] - b[j];
-        const double sum = radius[i] + radius[j];
+        const double sum = radius[i] + radius[j] + window;
         const double dist2 = d.length2();
         if (dist2 >= sum * sum) continue;
         auto it = std::find_if(manifolds_.begin(), manifolds_.end(),
@@ -70,7 +71,7 @@ void SphereClumpPairAlgorithm::processCollision(const btCollisionObjectWrapper* 
         it->touched = true;
         const double dist = std::sqrt(dist2);
         const btVector3 normal = dist > 0.0 ? d / dist : btVector3(1, 0, 0);
-        writePoint(it->manifold, normal, b[j] + normal * radius[j], dist - sum, i, j);
+        writePoint(it->manifold, normal, b[j] + normal * radius[j], dist - (radius[i] + radius[j]), i, j);
       }
     }
   }
@@ -116,9 +117,11 @@ void SphereClumpContainerAlgorithm::processCollision(const btCollisionObjectWrap
     const double r = cache_.radii[static_cast<std::size_t>(c)];
     const double x = p.x() - o.x(), y = p.y() - o.y();
     const double rho = std::sqrt(x * x + y * y);
-    const double overlaps[3] = {rho + r - container->radius(), floorZ - (p.z() - r), lid ? p.z() + r - lidZ : -1.0};
+    const double window = cache_.reach;
+    const double overlaps[3] = {rho + r - container->radius(), floorZ - (p.z() - r),
+                                lid ? p.z() + r - lidZ : -window - 1.0};
     btPersistentManifold*& manifold = childManifolds_[static_cast<std::size_t>(c)];
-    if (!(overlaps[0] > 0.0 || overlaps[1] > 0.0 || overlaps[2] > 0.0)) {
+    if (!(overlaps[0] > -window || overlaps[1] > -window || overlaps[2] > -window)) {
       if (manifold) {
         m_dispatcher->releaseManifold(manifold);
         manifold = nullptr;
@@ -131,7 +134,7 @@ void SphereClumpContainerAlgorithm::processCollision(const btCollisionObjectWrap
     const btVector3 normals[3] = {rho > 0.0 ? btVector3(-x / rho, -y / rho, 0.0) : btVector3(1, 0, 0), btVector3(0, 0, 1),
                                   btVector3(0, 0, -1)};
     for (int w = 0; w < 3; ++w) {
-      if (!(overlaps[w] > 0.0)) continue;
+      if (!(overlaps[w] > -window)) continue;
       // Normal from the container (B) towards the sphere (A); the point lies on the container surface.
       btManifoldPoint point(btVector3(0, 0, 0), btVector3(0, 0, 0), normals[w], -overlaps[w]);
       point.m_positionWorldOnB = p - normals[w] * (r - overlaps[w]);

@@ -12,8 +12,9 @@
 // between the two bodies (created with getNewManifold, released when the pair separates),
 // with one point (distance −δ, normal from B to A, point on B, child indices in m_index0 and
 // m_index1), exactly what the stock path produces for touching spheres. Z and C are still
-// counted from manifolds per body pair. Manifolds exist only for touching pairs (the stock path
-// also keeps empty ones for near pairs).
+// counted from manifolds per body pair, from points at negative distance. Manifolds exist only
+// for touching pairs and for pairs within the reach of the step's impulse window (a point at
+// positive distance, as Bullet's own near points); the stock path also keeps empty ones.
 
 #include <btBulletCollisionCommon.h>
 
@@ -28,6 +29,9 @@ struct ChildCache {
   std::vector<btVector3> centres;  ///< grain-major: centres[grain * childrenPerGrain + child]
   std::vector<double> radii;       ///< per child
   double boundingRadius = 0.0;     ///< of the grain about its origin
+  /// How far apart two surfaces may be and still meet this step's impulse window (unit: m,
+  /// contact::windowReach): pairs that close are given a manifold point at positive distance.
+  double reach = 0.0;
 };
 
 /// Grain-grain: compound of spheres against compound of spheres.

@@ -49,11 +49,11 @@ DemEngine::DemEngine(const WorldSpec& spec) {
     maxChildRadius_ = std::max(maxChildRadius_, shape.childRadii[c]);
     boundingRadius_ = std::max(boundingRadius_, shape.childCenters[c].norm() + shape.childRadii[c]);
   }
+  mobility_ = contact::bodyMobility(mass_, principalInertia_.minCoeff(), shape.maxChildOffset, boundingRadius_);
+  laws_ = contact::StepLaws(mass_, mobility_.normal, spec.law);
   skin_ = spec.verletSkin * *std::min_element(childRadius_.begin(), childRadius_.end());
   if (!(skin_ > 0.0)) throw std::invalid_argument("dem: the Verlet skin must be positive");
 
-  grainLaw_ = contact::makePairLaw(0.5 * mass_, spec.law);
-  wallLaw_ = contact::makePairLaw(mass_, spec.law);
   friction_ = spec.friction;
   container_ = spec.container;
   if (container_) counters_.wallObjects = container_->lidZ ? 3 : 2;
@@ -99,53 +99,121 @@ void DemEngine::setGrains(const std::vector<GrainState>& grains) {
   for (std::size_t c = 0; c < childWorld_.size(); ++c)
     worldChildRadius_[c] = childRadius_[c % static_cast<std::size_t>(childrenPerGrain_)];
   nearWall_.assign(n, 0);
+  contactCount_.assign(n, 0);
+  closingReach_ = 0.0;
   updateChildPositions();
+  pairs_.clear();
   rebuildNeighbourList();
-  computeForces();
+  std::fill(pairActive_.begin(), pairActive_.end(), 0);
+  computeForces(0.0);
 }
 
-// Layout per grain: x(3) q(4: w x y z) v(3) L(3) F(3) T(3) = 19 doubles, then time and pose.
+// Layout: per grain x(3) q(4: w x y z) v(3) L(3) F(3) T(3) contacts(1) = 20 doubles; then time
+// and pose (3); then the tangential history of the contacts of the last force evaluation:
+// their count, and per pair (child a, child b, F_t, dashpot) and per wall entry (3 child +
+// wall, F_t, dashpot).
+// Child indices are below 2^53, exact as doubles.
 std::vector<double> DemEngine::saveState() const {
   std::vector<double> out;
-  out.reserve(position_.size() * 19 + 3);
+  out.reserve(position_.size() * 20 + 5);
   for (std::size_t i = 0; i < position_.size(); ++i) {
     const Quat& q = orientation_[i];
     for (double v : {position_[i].x(), position_[i].y(), position_[i].z(), q.w(), q.x(), q.y(), q.z(),
                      velocity_[i].x(), velocity_[i].y(), velocity_[i].z(), angularMomentum_[i].x(),
                      angularMomentum_[i].y(), angularMomentum_[i].z(), force_[i].x(), force_[i].y(), force_[i].z(),
-                     torque_[i].x(), torque_[i].y(), torque_[i].z()})
+                     torque_[i].x(), torque_[i].y(), torque_[i].z(), static_cast<double>(contactCount_[i])})
       out.push_back(v);
   }
   out.push_back(time_);
   out.push_back(pose_.offset);
   out.push_back(pose_.velocity);
+  const std::size_t pairCountAt = out.size();
+  out.push_back(0.0);
+  for (std::size_t p = 0; p < pairs_.size(); ++p) {
+    if (!pairActive_[p]) continue;
+    const Vec3& f = pairResults_[p].tangential;
+    for (double v : {double(pairs_[p].a), double(pairs_[p].b), f.x(), f.y(), f.z(), pairResults_[p].damping}) out.push_back(v);
+    out[pairCountAt] += 1.0;
+  }
+  const std::size_t wallCountAt = out.size();
+  out.push_back(0.0);
+  const std::size_t k = static_cast<std::size_t>(childrenPerGrain_);
+  for (std::size_t c = 0; c < wallResults_.size(); ++c) {
+    if (!nearWall_[c / k]) continue;
+    for (int w = 0; w < 3; ++w) {
+      if (!wallResults_[c][w].active) continue;
+      const Vec3& f = wallResults_[c][w].tangential;
+      for (double v : {double(3 * c + static_cast<std::size_t>(w)), f.x(), f.y(), f.z(), wallResults_[c][w].damping})
+        out.push_back(v);
+      out[wallCountAt] += 1.0;
+    }
+  }
   return out;
 }
 
 void DemEngine::restoreState(const std::vector<double>& state) {
   const std::size_t n = position_.size();
-  if (state.size() != n * 19 + 3) throw std::invalid_argument("dem: checkpoint does not match this world");
+  const std::size_t head = n * 20 + 3;
+  auto corrupt = [] { throw std::invalid_argument("dem: checkpoint does not match this world"); };
+  if (state.size() < head + 2) corrupt();
   for (std::size_t i = 0; i < n; ++i) {
-    const double* s = &state[i * 19];
+    const double* s = &state[i * 20];
     position_[i] = Vec3(s[0], s[1], s[2]);
     orientation_[i] = Quat(s[3], s[4], s[5], s[6]);
     velocity_[i] = Vec3(s[7], s[8], s[9]);
     angularMomentum_[i] = Vec3(s[10], s[11], s[12]);
     force_[i] = Vec3(s[13], s[14], s[15]);
     torque_[i] = Vec3(s[16], s[17], s[18]);
+    contactCount_[i] = static_cast<int>(s[19]);
     refreshAngularVelocity(i);
   }
-  time_ = state[n * 19];
-  pose_ = {state[n * 19 + 1], state[n * 19 + 2]};
+  time_ = state[n * 20];
+  pose_ = {state[n * 20 + 1], state[n * 20 + 2]};
+  const std::size_t pairEntries = static_cast<std::size_t>(state[head]);
+  const std::size_t wallAt = head + 1 + 6 * pairEntries;
+  if (state.size() < wallAt + 1) corrupt();
+  const std::size_t wallEntries = static_cast<std::size_t>(state[wallAt]);
+  if (state.size() != wallAt + 1 + 5 * wallEntries) corrupt();
+
   predictedVelocity_ = velocity_;
   predictedAngularVelocity_ = angularVelocity_;
   updateChildPositions();
   rebuildNeighbourList();
-  // Contact records of this state, without touching the forces the next step starts from.
+  // Contact records of this state (for the analysis), then the history and forces the next
+  // step starts from, exactly as saved.
   const std::vector<Vec3> force = force_, torque = torque_;
-  computeForces();
+  const std::vector<int> counts = contactCount_;
+  closingReach_ = 0.0;
+  computeForces(0.0);
   force_ = force;
   torque_ = torque;
+  contactCount_ = counts;
+  std::fill(pairActive_.begin(), pairActive_.end(), 0);
+  for (std::size_t e = 0; e < pairEntries; ++e) {
+    const double* s = &state[head + 1 + 6 * e];
+    const ChildPair key{static_cast<int>(s[0]), static_cast<int>(s[1])};
+    auto it = std::lower_bound(pairs_.begin(), pairs_.end(), key, [](const ChildPair& x, const ChildPair& y) {
+      return x.a != y.a ? x.a < y.a : x.b < y.b;
+    });
+    if (it == pairs_.end() || it->a != key.a || it->b != key.b) corrupt();
+    const std::size_t p = static_cast<std::size_t>(it - pairs_.begin());
+    pairActive_[p] = 1;
+    pairResults_[p].tangential = Vec3(s[2], s[3], s[4]);
+    pairResults_[p].damping = s[5];
+  }
+  for (auto& entries : wallResults_)
+    for (PairResult& r : entries) r.active = false;
+  const std::size_t k = static_cast<std::size_t>(childrenPerGrain_);
+  for (std::size_t e = 0; e < wallEntries; ++e) {
+    const double* s = &state[wallAt + 1 + 5 * e];
+    const std::size_t index = static_cast<std::size_t>(s[0]);
+    if (index / 3 >= wallResults_.size()) corrupt();
+    PairResult& r = wallResults_[index / 3][index % 3];
+    r.active = true;
+    r.tangential = Vec3(s[1], s[2], s[3]);
+    r.damping = s[4];
+    nearWall_[index / 3 / k] = 1;
+  }
 }
 
 void DemEngine::setContainerDrive(ContainerDrive drive) {
@@ -164,27 +232,7 @@ void DemEngine::refreshAngularVelocity(std::size_t i) {
 }
 
 void DemEngine::rotateFreely(std::size_t i, double dt) {
-  // DLM splitting of the free rotor about the principal axes: x(h/2) y(h/2) z(h) y(h/2) x(h/2).
-  Quat& q = orientation_[i];
-  if (isotropic_) {
-    // Isotropic inertia: ω = L/I is constant and the free rotor is an exact rotation about it.
-    const Vec3 omega = angularMomentum_[i] * isotropicInverseInertia_;
-    const double angle = omega.norm() * dt;
-    if (angle > 0.0) q = (Quat(Eigen::AngleAxisd(angle, omega / omega.norm())) * q).normalized();
-    return;
-  }
-  Vec3 lb = q.conjugate() * angularMomentum_[i];
-  static constexpr int kAxis[5] = {0, 1, 2, 1, 0};
-  static constexpr double kShare[5] = {0.5, 0.5, 1.0, 0.5, 0.5};
-  for (int s = 0; s < 5; ++s) {
-    const int k = kAxis[s];
-    const double angle = kShare[s] * dt * lb[k] / principalInertia_[k];
-    if (angle == 0.0) continue;
-    const Eigen::AngleAxisd rotation(angle, Vec3::Unit(k));
-    q = q * Quat(rotation);
-    lb = rotation.inverse() * lb;
-  }
-  q.normalize();
+  orientation_[i] = engine::rotateFreely(orientation_[i], angularMomentum_[i], principalInertia_, isotropic_, dt);
 }
 
 // One grain's half kick: v += (F/m + g) dt/2, L += T dt/2.
@@ -219,11 +267,12 @@ void DemEngine::step(double dt) {
   if (drive_) pose_ = drive_(time_);
   // Kick, drift, rotate, place the children, extrapolate the velocities: all per grain, in one
   // parallel region (short regions cost more in fork/join than they compute). The same loop
-  // finds the largest child displacement since the neighbour list was built.
+  // finds the largest child displacement since the neighbour list was built, and the fastest
+  // material point (for the reach of the contacts' impulse window).
   const long n = static_cast<long>(position_.size());
   const std::size_t k = static_cast<std::size_t>(childrenPerGrain_);
-  double moved2 = 0.0;
-#pragma omp parallel for schedule(static) num_threads(threads_) reduction(max : moved2)
+  double moved2 = 0.0, fastest = 0.0;
+#pragma omp parallel for schedule(static) num_threads(threads_) reduction(max : moved2, fastest)
   for (long g = 0; g < n; ++g) {
     const std::size_t i = static_cast<std::size_t>(g);
     kick(i, 0.5 * dt);
@@ -232,16 +281,23 @@ void DemEngine::step(double dt) {
     refreshAngularVelocity(i);
     placeChildren(i);
     predictVelocity(i, 0.5 * dt);
+    fastest = std::max(fastest, predictedVelocity_[i].norm() + predictedAngularVelocity_[i].norm() * boundingRadius_);
     for (std::size_t c = i * k; c < (i + 1) * k; ++c) moved2 = std::max(moved2, (childWorld_[c] - childAtBuild_[c]).squaredNorm());
   }
+  // Two grains close at most at the sum of their fastest points; a wall adds its own speed.
+  closingReach_ = contact::windowReach(2.0 * fastest + std::abs(pose_.velocity), dt);
   profile_.integration += secondsSince(start);
 
-  if (moved2 > 0.25 * skin_ * skin_) {
+  // A pair missing from the list was a skin apart when it was built and has closed by at most
+  // twice the largest displacement since: rebuild before the window could reach such a pair.
+  // (A reach beyond the skin itself, closing speeds of skin/dt ~ 300 m/s, would outrun any
+  // list; the run's overlap guard stops such a run first.)
+  if (2.0 * std::sqrt(moved2) + closingReach_ > skin_) {
     start = Clock::now();
     rebuildNeighbourList();
     profile_.broadphase += secondsSince(start);
   }
-  computeForces();
+  computeForces(dt);
 
   start = Clock::now();
 #pragma omp parallel for schedule(static) num_threads(threads_)
@@ -262,6 +318,15 @@ void DemEngine::updateChildPositions() {
 void DemEngine::rebuildNeighbourList() {
   ++counters_.neighbourRebuilds;
   childAtBuild_ = childWorld_;
+  // The active pairs' tangential history moves to the new list (both sorted by (a, b)).
+  struct History {
+    ChildPair pair;
+    Vec3 tangential;
+    double damping;
+  };
+  std::vector<History> history;
+  for (std::size_t p = 0; p < pairs_.size(); ++p)
+    if (pairActive_[p]) history.push_back({pairs_[p], pairResults_[p].tangential, pairResults_[p].damping});
   pairs_.clear();
   const int k = childrenPerGrain_;
   const std::size_t children = childWorld_.size();
@@ -294,6 +359,16 @@ void DemEngine::rebuildNeighbourList() {
             [](const ChildPair& x, const ChildPair& y) { return x.a != y.a ? x.a < y.a : x.b < y.b; });
   pairResults_.assign(pairs_.size(), {});
   pairActive_.assign(pairs_.size(), 0);
+  std::size_t next = 0;
+  for (const History& entry : history) {
+    const ChildPair& pair = entry.pair;
+    while (next < pairs_.size() && (pairs_[next].a < pair.a || (pairs_[next].a == pair.a && pairs_[next].b < pair.b))) ++next;
+    if (next < pairs_.size() && pairs_[next].a == pair.a && pairs_[next].b == pair.b) {
+      pairActive_[next] = 1;
+      pairResults_[next].tangential = entry.tangential;
+      pairResults_[next].damping = entry.damping;
+    }
+  }
 
   const std::size_t grains = position_.size();
   std::vector<int> count(grains + 1, 0);
@@ -313,25 +388,35 @@ void DemEngine::rebuildNeighbourList() {
   }
 }
 
-// The shared law on one contact whose overlap, normal and point are set: F_n, then F_t only
-// if the scene has friction (otherwise the tangential kernel is never called).
-void DemEngine::applyLaw(const contact::PairLaw& law, const Vec3& relative, PairResult& r, long& normalCalls,
-                         long& tangentialCalls) const {
-  r.normalForce = contact::normalForce(law, r.overlap, relative.dot(r.normal));
+// The shared law on one contact whose overlap, normal and point are set: F_n over the step's
+// impulse window, then F_t only if the scene has friction (otherwise the tangential kernel is
+// never called), from the contact's previous F_t if it had one.
+bool DemEngine::applyLaw(const contact::PairLaw& law, const Vec3& relative, double contacts, bool wasActive, double dt,
+                         PairResult& r, long& normalCalls, long& tangentialCalls) const {
+  const contact::NormalContact normal =
+      contact::normalForce(law, r.overlap, relative.dot(r.normal), dt, wasActive ? r.damping : 0.0, contacts * mobility_.normal);
   ++normalCalls;
+  if (!(normal.fraction > 0.0)) return false;
+  r.normalForce = normal.force;
+  r.damping = normal.damping;
   r.force = r.normalForce * r.normal;
   if (friction_) {
-    r.tangential = contact::tangentialForce(law, r.normalForce, relative, r.normal);
+    const Vec3 previous = wasActive ? r.tangential : Vec3::Zero();
+    r.tangential = contact::tangentialForce(law, r.normalForce, relative, r.normal, previous,
+                                           contacts * mobility_.tangential, dt, normal.fraction);
     r.force += r.tangential;
     ++tangentialCalls;
   }
+  return true;
 }
 
-void DemEngine::computeForces() {
+void DemEngine::computeForces(double dt) {
   auto start = Clock::now();
+  laws_.prepare(dt);
   const int k = childrenPerGrain_;
   const long pairCount = static_cast<long>(pairs_.size());
   long tangentialCalls = 0, normalCalls = 0;
+  const double reach = closingReach_;
 
   // The deepest pair and wall contact of each thread's chunk. With schedule(static) the chunks
   // are contiguous and in thread order, so merging them in that order with a strict ">" finds
@@ -348,23 +433,26 @@ void DemEngine::computeForces() {
     const Vec3 d = childWorld_[pair.a] - childWorld_[pair.b];
     const double ra = worldChildRadius_[pair.a], rb = worldChildRadius_[pair.b];
     const double dist2 = d.squaredNorm();
-    // Most candidate pairs are apart: they touch only a byte, not their result slot.
-    if (dist2 >= (ra + rb) * (ra + rb)) {
+    const bool wasActive = pairActive_[p] != 0;
+    // Most candidate pairs are beyond the window's reach: they touch only a byte, not their slot.
+    const double touch = ra + rb + reach;
+    if (dist2 >= touch * touch) {
       pairActive_[p] = 0;
       continue;
     }
-    pairActive_[p] = 1;
     PairResult& out = pairResults_[p];
     const double dist = std::sqrt(dist2);
     const int ga = pair.a / k, gb = pair.b / k;
     out.overlap = ra + rb - dist;
-    ThreadDeepest& mine = deepestPair[static_cast<std::size_t>(omp_get_thread_num())];
-    if (out.overlap > mine.overlap) mine = {out.overlap, p};
     out.normal = d / dist;
     out.point = childWorld_[pair.b] + out.normal * (rb - 0.5 * out.overlap);
     const Vec3 va = predictedVelocity_[ga] + predictedAngularVelocity_[ga].cross(out.point - position_[ga]);
     const Vec3 vb = predictedVelocity_[gb] + predictedAngularVelocity_[gb].cross(out.point - position_[gb]);
-    applyLaw(grainLaw_, va - vb, out, normalCalls, tangentialCalls);
+    const double contacts = std::max(contactCount_[ga], 1) + std::max(contactCount_[gb], 1);
+    const bool active = applyLaw(laws_.grain(), va - vb, contacts, wasActive, dt, out, normalCalls, tangentialCalls);
+    pairActive_[p] = active ? 1 : 0;
+    ThreadDeepest& mine = deepestPair[static_cast<std::size_t>(omp_get_thread_num())];
+    if (active && out.overlap > mine.overlap) mine = {out.overlap, p};
   }
   profile_.narrowphase += secondsSince(start);
   start = Clock::now();
@@ -380,6 +468,7 @@ void DemEngine::computeForces() {
 #pragma omp parallel for schedule(static) num_threads(threads_) reduction(+ : normalCalls, tangentialCalls)
   for (long g = 0; g < grains; ++g) {
     Vec3 f = Vec3::Zero(), t = Vec3::Zero();
+    int contacts = 0;
     for (int e = grainPairStart_[g]; e < grainPairStart_[g + 1]; ++e) {
       const int entry = grainPairEntries_[e];
       if (!pairActive_[entry >> 1]) continue;
@@ -387,13 +476,22 @@ void DemEngine::computeForces() {
       const Vec3 fg = (entry & 1) ? Vec3(-r.force) : r.force;
       f += fg;
       t += (r.point - position_[g]).cross(fg);
+      ++contacts;
     }
-    // A grain whose bounding sphere clears every wall has no wall contact (most of a pile).
+    // A grain whose bounding sphere clears every wall by the window's reach has no wall
+    // contact (most of a pile); its entries are cleared once when it leaves the walls.
     const double rhoGrain = std::hypot(position_[g].x(), position_[g].y());
-    const bool near = walls && (rhoGrain + boundingRadius_ > cylinderRadius || position_[g].z() - boundingRadius_ < floorZ ||
-                                (lid && position_[g].z() + boundingRadius_ > lidZ));
+    const double bound = boundingRadius_ + reach;
+    const bool near = walls && (rhoGrain + bound > cylinderRadius || position_[g].z() - bound < floorZ ||
+                                (lid && position_[g].z() + bound > lidZ));
+    if (!near && nearWall_[g]) {
+      for (int c = 0; c < k; ++c)
+        for (PairResult& r : wallResults_[static_cast<std::size_t>(g * k + c)]) r.active = false;
+    }
     nearWall_[g] = near ? 1 : 0;
     if (near) {
+      // The wall is immovable: the contact's network mobility is this grain's alone.
+      const double wallContacts = std::max(contactCount_[g], 1);
       for (int c = 0; c < k; ++c) {
         const std::size_t child = static_cast<std::size_t>(g * k + c);
         const Vec3& p = childWorld_[child];
@@ -402,14 +500,14 @@ void DemEngine::computeForces() {
         // Overlap and inward normal for each wall, exactly (no faceting).
         const double rho = std::sqrt(p.x() * p.x() + p.y() * p.y());
         const double overlaps[3] = {rho + radius - cylinderRadius, floorZ - (p.z() - radius),
-                                    lid ? p.z() + radius - lidZ : -1.0};
+                                    lid ? p.z() + radius - lidZ : -reach - 1.0};
         for (int w = 0; w < 3; ++w) {
           PairResult& r = out[w];
-          if (!(overlaps[w] > 0.0)) {
+          const bool wasActive = r.active;
+          if (!(overlaps[w] > -reach)) {
             r.active = false;
             continue;
           }
-          r.active = true;
           r.overlap = overlaps[w];
           if (w == 0) {
             r.normal = rho > 0.0 ? Vec3(-p.x() / rho, -p.y() / rho, 0.0) : Vec3::UnitX();
@@ -419,16 +517,19 @@ void DemEngine::computeForces() {
           r.point = p - r.normal * (radius - 0.5 * r.overlap);
           const Vec3 relative =
               predictedVelocity_[g] + predictedAngularVelocity_[g].cross(r.point - position_[g]) - wallVelocity;
-          applyLaw(wallLaw_, relative, r, normalCalls, tangentialCalls);
+          r.active = applyLaw(laws_.wall(), relative, wallContacts, wasActive, dt, r, normalCalls, tangentialCalls);
+          if (!r.active) continue;
           ThreadDeepest& mine = deepestWall[static_cast<std::size_t>(omp_get_thread_num())];
           if (r.overlap > mine.overlap) mine = {r.overlap, static_cast<long>(child) * 3 + w};
           f += r.force;
           t += (r.point - position_[g]).cross(r.force);
+          ++contacts;
         }
       }
     }
     force_[g] = f;
     torque_[g] = t;
+    contactCount_[g] = contacts;
   }
   // The deepest contact, for the run's overlap guard: pairs first, then walls (ties keep the first).
   deepest_ = {};
@@ -465,7 +566,8 @@ ContactRecord DemEngine::toRecord(const PairResult& r, int grainA, int childA, i
 void DemEngine::forEachContact(const std::function<void(const ContactRecord&)>& visit) const {
   const int k = childrenPerGrain_;
   for (std::size_t p = 0; p < pairs_.size(); ++p) {
-    if (!pairActive_[p]) continue;
+    // A pair the window reached before the spheres meet has a force but no overlap: not a contact.
+    if (!pairActive_[p] || !(pairResults_[p].overlap > 0.0)) continue;
     const PairResult& r = pairResults_[p];
     visit(toRecord(r, pairs_[p].a / k, pairs_[p].a % k, pairs_[p].b / k, pairs_[p].b % k));
   }
@@ -475,7 +577,7 @@ void DemEngine::forEachContact(const std::function<void(const ContactRecord&)>& 
     if (!nearWall_[child / static_cast<std::size_t>(k)]) continue;
     for (int w = 0; w < 3; ++w) {
       const PairResult& r = wallResults_[child][w];
-      if (!r.active) continue;
+      if (!r.active || !(r.overlap > 0.0)) continue;
       visit(toRecord(r, static_cast<int>(child) / k, static_cast<int>(child) % k, kWall[w], -1));
     }
   }

@@ -64,6 +64,7 @@ class DemEngine final : public Engine {
     Vec3 tangential = Vec3::Zero();
     double overlap = 0.0;
     double normalForce = 0.0;
+    double damping = 0.0;  // the dashpot part of normalForce (history of the implicit dashpot)
     bool active = false;  // wall results only; pairs keep theirs in pairActive_
   };
 
@@ -71,9 +72,11 @@ class DemEngine final : public Engine {
   void updateChildPositions();
   void placeChildren(std::size_t grain);
   void rebuildNeighbourList();
-  void computeForces();
-  void applyLaw(const contact::PairLaw& law, const Vec3& relative, PairResult& r, long& normalCalls,
-                long& tangentialCalls) const;
+  void computeForces(double dt);
+  // The shared law on one contact (overlap, normal and point set); `contacts` the summed
+  // contact counts of its bodies. False if the impulse window does not reach it (no force).
+  bool applyLaw(const contact::PairLaw& law, const Vec3& relative, double contacts, bool wasActive, double dt,
+                PairResult& r, long& normalCalls, long& tangentialCalls) const;
   void rotateFreely(std::size_t grain, double dt);
   void refreshAngularVelocity(std::size_t grain);
   void kick(std::size_t grain, double halfDt);
@@ -87,17 +90,25 @@ class DemEngine final : public Engine {
   double skin_ = 0.0;
   Vec3 principalInertia_ = Vec3::Ones();
   Quat principalToBody_ = Quat::Identity();
+  contact::BodyMobility mobility_;  // of one grain, for the implicit dashpots
   bool isotropic_ = false;  // every grain of the paper's family: exact free rotation
   double isotropicInverseInertia_ = 1.0;  // 3 / trace(I) when isotropic_: ω = L / I
   double boundingRadius_ = 0.0;           // max |c| + r over the children
 
-  contact::PairLaw grainLaw_, wallLaw_;
+  contact::StepLaws laws_;  // grain-grain and grain-wall, for the step being taken
   bool friction_ = true;
   std::optional<ContainerSpec> container_;
   Vec3 gravity_ = Vec3::Zero();
   ContainerDrive drive_;
   ContainerPose pose_;
   int threads_ = 1;
+
+  // Contacts per grain at the last force evaluation (pairs and walls): the network mobility
+  // of the implicit tangential law (contact::tangentialForce) uses them at the next.
+  std::vector<int> contactCount_;
+  // How far apart two children can be and still meet this step's impulse window (unit: m):
+  // contact::windowReach of the fastest closing speed, set by step() before the forces.
+  double closingReach_ = 0.0;
 
   // Hot state, one entry per grain. q_ is the principal frame's orientation.
   std::vector<Vec3> position_, velocity_, angularMomentum_, angularVelocity_, force_, torque_;
@@ -109,7 +120,9 @@ class DemEngine final : public Engine {
   // Neighbour list and per-pair results; per-grain CSR of (pair << 1 | side).
   std::vector<ChildPair> pairs_;
   std::vector<PairResult> pairResults_;
-  std::vector<unsigned char> pairActive_;  // 1 if the pair touched in the last force evaluation
+  std::vector<unsigned char> pairActive_;  // 1 if the pair had a force in the last evaluation
+  // PairResult::tangential and ::damping of an active pair (and wall entry) are the history the
+  // implicit dashpots start from; they survive neighbour-list rebuilds.
   std::vector<int> grainPairStart_, grainPairEntries_;
   // Wall contacts per child and wall (cylinder, floor, lid); a grain whose bounding sphere
   // clears every wall (nearWall_ = 0) has none and its children's entries are not touched.
