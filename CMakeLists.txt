@@ -14,7 +14,7 @@ option(INTERLOCK_SANITIZE "Build with address and undefined-behaviour sanitizers
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(PkgConfig REQUIRED)
 # Debian ships float and double builds of Bullet side by side; find_package(Bullet)
-# finds the float one, so take the double build through its pkg-config file (NOTES §4).
+# finds the float one, so take the double build through its pkg-config file (docs/bullet.md).
 pkg_check_modules(BULLET REQUIRED IMPORTED_TARGET bullet-float64)
 find_package(HDF5 REQUIRED COMPONENTS CXX)
 find_package(CLI11 REQUIRED)

@@ -15,7 +15,7 @@ using engine::GrainState;
 using engine::Vec3;
 using engine::WorldSpec;
 
-inline constexpr double kDiameter = 0.01;  // 1 cm (NOTES §3)
+inline constexpr double kDiameter = 0.01;  // 1 cm (docs/physics.md, Units)
 
 inline WorldSpec emptyWorld(double sphericity) {
   WorldSpec w;

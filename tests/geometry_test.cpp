@@ -116,7 +116,7 @@ struct TableIRow {
 
 TEST(Grain, TableIFeretWidthsWithinHalfAPercentOfD) {
   // Ludewig & Vandewalle 2012, Table I; widths in units of D. The tolerance 0.005 is the
-  // paper's rounding (three decimals) plus the unstated arrangement (NOTES §2).
+  // paper's rounding (three decimals) plus the unstated arrangement (docs/physics.md).
   for (const TableIRow& row : {TableIRow{0.959, 0.965, 1.080}, TableIRow{0.798, 1.010, 1.150},
                                TableIRow{0.621, 1.065, 1.225}, TableIRow{0.494, 1.160, 1.350}}) {
     const GrainShape g = makeGrainFromSphericity(row.phi, 1.0);

@@ -21,7 +21,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from snapshot_contacts import child_contacts  # noqa: E402
+from snapshot_contacts import child_contacts, children  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BIN = os.path.join(ROOT, "build", "app", "interlock")
@@ -56,9 +56,7 @@ def figure1(run, path):
     from mpl_toolkits.mplot3d import Axes3D  # noqa: F401  (registers the 3d projection)
     snaps = run["file"]["snapshots"]
     snap = snaps[sorted(snaps)[-1]]
-    x = snap["child_position"][:]
-    r = snap["child_radius"][:]
-    g = snap["child_grain"][:].astype(int)
+    x, r, g = children(snap)
     centres = snap["position"][:]
     # Contacts between children of different grains: overlapping spheres.
     contacts = collections.defaultdict(list)  # (i, j) -> contact points

@@ -38,7 +38,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from snapshot_contacts import child_contacts
+from snapshot_contacts import child_contacts, children
 
 
 def quat_matrix(q):
@@ -50,9 +50,7 @@ def quat_matrix(q):
 
 def contacts(snap, floor_z, radius):
     """(grain i, grain j or -1 for a wall, point, normal on i) for every overlap in the snapshot."""
-    p = snap["child_position"][:]
-    r = snap["child_radius"][:]
-    g = snap["child_grain"][:].astype(int)
+    p, r, g = children(snap)
     out = child_contacts(snap)
     for a in range(len(p)):
         if p[a, 2] - r[a] < floor_z:

@@ -13,7 +13,7 @@
 // The force on A is F_n n + F_t; on B its opposite; both act at the contact point.
 // By default F_n may become negative (attractive) near the end of a contact: that is the
 // plain linear spring-dashpot, whose restitution is exactly ε when the contact ends at
-// δ = 0 (NOTES §3). `clampAttractiveNormalForce` clamps F_n at zero instead.
+// δ = 0 (docs/physics.md, Units). `clampAttractiveNormalForce` clamps F_n at zero instead.
 //
 // These are pure functions: no world access, so both engines call exactly this code.
 
@@ -23,7 +23,7 @@
 
 namespace interlock::contact {
 
-/// Scene-level settings of the law. Defaults: the paper's values (k_n, ε, μ) and NOTES §3.
+/// Scene-level settings of the law. Defaults: the paper's values (k_n, ε, μ) and docs/physics.md.
 struct ContactLawSettings {
   /// Normal stiffness k_n (unit: N/m). Paper: 1e6.
   double normalStiffness = 1e6;
@@ -42,6 +42,11 @@ struct ContactLawSettings {
   /// γ_n for the step actually taken: the damping whose discrete central collision rebounds
   /// with ε (makePairLaw). false: the continuum formula normalDamping at every dt.
   bool dampingForStep = true;
+  /// Integrate the normal and tangential dashpots implicitly with the contact's network
+  /// mobility (normalForce, tangentialForce). false: the explicit dashpots (the network
+  /// mobility taken as zero), kept for the accuracy study's comparison; they make rest an
+  /// unstable state of the step at dt = t_c/20 in a pile.
+  bool implicitDashpots = true;
 };
 
 /// The constants of the law for one kind of pair (grain-grain or grain-wall).
@@ -176,8 +181,10 @@ struct BodyMobility {
   double normal = 0.0;      ///< 1/m + d_max²/I_min (unit: 1/kg)
   double tangential = 0.0;  ///< 1/m + ρ_bound²/I_min (unit: 1/kg)
 };
+/// Zero with `settings.implicitDashpots` off: the dashpots are then explicit.
 inline BodyMobility bodyMobility(double mass, double smallestPrincipalInertia, double maxChildOffset,
-                                 double boundingRadius) {
+                                 double boundingRadius, const ContactLawSettings& settings) {
+  if (!settings.implicitDashpots) return {};
   return {1.0 / mass + maxChildOffset * maxChildOffset / smallestPrincipalInertia,
           1.0 / mass + boundingRadius * boundingRadius / smallestPrincipalInertia};
 }

@@ -1,7 +1,7 @@
 #pragma once
 // The paper's grain family (Ludewig & Vandewalle 2012, Table I): a central sphere of radius R
 // and 14 spheres of radius R/2 whose centres sit at distance d = a R along the 6 directions
-// ±x, ±y, ±z and the 8 cube diagonals (±1, ±1, ±1)/√3 (NOTES §2: this arrangement reproduces
+// ±x, ±y, ±z and the 8 cube diagonals (±1, ±1, ±1)/√3 (docs/physics.md: this arrangement reproduces
 // Table I's Feret widths). The grain is scaled so that the union volume is π D³ / 6: every
 // shape has the mass of a sphere of diameter D.
 

@@ -2,7 +2,7 @@
 // Exact mass properties of a union of (possibly overlapping) spheres.
 //
 // Why not sum the spheres: overlapping children would count the shared volume twice, the
-// classic clump bug (NOTES §2). Why not Monte Carlo: its noise (~1e-3 at 1e6 samples) is
+// classic clump bug (docs/physics.md). Why not Monte Carlo: its noise (~1e-3 at 1e6 samples) is
 // far above the 1e-5 we need for the sphericity inversion and the inertia.
 //
 // Method: slice the union by planes z = const. Each slice is a union of discs whose

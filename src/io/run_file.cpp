@@ -12,10 +12,18 @@
 namespace interlock::io {
 namespace {
 
+// Arrays of more than a few thousand values are stored compressed (byte shuffle + deflate,
+// lossless): run files are committed to the repository and must stay small.
 void writeArray(H5::Group& g, const std::string& name, const std::vector<double>& data, std::vector<hsize_t> dims) {
   if (dims.empty()) dims = {data.size()};
   H5::DataSpace space(static_cast<int>(dims.size()), dims.data());
-  H5::DataSet ds = g.createDataSet(name, H5::PredType::NATIVE_DOUBLE, space);
+  H5::DSetCreatPropList properties;
+  if (data.size() >= 4096) {
+    properties.setChunk(static_cast<int>(dims.size()), dims.data());
+    properties.setShuffle();
+    properties.setDeflate(6);
+  }
+  H5::DataSet ds = g.createDataSet(name, H5::PredType::NATIVE_DOUBLE, space, properties);
   if (!data.empty()) ds.write(data.data(), H5::PredType::NATIVE_DOUBLE);
 }
 
@@ -101,7 +109,9 @@ void writeXdmf(const std::string& written, const RunRecord& r) {
   const std::string suffix = ".part";
   const bool part = written.size() > suffix.size() && written.compare(written.size() - suffix.size(), suffix.size(), suffix) == 0;
   const std::string path = part ? written.substr(0, written.size() - suffix.size()) : written;
-  const std::size_t k = r.childCenters.size();
+  // Without child spheres in the file (output.child_spheres = false), the view shows the grain
+  // centroids, with the grain index.
+  const std::size_t k = r.childSpheres ? r.childCenters.size() : 1;
   std::ostringstream x;
   x << "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n<Domain>\n"
     << "<Grid Name=\"snapshots\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
@@ -111,12 +121,14 @@ void writeXdmf(const std::string& written, const RunRecord& r) {
     x << "<Grid Name=\"tap " << s.tap << "\" GridType=\"Uniform\">\n<Time Value=\"" << s.tap << "\"/>\n"
       << "<Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << points << "\"/>\n"
       << "<Geometry GeometryType=\"XYZ\"><DataItem Dimensions=\"" << points
-      << " 3\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">" << group << "/child_position</DataItem></Geometry>\n"
-      << "<Attribute Name=\"radius\" AttributeType=\"Scalar\" Center=\"Node\"><DataItem Dimensions=\"" << points
-      << "\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">" << group << "/child_radius</DataItem></Attribute>\n"
-      << "<Attribute Name=\"grain\" AttributeType=\"Scalar\" Center=\"Node\"><DataItem Dimensions=\"" << points
-      << "\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">" << group << "/child_grain</DataItem></Attribute>\n"
-      << "</Grid>\n";
+      << " 3\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">" << group
+      << (r.childSpheres ? "/child_position" : "/position") << "</DataItem></Geometry>\n";
+    if (r.childSpheres)
+      x << "<Attribute Name=\"radius\" AttributeType=\"Scalar\" Center=\"Node\"><DataItem Dimensions=\"" << points
+        << "\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">" << group << "/child_radius</DataItem></Attribute>\n"
+        << "<Attribute Name=\"grain\" AttributeType=\"Scalar\" Center=\"Node\"><DataItem Dimensions=\"" << points
+        << "\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">" << group << "/child_grain</DataItem></Attribute>\n";
+    x << "</Grid>\n";
   }
   x << "</Grid>\n</Domain>\n</Xdmf>\n";
   const std::string xdmf = path.substr(0, path.find_last_of('.')) + ".xdmf";
@@ -184,20 +196,22 @@ void writeRun(const std::string& path, const RunRecord& r) {
     for (const Snapshot& s : r.snapshots) {
       H5::Group g = snapshots.createGroup(snapshotName(s.tap));
       writeGrains(g, s.grains);
-      // Child sphere centres and radii, for the XDMF view.
-      std::vector<double> cp, cr, cg;
-      for (std::size_t i = 0; i < s.grains.size(); ++i) {
-        const Eigen::Matrix3d rot = s.grains[i].orientation.toRotationMatrix();
-        for (std::size_t c = 0; c < k; ++c) {
-          const engine::Vec3 p = s.grains[i].position + rot * r.childCenters[c];
-          cp.insert(cp.end(), {p.x(), p.y(), p.z()});
-          cr.push_back(r.childRadii[c]);
-          cg.push_back(static_cast<double>(i));
+      if (r.childSpheres) {
+        // Child sphere centres and radii, for the XDMF view.
+        std::vector<double> cp, cr, cg;
+        for (std::size_t i = 0; i < s.grains.size(); ++i) {
+          const Eigen::Matrix3d rot = s.grains[i].orientation.toRotationMatrix();
+          for (std::size_t c = 0; c < k; ++c) {
+            const engine::Vec3 p = s.grains[i].position + rot * r.childCenters[c];
+            cp.insert(cp.end(), {p.x(), p.y(), p.z()});
+            cr.push_back(r.childRadii[c]);
+            cg.push_back(static_cast<double>(i));
+          }
         }
+        writeArray(g, "child_position", cp, {s.grains.size() * k, 3});
+        writeArray(g, "child_radius", cr, {});
+        writeArray(g, "child_grain", cg, {});
       }
-      writeArray(g, "child_position", cp, {s.grains.size() * k, 3});
-      writeArray(g, "child_radius", cr, {});
-      writeArray(g, "child_grain", cg, {});
       if (s.forcesObserved) {
         H5::Group f = forces.createGroup(snapshotName(s.tap));
         writeArray(f, "normal_over_mg", s.normalForcesOverWeight, {});

@@ -49,6 +49,9 @@ struct RunRecord {
   Eigen::Matrix3d inertia = Eigen::Matrix3d::Zero();
   double sphericity = 1.0, diameter = 0.0;
   std::optional<engine::ContainerSpec> container;
+  /// Write every snapshot's child spheres (child_position, child_radius, child_grain) for the
+  /// XDMF view; they follow from the grains and /grain, so compact runs leave them out.
+  bool childSpheres = true;
   // /taps/<name>: one value per rest state, index 0 = after the fill. Names in insertion order.
   std::vector<std::string> tapNames;
   std::map<std::string, std::vector<double>> taps;

@@ -8,6 +8,8 @@
 #include <ostream>
 #include <sstream>
 
+#include <unistd.h>
+
 #include "analysis/coordination.hpp"
 #include "analysis/observables.hpp"
 #include "engine/engine.hpp"
@@ -163,6 +165,7 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
     record.diameter = world.shape.diameter;
     record.container = world.container;
   }
+  record.childSpheres = scene.output.childSpheres;
   const double wallBefore = record.tapCount() > 0 && record.taps.count("wall_seconds")
                                 ? record.taps["wall_seconds"].back()
                                 : 0.0;
@@ -173,12 +176,15 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   auto lastPrint = Clock::now();
   const long totalTaps = scene.tapping ? scene.tapping->taps : 0;
   long tapInProgress = 0;
+  // On a terminal the progress line is redrawn in place every second; in a log (stderr not a
+  // terminal) it is one line per rest state, so the log stays readable.
+  const bool terminal = isatty(STDERR_FILENO) != 0;
   proto.setStepObserver([&](const engine::Engine& e, long step) {
     if (scene.output.trajectoryEvery > 0 && step % scene.output.trajectoryEvery == 0) {
       record.trajectory.time.push_back(e.time());
       record.trajectory.samples.push_back(statesOf(e));
     }
-    if (options.progress && (step & 1023) == 0) {
+    if (options.progress && terminal && (step & 1023) == 0) {
       const auto now = Clock::now();
       const double since = std::chrono::duration<double>(now - lastPrint).count();
       if (since >= 1.0) {
@@ -224,6 +230,18 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
       record.checkpoint = io::Checkpoint{eng->saveState(), tap, proto.steps(), lastRest};
       record.complete = tap >= totalTaps;
       io::writeRun(outputPath, record);
+      if (options.progress && !terminal) {
+        const double wall = values["wall_seconds"];
+        err << "  tap " << tap << "/" << totalTaps << "  t = " << std::fixed << std::setprecision(3) << eng->time()
+            << " s  steps " << proto.steps() << "  wall " << std::setprecision(0) << wall << " s";
+        if (values.count("eta")) err << "  eta = " << std::setprecision(4) << values["eta"];
+        if (!relax.reachedRest) err << "  (not at rest)";
+        if (tap > 0 && totalTaps > tap)
+          err << "  ETA " << std::setprecision(0) << wall / static_cast<double>(tap + 1) * static_cast<double>(totalTaps - tap)
+              << " s";
+        err << "\n" << std::flush;
+        err.unsetf(std::ios::floatfield);
+      }
     };
 
     if (!options.resume) {
@@ -280,7 +298,7 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
     err << "\ninterlock run: " << e.what() << "\n";
     return 4;
   }
-  if (options.progress) err << "\n";
+  if (options.progress && terminal) err << "\n";
 
   // Summary.
   out << "done: " << record.tapCount() << " rest states, " << proto.steps() << " steps, " << std::setprecision(4)

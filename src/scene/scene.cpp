@@ -289,6 +289,7 @@ Scene readScene(Value data, const std::string& name, const std::string& original
     r.real("restitution", s.contact.restitution, 0.0, 1.0, "", true, false);
     r.boolean("clamp_attractive", s.contact.clampAttractiveNormalForce);
     r.boolean("damping_for_step", s.contact.dampingForStep);
+    r.boolean("implicit_dashpots", s.contact.implicitDashpots);
   }
   if (const Value* t = section("friction")) {
     FrictionSection f;
@@ -352,6 +353,7 @@ Scene readScene(Value data, const std::string& name, const std::string& original
   if (const Value* t = section("output")) {
     SectionReader r(*t, "output");
     r.integer("snapshot_every", s.output.snapshotEvery, 0, 100000000);
+    r.boolean("child_spheres", s.output.childSpheres);
     r.integer("trajectory_every", s.output.trajectoryEvery, 0, 100000000);
     r.names("observables", s.output.observables, knownObservables());
   }

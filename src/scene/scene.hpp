@@ -1,6 +1,6 @@
 #pragma once
 // Scene files (TOML). Each section is an effect: a scene simulates only what it declares.
-// Every key has a unit and a default (the paper's value, or NOTES §3 where the paper is
+// Every key has a unit and a default (the paper's value, or docs/physics.md "Units" where the paper is
 // silent); unknown keys, wrong types and out-of-range values are SceneErrors that name
 // file:line, the section and the key.
 
@@ -25,8 +25,8 @@ class SceneError : public std::runtime_error {
 struct GrainSection {
   std::optional<double> sphericity;  ///< φ in (0.4362, 1] (dimensionless); default 0.798 if no arm_ratio
   std::optional<double> armRatio;    ///< a = d/R in [0, 1.5) (dimensionless), instead of sphericity
-  double diameter = 0.01;            ///< volume-equivalent diameter D (unit: m); NOTES §3
-  double density = 2500.0;           ///< (unit: kg/m³); assumption: glass (NOTES §3)
+  double diameter = 0.01;            ///< volume-equivalent diameter D (unit: m); docs/physics.md, Units
+  double density = 2500.0;           ///< (unit: kg/m³); assumption: glass (docs/physics.md, Units)
 };
 
 /// [fill]: N grains placed at random in a column, then free fall and relaxation.
@@ -37,7 +37,7 @@ struct FillSection {
 
 /// [container]: an upright cylinder with a floor.
 struct ContainerSection {
-  double radius = 0.05;          ///< inner radius (unit: m); assumption: 10 D diameter (NOTES §3)
+  double radius = 0.05;          ///< inner radius (unit: m); assumption: 10 D diameter (docs/physics.md, Units)
   double floorZ = 0.0;           ///< (unit: m)
   std::optional<double> lidZ;    ///< lid height (unit: m); absent: open top
 };
@@ -99,6 +99,8 @@ struct ExplicitGrain {
 struct OutputSection {
   std::int64_t snapshotEvery = 0;    ///< snapshot every k taps (0: only after the fill and the last tap)
   std::int64_t trajectoryEvery = 0;  ///< trajectory sample every k steps (0: none)
+  /// Store the snapshots' child spheres (for the ParaView view); false keeps run files small.
+  bool childSpheres = true;
   /// Observables computed at each rest state; only these are computed.
   std::vector<std::string> observables = {"eta", "eta_bulk", "Z", "C", "mu_r", "forces"};
 };

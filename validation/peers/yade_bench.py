@@ -8,7 +8,7 @@ Run with YADE's interpreter (Debian package `yade`):
 It reads the packing (the last snapshot of an interlock run file): every grain becomes a YADE
 clump of its child spheres at the same positions; the container is a cylinder of facets with
 a floor. The material is ViscElMat with ks = 0 and cs > 0, i.e. a viscous tangential force
-bounded by Coulomb, like the paper's eq. (3) (NOTES §5). kn and cn of two ViscElMat materials
+bounded by Coulomb, like the paper's eq. (3) (docs/performance.md). kn and cn of two ViscElMat materials
 combine in series, so each material gets twice the pair values. YADE computes clump inertia by
 summing the member spheres (overlaps counted twice); that changes the dynamics slightly but not
 the cost per step, which is all this script measures. It prints one JSON line.

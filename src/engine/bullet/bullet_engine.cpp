@@ -61,7 +61,7 @@ class World final : public btDiscreteDynamicsWorld {
 
  protected:
   void solveConstraints(btContactSolverInfo& info) override {
-    // Here the manifolds were computed at the positions of this step (NOTES §4): apply the
+    // Here the manifolds were computed at the positions of this step (docs/bullet.md): apply the
     // contact law, then let the solver integrate the velocities with those forces.
     auto start = Clock::now();
     owner_.applyContactForces(info.m_timeStep);
@@ -130,7 +130,7 @@ struct Infrastructure {
 
 BulletEngine::BulletEngine(const WorldSpec& spec) {
   // Scale: Bullet's defaults assume metre-sized bodies. These globals inflate every AABB by an
-  // absolute amount (0.02 m and 0.05 m), several grain diameters here (NOTES §4).
+  // absolute amount (0.02 m and 0.05 m), several grain diameters here (docs/bullet.md).
   gContactBreakingThreshold = 1e-4;
   gDbvtMargin = 1e-4;
 
@@ -181,7 +181,7 @@ BulletEngine::BulletEngine(const WorldSpec& spec) {
   cache.centres.assign(spec.grains.size() * shape.childCenters.size(), btVector3(0, 0, 0));
 
   friction_ = spec.friction;
-  mobility_ = contact::bodyMobility(mass_, principalInertia_.minCoeff(), shape.maxChildOffset, shape.boundingRadius);
+  mobility_ = contact::bodyMobility(mass_, principalInertia_.minCoeff(), shape.maxChildOffset, shape.boundingRadius, spec.law);
   laws_ = contact::StepLaws(mass_, mobility_.normal, spec.law);
 
   if (spec.container) {
@@ -344,7 +344,7 @@ void BulletEngine::step(double dt) {
   placeContainer();
   lastDt_ = dt;
   infra_->childCache.reach = closingReach(dt);
-  infra_->world->stepSimulation(dt, 0);  // exactly one internal step of dt (NOTES §4)
+  infra_->world->stepSimulation(dt, 0);  // exactly one internal step of dt (docs/bullet.md)
   time_ += dt;
   recordsFresh_ = false;
   ++counters_.steps;

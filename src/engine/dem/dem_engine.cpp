@@ -49,7 +49,7 @@ DemEngine::DemEngine(const WorldSpec& spec) {
     maxChildRadius_ = std::max(maxChildRadius_, shape.childRadii[c]);
     boundingRadius_ = std::max(boundingRadius_, shape.childCenters[c].norm() + shape.childRadii[c]);
   }
-  mobility_ = contact::bodyMobility(mass_, principalInertia_.minCoeff(), shape.maxChildOffset, boundingRadius_);
+  mobility_ = contact::bodyMobility(mass_, principalInertia_.minCoeff(), shape.maxChildOffset, boundingRadius_, spec.law);
   laws_ = contact::StepLaws(mass_, mobility_.normal, spec.law);
   skin_ = spec.verletSkin * *std::min_element(childRadius_.begin(), childRadius_.end());
   if (!(skin_ > 0.0)) throw std::invalid_argument("dem: the Verlet skin must be positive");
