@@ -2,6 +2,9 @@
 // constructed (the engines' counters say what they built and called), for both engines.
 #include <gtest/gtest.h>
 
+#include <cmath>
+
+#include "contact/contact_law.hpp"
 #include "engine/engine.hpp"
 #include "protocol/protocol.hpp"
 #include "protocol/world_builder.hpp"
@@ -53,6 +56,27 @@ TEST_P(Effects, NoGravitySectionBuildsNoGravity) {
   EXPECT_TRUE(runScene(GetParam(), "[gravity]\n").gravity);
 }
 
+// Gravity judged where it acts, on the motion: a lone grain without a [gravity] section keeps
+// exactly zero velocity; with one it falls at g (v_z = -g t; the leapfrog is exact for a
+// constant force, so the tolerance is rounding).
+TEST_P(Effects, GravityActsOnlyWhenTheSceneHasIt) {
+  const char* lone = "[grain]\nsphericity = 0.798\n[[grains]]\nposition = [0.0, 0.0, 0.5]\n[run]\nduration = 0.01\n";
+  for (bool withGravity : {false, true}) {
+    const scene::Scene s = scene::parseScene(std::string(lone) + (withGravity ? "[gravity]\n" : ""), "lone.toml",
+                                             {"run.engine=\"" + GetParam() + "\""});
+    const engine::WorldSpec w = protocol::buildWorld(s);
+    auto e = engine::makeEngine(GetParam(), w);
+    protocol::Protocol p(*e, s, w, protocol::timeStep(s, w));
+    p.runFor(*s.run.duration);
+    const double vz = e->grain(0).velocity.z();
+    if (withGravity) {
+      EXPECT_NEAR(vz / (-9.81 * e->time()), 1.0, 1e-9);
+    } else {
+      EXPECT_EQ(e->grain(0).velocity.norm(), 0.0);
+    }
+  }
+}
+
 TEST_P(Effects, NoFrictionSectionNeverCallsTheTangentialKernel) {
   const engine::EngineCounters without = runScene(GetParam(), "");
   ASSERT_GT(without.normalKernelCalls, 0) << "the grains must collide for this test to mean anything";
@@ -61,8 +85,70 @@ TEST_P(Effects, NoFrictionSectionNeverCallsTheTangentialKernel) {
   EXPECT_EQ(with.tangentialKernelCalls, with.normalKernelCalls);
 }
 
+// A filled pile relaxed without a [tapping] section never has a driver attached; the positive
+// control taps the same pile once and must see one (so the observer can see a driver at all).
 TEST_P(Effects, NoTappingSectionAttachesNoDriver) {
-  EXPECT_FALSE(runScene(GetParam(), "[container]\nradius = 0.05\n").drive);
+  const char* pile = "[grain]\nsphericity = 0.798\n[fill]\ncount = 8\n[container]\nradius = 0.02\n[gravity]\n"
+                     "[relax]\nkinetic_energy = 1e-6\nmax_speed = 0.05\nmin_duration = 0.005\nmax_time = 0.2\n";
+  for (bool tapping : {false, true}) {
+    const scene::Scene s = scene::parseScene(std::string(pile) + (tapping ? "[tapping]\ntaps = 1\n" : ""), "pile.toml",
+                                             {"run.engine=\"" + GetParam() + "\""});
+    const engine::WorldSpec w = protocol::buildWorld(s);
+    auto e = engine::makeEngine(GetParam(), w);
+    protocol::Protocol p(*e, s, w, protocol::timeStep(s, w));
+    bool driveSeen = false;
+    p.setStepObserver([&](const engine::Engine& en, long) { driveSeen = driveSeen || en.counters().drive; });
+    p.relax();
+    if (tapping) p.tap();
+    EXPECT_EQ(driveSeen, tapping) << (tapping ? "a tap must attach the driver" : "no [tapping]: no driver");
+  }
+}
+
+// The tap's kinematics (paper: z = A sin ωt for one period, Γ = Aω²/g): a sphere resting on the
+// floor at Γ = 2, f = 25 Hz. The container offset is A at T/4 and back at 0 after the period.
+// The sphere leaves the floor for good when the floor's deceleration exceeds g, at
+// sin ωt = 1/Γ (t = T/12). (The sine starts with the velocity A ω: the floor first knocks the
+// sphere up; with ε = 0.01 it falls back within 0.3 ms and rides the floor, so the lift-off
+// measured is the last one before T/2.) The contact releases within a fraction of its contact
+// time t_c (88 µs); the tolerance 2 t_c is half the shift a Γ of 2.2 would cause (0.33 ms), and
+// a wrong A fails the offset check (1e-3; the sampled phase is within a step of T/4).
+TEST_P(Effects, TapMovesTheContainerAsTheSineAndTheGrainLeavesTheFloorAt1OverGamma) {
+  const char* floor = "[grain]\nsphericity = 1.0\n[fill]\ncount = 1\n"
+                      "[container]\nradius = 0.02\n[gravity]\n[contact]\nrestitution = 0.01\n"
+                      "[tapping]\ntaps = 1\ngamma = 2.0\nfrequency = 25.0\n"
+                      "[relax]\nkinetic_energy = 1e-12\nmax_speed = 1e-4\nmin_duration = 0.02\nmax_time = 1.0\n";
+  const scene::Scene s = scene::parseScene(floor, "floor.toml", {"run.engine=\"" + GetParam() + "\""});
+  const engine::WorldSpec w = protocol::buildWorld(s);
+  auto e = engine::makeEngine(GetParam(), w);
+  protocol::Protocol p(*e, s, w, protocol::timeStep(s, w));
+  ASSERT_TRUE(p.relax().reachedRest);  // the sphere falls and settles on the floor
+  const double omega = 2 * M_PI * 25.0, period = 1.0 / 25.0, amplitude = 2.0 * 9.81 / (omega * omega);
+  const double t0 = e->time();
+  double offsetAtQuarter = 0.0, bestQuarter = 1.0, liftOff = -1.0, offsetAtEnd = 1.0;
+  bool wasOnFloor = true;
+  p.setStepObserver([&](const engine::Engine& en, long) {
+    const double phase = en.time() - t0;
+    if (std::abs(phase - period / 4) < bestQuarter) {
+      bestQuarter = std::abs(phase - period / 4);
+      offsetAtQuarter = en.containerPose().offset;
+    }
+    bool onFloor = false;
+    en.forEachContact([&](const engine::ContactRecord& c) { onFloor = onFloor || c.grainB == engine::kFloor; });
+    if (wasOnFloor && !onFloor && phase > 0.0 && phase < period / 2) liftOff = phase;
+    wasOnFloor = onFloor;
+    if (phase <= period + 1e-9) offsetAtEnd = en.containerPose().offset;
+  });
+  p.tap();
+  const double dt = p.dt();
+  const double tc = contact::contactTime(e->grainMass(), w.law);
+  EXPECT_NEAR(offsetAtQuarter / amplitude, 1.0, 1e-3) << "A = Γ g/ω² = " << amplitude << " m";
+  EXPECT_NEAR(liftOff, std::asin(1.0 / 2.0) / omega, 2 * tc) << "lift-off at sin ωt = 1/Γ";
+  // The last driven step ends within a step of the period; then the driver is removed.
+  // The last driven step is within 1.5 steps of the period (a whole number of steps; Bullet
+  // places the container at the start of a step, the DEM at its end); then the driver is removed.
+  EXPECT_LT(std::abs(offsetAtEnd), 2.0 * amplitude * omega * dt) << "the container is back after one period";
+  EXPECT_EQ(e->containerPose().offset, 0.0);
+  EXPECT_EQ(e->containerPose().velocity, 0.0);
 }
 
 INSTANTIATE_TEST_SUITE_P(AllEngines, Effects, ::testing::ValuesIn(engine::engineNames()),

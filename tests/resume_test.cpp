@@ -72,27 +72,39 @@ TEST_P(Resume, KilledFiveTimesAndResumedEqualsTheUninterruptedRun) {
   ASSERT_EQ(waitFor(start(GetParam(), reference, false)), 0);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
-  // Kill at random moments spread over the run's duration; a fixed seed keeps the test repeatable.
+  // Kill at random moments; a fixed seed keeps the test repeatable. A kill counts only once
+  // the output holds at least one tap: the first start waits for the fill's file, and every
+  // later start is then a resume from a checkpoint with taps in it, so a restore that got
+  // anything wrong (forces, contact history, the step count) changes the bits below.
   std::mt19937 rng(12345);
-  // Each kill comes after 2-15% of the run time, so five kills happen well before the end.
-  std::uniform_real_distribution<double> moment(0.02 * seconds, 0.15 * seconds);
-  int kills = 0;
-  for (int attempt = 0; attempt < 40 && kills < 5; ++attempt) {
-    const bool resume = fs::exists(killed);
-    const pid_t pid = start(GetParam(), killed, resume);
-    std::this_thread::sleep_for(std::chrono::duration<double>(moment(rng)));
-    if (kill(pid, SIGKILL) == 0) {
-      const int code = waitFor(pid);
-      if (code == 0) break;  // it had already finished
-      ++kills;
-      if (fs::exists(killed)) {
-        EXPECT_NO_THROW(io::readRun(killed)) << "the file must stay readable after kill " << kills;
+  std::uniform_real_distribution<double> moment(0.02 * seconds, 0.12 * seconds);
+  auto tapsDone = [&]() -> long {
+    if (!fs::exists(killed)) return -1;
+    const io::RunRecord r = io::readRun(killed);
+    return r.checkpoint ? r.checkpoint->tapsDone : -1;
+  };
+  int resumedKills = 0;
+  for (int attempt = 0; attempt < 60 && resumedKills < 5; ++attempt) {
+    const long before = tapsDone();
+    const pid_t pid = start(GetParam(), killed, before >= 0);
+    if (before < 1) {
+      // Wait (at most the reference run's duration) for the file to hold a tap.
+      const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+      while (std::chrono::steady_clock::now() < deadline && waitpid(pid, nullptr, WNOHANG) == 0) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+        if (fs::exists(killed) && tapsDone() >= 1) break;
       }
+    } else {
+      std::this_thread::sleep_for(std::chrono::duration<double>(moment(rng)));
     }
+    if (kill(pid, SIGKILL) != 0 || waitFor(pid) == 0) break;  // it had already finished
+    if (before >= 1) ++resumedKills;
+    EXPECT_NO_THROW(io::readRun(killed)) << "the file must stay readable after a kill";
   }
-  EXPECT_GE(kills, 5);
-  // Finish the run.
-  ASSERT_EQ(waitFor(start(GetParam(), killed, fs::exists(killed))), 0);
+  EXPECT_GE(resumedKills, 5) << "killed runs that had resumed from a checkpoint with taps";
+  // Finish the run: a resume too.
+  ASSERT_GE(tapsDone(), 1);
+  ASSERT_EQ(waitFor(start(GetParam(), killed, true)), 0);
 
   const io::RunRecord a = io::readRun(reference), b = io::readRun(killed);
   ASSERT_TRUE(b.complete);

@@ -346,6 +346,12 @@ void BulletEngine::step(double dt) {
   infra_->childCache.reach = closingReach(dt);
   infra_->world->stepSimulation(dt, 0);  // exactly one internal step of dt (docs/bullet.md)
   time_ += dt;
+  // The state after the step is at time_: so is the container the analysis and the contact
+  // records see (the next step places it there again).
+  if (drive_) {
+    pose_ = drive_(time_);
+    placeContainer();
+  }
   recordsFresh_ = false;
   ++counters_.steps;
 }
