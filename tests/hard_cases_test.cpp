@@ -23,7 +23,7 @@ struct Case {
   double smallRadius = 0.0;
   // Monitors, updated after every step.
   double maxOverlap = 0.0;
-  double energy0 = 0.0, work = 0.0, worstExcess = 0.0;
+  double energy0 = 0.0, kinetic0 = 0.0, work = 0.0, worstExcess = 0.0;  // kinetic0: kinetic + elastic at the start
   bool outside = false;
   std::string outsideWhat;
 };
@@ -51,6 +51,10 @@ std::unique_ptr<Case> makeCase(const std::string& engineName, const std::string&
   c->smallRadius = *std::min_element(c->world.shape.childRadii.begin(), c->world.shape.childRadii.end());
   Case* raw = c.get();
   raw->energy0 = totalEnergy(*raw);
+  raw->kinetic0 = protocol::kineticState(*raw->engine, raw->world.shape).energyPerGrain *
+                  static_cast<double>(raw->engine->grainCount());
+  raw->engine->forEachContact(
+      [&](const engine::ContactRecord& r) { raw->kinetic0 += 0.5 * raw->world.law.normalStiffness * r.overlap * r.overlap; });
   raw->protocol->setStepObserver([raw](const engine::Engine& e, long) {
     raw->maxOverlap = std::max(raw->maxOverlap, e.deepestContact().overlap);
     // Work done by the container on the grains: Σ F_on_grain · v_wall dt over wall contacts.
@@ -83,19 +87,31 @@ std::unique_ptr<Case> makeCase(const std::string& engineName, const std::string&
   return c;
 }
 
-void expectHealthy(const Case& c, double overlapBound, double energyTolerance) {
+void expectHealthy(const Case& c, double overlapBound, double energyBound) {
   const protocol::KineticState k = protocol::kineticState(*c.engine, c.world.shape);  // throws on NaN
   EXPECT_TRUE(std::isfinite(k.energyPerGrain));
   EXPECT_FALSE(c.outside) << c.outsideWhat;
   EXPECT_LT(c.maxOverlap, overlapBound * c.smallRadius) << "max overlap / r_small = " << c.maxOverlap / c.smallRadius;
-  EXPECT_LT(c.worstExcess, energyTolerance) << "energy exceeded start + container work by " << c.worstExcess << " J";
-  std::printf("  max overlap %.4f r_small, energy excess %.3e J (E0 %.3e J, container work %.3e J)\n",
-              c.maxOverlap / c.smallRadius, c.worstExcess, c.energy0, c.work);
+  EXPECT_LE(c.worstExcess, energyBound) << "energy exceeded start + container work by " << c.worstExcess << " J";
+  std::printf("  max overlap %.4f r_small, energy excess %.3e J (bound %.3e J; E0 %.3e J, container work %.3e J)\n",
+              c.maxOverlap / c.smallRadius, c.worstExcess, energyBound, c.energy0, c.work);
 }
 
-// Verlet's energy error is bounded by ~(ω dt)² of the stored elastic energy; 1e-5 J is 1% of
-// the potential energy of a 1 cm glass grain lifted by 1 cm... a loose bound for these scenes.
-constexpr double kEnergyTolerance = 1e-5;
+// The law only dissipates, so E - E0 - W (container work W) must stay <= 0 but for the
+// integrator's own energy error. For a contact stepped by leapfrog the energy sampled at whole
+// steps exceeds the conserved (shadow) energy by at most (ω dt)²/4 of the energy in the
+// oscillation, ω = √(k_n/m_min) the stiffest contact. That energy is at most what flows through
+// the contacts: the kinetic and elastic energy at the start plus the container's work plus, for a pile,
+// the potential energy of every grain falling one diameter (the scale of every fall and
+// rebound in these scenes, N m g D). The tolerance is that bound.
+double energyTolerance(const Case& c) {
+  const engine::Engine& e = *c.engine;
+  const double omegaDt = std::sqrt(c.world.law.normalStiffness / engine::smallestPairMass(c.world)) * c.protocol->dt();
+  const double g = c.scene.gravity ? c.scene.gravity->acceleration : 0.0;
+  const double flowing = c.kinetic0 + std::abs(c.work) + static_cast<double>(e.grainCount()) * e.grainMass() * g * c.world.shape.diameter;
+  return 0.25 * omegaDt * omegaDt * flowing;
+}
+
 
 const char* kPile = R"(
 [grain]
@@ -133,7 +149,7 @@ TEST_P(HardCases, MostInterlockedShapePackedAndTapped) {
   EXPECT_TRUE(c->protocol->relax().reachedRest) << "the fill";
   EXPECT_TRUE(c->protocol->tap().reachedRest) << "tap 1";
   EXPECT_TRUE(c->protocol->tap().reachedRest) << "tap 2";
-  expectHealthy(*c, 0.05, kEnergyTolerance);
+  expectHealthy(*c, 0.05, energyTolerance(*c));
 }
 
 TEST_P(HardCases, InitialOverlapsAreResolvedWithoutAnExplosion) {
@@ -157,7 +173,7 @@ TEST_P(HardCases, InitialOverlapsAreResolvedWithoutAnExplosion) {
   c->protocol->runFor(0.01);
   // No explosion: what is left moves at well under 1 cm/s (an explosion would be ~20 m/s).
   EXPECT_LT(protocol::kineticState(*c->engine, c->world.shape).maxSpeed, 0.01);
-  expectHealthy(*c, 0.05, kEnergyTolerance);
+  expectHealthy(*c, 0.05, energyTolerance(*c));
 }
 
 TEST_P(HardCases, TenMetresPerSecondIntoTheFloorAndTheWallDoesNotTunnel) {
@@ -181,14 +197,14 @@ duration = 0.004
   c->protocol->runFor(0.004);
   EXPECT_GT(c->engine->grain(0).velocity.z(), 0.0) << "the grain bounced off the floor";
   EXPECT_LT(c->engine->grain(1).velocity.x(), 0.0) << "the grain bounced off the wall";
-  expectHealthy(*c, 0.30, kEnergyTolerance);
+  expectHealthy(*c, 0.30, energyTolerance(*c));
 }
 
 TEST_P(HardCases, StrongTapsAndTheSuddenStop) {
   auto c = makeCase(GetParam(), pile(0.798, 60, "[tapping]\ntaps = 1\ngamma = 10.0\n"));
   c->protocol->relax();
   c->protocol->tap();
-  expectHealthy(*c, 0.05, kEnergyTolerance);
+  expectHealthy(*c, 0.05, energyTolerance(*c));
 }
 
 // The explicit viscous tangential law had a limit of its own, k_t dt / m_min < 1, which soft
@@ -202,7 +218,7 @@ TEST_P(HardCases, SoftContactsBeyondTheExplicitTangentialLimitComeToRest) {
   ASSERT_GT(c->protocol->dt(), 1.5 * explicitLimit) << "the case must lie beyond the old limit";
   const protocol::RelaxResult r = c->protocol->relax();
   EXPECT_TRUE(r.reachedRest) << "relaxation stopped at max_time after " << r.duration << " s";
-  expectHealthy(*c, 0.5, kEnergyTolerance);
+  expectHealthy(*c, 0.5, energyTolerance(*c));
 }
 
 TEST_P(HardCases, TimeStepBelowTheLimitIsStableAboveItStopsWithAMessage) {
@@ -260,7 +276,7 @@ TEST_P(HardCases, ExtremeStiffnessWithItsTimeStep) {
   auto c = makeCase(GetParam(), pile(0.798, 30, "[contact]\nnormal_stiffness = 1e8\n"), 0.0, {"relax.max_time=0.1"});
   EXPECT_LT(c->protocol->dt(), 1e-6);
   c->protocol->relax();
-  expectHealthy(*c, 0.05, kEnergyTolerance);
+  expectHealthy(*c, 0.05, energyTolerance(*c));
 }
 
 INSTANTIATE_TEST_SUITE_P(AllEngines, HardCases, ::testing::Values("dem", "bullet"),

@@ -73,17 +73,25 @@ double smallestEffectiveMass(double mass, double smallestPrincipalInertia, doubl
 
 namespace interlock::contact {
 
+namespace {
+// The wall law's settings: the grains', or frictionless walls.
+ContactLawSettings wallSettings(ContactLawSettings s) {
+  if (!s.frictionalWalls) s.friction = s.tangentialDamping = 0.0;
+  return s;
+}
+}  // namespace
+
 StepLaws::StepLaws(double grainMass, double normalMobility, const ContactLawSettings& settings)
     : grainMass_(grainMass), normalMobility_(normalMobility), settings_(settings) {
   grain_ = makePairLaw(0.5 * grainMass_, settings_);
-  wall_ = makePairLaw(grainMass_, settings_);
+  wall_ = makePairLaw(grainMass_, wallSettings(settings_));
 }
 
 void StepLaws::prepare(double dt) {
   if (dt == dt_) return;
   dt_ = dt;
   grain_ = makePairLaw(0.5 * grainMass_, settings_, dt, 2.0 * normalMobility_);
-  wall_ = makePairLaw(grainMass_, settings_, dt, normalMobility_);
+  wall_ = makePairLaw(grainMass_, wallSettings(settings_), dt, normalMobility_);
 }
 
 }  // namespace interlock::contact

@@ -39,6 +39,10 @@ struct ContactLawSettings {
   double tangentialDamping = 20.0;
   /// Clamp F_n at zero (no attractive dashpot force at the end of a contact).
   bool clampAttractiveNormalForce = false;
+  /// The walls (cylinder, floor, lid) have the grains' μ and k_t (the paper is silent; its
+  /// text shares only ε between grain-grain and grain-wall contacts). false: frictionless
+  /// walls (μ = k_t = 0 in the wall law).
+  bool frictionalWalls = true;
   /// γ_n for the step actually taken: the damping whose discrete central collision rebounds
   /// with ε (makePairLaw). false: the continuum formula normalDamping at every dt.
   bool dampingForStep = true;

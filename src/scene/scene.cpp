@@ -296,6 +296,7 @@ Scene readScene(Value data, const std::string& name, const std::string& original
     SectionReader r(*t, "friction");
     r.real("coefficient", f.coefficient, 0.0, inf, "", false, true);
     r.real("tangential_damping", f.tangentialDamping, 0.0, inf, "N s/m", false, true);
+    r.boolean("walls", s.contact.frictionalWalls);
     s.friction = f;
     s.contact.friction = f.coefficient;
     s.contact.tangentialDamping = f.tangentialDamping;

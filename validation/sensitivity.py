@@ -1,0 +1,213 @@
+#!/usr/bin/python3
+"""Studies of one factor at a time, each run summarised in a committed JSON file.
+
+    /usr/bin/python3 validation/sensitivity.py [--study sensitivity|dashpots] [--jobs 2]
+                                               [--only FACTOR ...] [--report-only]
+
+sensitivity (docs/sensitivity.md): the paper's numbers against the choices it leaves open, at
+  N = 1000. One factor at a time against the baseline (data/scenes/paper.toml as shipped): a
+  fill and 10 taps, φ = 0.798 and 0.494, seeds 1 and 2.
+dashpots (docs/dashpots.md): the implicit dashpots against the explicit ones, and the step,
+  on the accuracy study's packing runs (300 grains in a 6 D cylinder, φ = 0.798, a fill and 20
+  taps), against the reference t_c/40 with implicit dashpots; 3 to 5 seeds.
+
+Each finished run leaves a compact summary in data/<study>/<name>.json (per rest state η, Z, C;
+the analysis; the cost), which is committed; the run file itself stays in out/<study>/ (an
+interrupted run resumes from it). The report is built from the summaries alone: a new machine
+with only the repository rebuilds it, and runs only what is missing.
+"""
+import argparse
+import concurrent.futures
+import json
+import os
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+BIN = os.path.join(ROOT, "build", "app", "interlock")
+SCENE = os.path.join(ROOT, "data", "scenes", "paper.toml")
+SHAPES = ["0.798", "0.494"]
+# (factor, level label, --set overrides, shapes). The baseline is the shipped scene.
+SENSITIVITY = [
+    ("baseline", "paper.toml", [], SHAPES),
+    ("container diameter", "8 D", ["container.radius=0.04"], SHAPES),
+    ("container diameter", "12 D", ["container.radius=0.06"], SHAPES),
+    ("k_t", "× 0.25 (5 N s/m)", ["friction.tangential_damping=5"], SHAPES),
+    ("k_t", "× 4 (80 N s/m)", ["friction.tangential_damping=80"], SHAPES),
+    ("wall friction", "frictionless walls", ["friction.walls=false"], SHAPES),
+    ("rest criterion", "looser (0.05 m/s, 0.01 s)", ["relax.max_speed=0.05", "relax.min_duration=0.01"], SHAPES),
+    ("rest criterion", "stricter (0.002 m/s, 1e-9 J, 0.05 s)",
+     ["relax.max_speed=0.002", "relax.kinetic_energy=1e-9", "relax.min_duration=0.05"], SHAPES),
+    ("dt", "t_c/40", ["integration.dt_fraction=40"], ["0.494"]),
+    ("N", "200 grains (6 D cylinder)", ["fill.count=200", "container.radius=0.03"], SHAPES),
+    ("N", "500 grains (8 D cylinder)", ["fill.count=500", "container.radius=0.04"], SHAPES),
+]
+DASHPOTS = [
+    ("reference", "implicit, t_c/40", ["integration.dt_fraction=40"], ["0.798"]),
+    ("implicit dashpots", "t_c/10", ["integration.dt_fraction=10"], ["0.798"]),
+    ("implicit dashpots", "t_c/20", ["integration.dt_fraction=20"], ["0.798"]),
+    ("explicit dashpots", "t_c/20", ["integration.dt_fraction=20", "contact.implicit_dashpots=false"], ["0.798"]),
+    ("explicit dashpots", "t_c/10", ["integration.dt_fraction=10", "contact.implicit_dashpots=false"], ["0.798"]),
+]
+STUDIES = {
+    "sensitivity": dict(grid=SENSITIVITY, seeds=[1, 2], taps=10, common=[], reference=("baseline", "paper.toml"),
+                        title="Sensitivity of the unstated choices (N = 1000)",
+                        setup="one factor at a time against the baseline (data/scenes/paper.toml as shipped); a fill "
+                              "and 10 taps"),
+    "dashpots": dict(grid=DASHPOTS, seeds=[1, 2, 3, 4, 5], taps=20, common=["fill.count=300", "container.radius=0.03"],
+                     reference=("reference", "implicit, t_c/40"),
+                     title="Implicit against explicit dashpots, and the step",
+                     setup="300 grains in a 6 D cylinder (the accuracy study's packing runs), φ = 0.798, a fill and 20 "
+                           "taps; each setting against the reference (implicit dashpots at t_c/40)"),
+}
+STUDY = STUDIES["sensitivity"]
+GRID, SEEDS, TAPS = STUDY["grid"], STUDY["seeds"], STUDY["taps"]
+SUMMARIES = os.path.join(ROOT, "data", "sensitivity")
+RUNS = os.path.join(ROOT, "out", "sensitivity")
+
+
+def select(study):
+    global STUDY, GRID, SEEDS, TAPS, SUMMARIES, RUNS
+    STUDY = STUDIES[study]
+    GRID, SEEDS, TAPS = STUDY["grid"], STUDY["seeds"], STUDY["taps"]
+    SUMMARIES = os.path.join(ROOT, "data", study)
+    RUNS = os.path.join(ROOT, "out", study)
+
+
+def slug(text):
+    return "".join(c if c.isalnum() else "-" for c in text).strip("-").lower()
+
+
+def name_of(factor, level, phi, seed):
+    return f"{slug(factor)}--{slug(level)}--phi{phi}-seed{seed}"
+
+
+def summarise(path, factor, level, sets, phi, seed):
+    analysis = json.loads(subprocess.run([BIN, "analyze", path, "--json"], check=True, capture_output=True,
+                                         text=True).stdout)
+    f = h5py.File(path, "r")
+    taps = {k: [float(x) for x in f["taps"][k][:]] for k in
+            ["eta", "eta_bulk", "Z", "C", "steps", "wall_seconds", "relax_reached_rest", "wall_contacts"]
+            if k in f["taps"]}
+    return dict(factor=factor, level=level, overrides=sets, phi=float(phi), seed=seed, taps=taps, analysis=analysis,
+                dt=float(f.attrs["dt"]), version=str(f.attrs["version"]))
+
+
+def run_one(job):
+    factor, level, sets, phi, seed = job
+    name = name_of(factor, level, phi, seed)
+    summary = os.path.join(SUMMARIES, name + ".json")
+    if os.path.exists(summary):
+        return name, "present"
+    os.makedirs(RUNS, exist_ok=True)
+    out = os.path.join(RUNS, name + ".h5")
+    cmd = ["nice", BIN, "run", SCENE, "--seed", str(seed), "--taps", str(TAPS), "-o", out,
+           "--set", f"grain.sphericity={phi}", "--set", "output.child_spheres=false"]
+    for s in STUDY["common"] + sets:
+        cmd += ["--set", s]
+    if os.path.exists(out):
+        cmd.append("--resume")
+    with open(os.path.join(RUNS, name + ".log"), "a") as log:
+        subprocess.run(cmd, check=True, stdout=log, stderr=log)
+    os.makedirs(SUMMARIES, exist_ok=True)
+    data = summarise(out, factor, level, sets, phi, seed)
+    with open(summary + ".tmp", "w") as fh:
+        json.dump(data, fh, indent=1)
+    os.replace(summary + ".tmp", summary)
+    return name, "done"
+
+
+def mean_se(values):
+    v = np.array([x for x in values if np.isfinite(x)])
+    if len(v) == 0:
+        return np.nan, np.nan
+    return v.mean(), (v.std(ddof=1) / np.sqrt(len(v)) if len(v) > 1 else np.nan)
+
+
+def cell(values, digits):
+    m, e = mean_se(values)
+    if not np.isfinite(m):
+        return "–"
+    return f"{m:.{digits}f} ± {e:.{digits}f}" if np.isfinite(e) else f"{m:.{digits}f}"
+
+
+def delta(group, reference, name, index):
+    """Δ = mean(group) - mean(reference) of one column, with its combined standard error."""
+    if not reference:
+        return "–"
+    a = [g["taps"][name][index] for g in group]
+    b = [g["taps"][name][index] for g in reference]
+    (ma, ea), (mb, eb) = mean_se(a), mean_se(b)
+    d, e = ma - mb, float(np.hypot(np.nan_to_num(ea), np.nan_to_num(eb)))
+    return f"{d:+.3f} ({abs(d) / e:.1f})" if e > 0 else f"{d:+.3f}"
+
+
+def report(out_path):
+    rows = {}
+    for fn in sorted(os.listdir(SUMMARIES)) if os.path.isdir(SUMMARIES) else []:
+        if fn.endswith(".json"):
+            d = json.load(open(os.path.join(SUMMARIES, fn)))
+            rows.setdefault((d["factor"], d["level"], d["phi"]), []).append(d)
+    t = TAPS
+    lines = [f"# {STUDY['title']}", "",
+             f"Generated by `validation/sensitivity.py --study {os.path.basename(SUMMARIES)}` from "
+             f"data/{os.path.basename(SUMMARIES)}/*.json (one per run): {STUDY['setup']}. Mean ± standard error over "
+             f"the seeds present (one seed: no error). Index 0 is after the fill, {t} after the last tap. Δ is the "
+             f"difference to the reference row ({STUDY['reference'][0]}: {STUDY['reference'][1]}) of the same φ after "
+             f"the last tap, with |Δ| in combined standard errors in brackets. Cost: wall time of one run on one thread "
+             f"(other jobs sharing the machine) and its steps.", "",
+             f"| factor | level | φ | seeds | η0 | Z0 | C0 | C0/Z0 | η{t} | Z{t} | C{t} | C{t}/Z{t} | Δη{t} | ΔZ{t} | ΔC{t} "
+             "| at rest | wall (min) | steps (M) |",
+             "| --- " * 18 + "|"]
+    order = {f: i for i, (f, *_rest) in enumerate(GRID)}
+    for (factor, level, phi), group in sorted(rows.items(), key=lambda kv: (order.get(kv[0][0], 99), kv[0][1], -kv[0][2])):
+        reference = rows.get(STUDY["reference"] + (phi,), [])
+        def col(name, index):
+            return [g["taps"][name][index] for g in group]
+        ratio0 = [g["taps"]["C"][0] / g["taps"]["Z"][0] for g in group]
+        ratio = [g["taps"]["C"][-1] / g["taps"]["Z"][-1] for g in group]
+        rest = sum(int(sum(g["taps"]["relax_reached_rest"])) for g in group)
+        total = sum(len(g["taps"]["relax_reached_rest"]) for g in group)
+        lines.append(f"| {factor} | {level} | {phi} | {len(group)} | {cell(col('eta', 0), 3)} | {cell(col('Z', 0), 2)} "
+                     f"| {cell(col('C', 0), 2)} | {cell(ratio0, 2)} | {cell(col('eta', -1), 3)} | {cell(col('Z', -1), 2)} "
+                     f"| {cell(col('C', -1), 2)} | {cell(ratio, 2)} | {delta(group, reference, 'eta', -1)} "
+                     f"| {delta(group, reference, 'Z', -1)} | {delta(group, reference, 'C', -1)} | {rest}/{total} "
+                     f"| {cell([g['taps']['wall_seconds'][-1] / 60 for g in group], 1)} "
+                     f"| {cell([g['taps']['steps'][-1] / 1e6 for g in group], 2)} |")
+    missing = [name_of(f, l, phi, seed) for f, l, _, shapes in GRID for phi in shapes for seed in SEEDS
+               if not os.path.exists(os.path.join(SUMMARIES, name_of(f, l, phi, seed) + ".json"))]
+    lines += ["", f"Runs of the grid still missing: {len(missing)} of "
+              f"{sum(len(shapes) * len(SEEDS) for *_x, shapes in GRID)}.", ""]
+    notes = os.path.join(ROOT, "validation", os.path.basename(SUMMARIES) + "_notes.md")
+    if os.path.exists(notes):
+        lines += [open(notes).read().rstrip(), ""]
+    open(out_path, "w").write("\n".join(lines))
+    print(f"wrote {out_path}", file=sys.stderr)
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--study", choices=sorted(STUDIES), default="sensitivity")
+    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--only", nargs="*", help="factors to run (default: all)")
+    p.add_argument("--report-only", action="store_true")
+    p.add_argument("--out", help="the report (default docs/<study>.md)")
+    args = p.parse_args()
+    select(args.study)
+    args.out = args.out or os.path.join(ROOT, "docs", args.study + ".md")
+    if not args.report_only:
+        # Seed 1 of every setting first, then seed 2: a stopped session leaves a whole grid of one seed.
+        jobs = [(f, l, s, phi, seed) for seed in SEEDS for f, l, s, shapes in GRID for phi in shapes
+                if not args.only or f in args.only]
+        with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
+            for name, status in pool.map(run_one, jobs):
+                print(f"{name}: {status}", file=sys.stderr, flush=True)
+                report(args.out)
+    report(args.out)
+
+
+if __name__ == "__main__":
+    main()
