@@ -65,16 +65,20 @@ PhaseErrors headOnOverPhases(const std::string& engineName, double fraction, boo
 }  // namespace
 
 TEST_P(EnginePhysics, HeadOnRestitutionIsRightAtEveryPhaseOfTheOnset) {
-  // Issue 15's target: |e - ε|/ε <= 0.5% at dt = t_c/20 whatever the phase of the onset and
+  // The target: |e - ε|/ε <= 0.5% at dt = t_c/20 whatever the phase of the onset and
   // end within a step, and at non-integer step counts. Before the windowed force the error
   // swung between 2% and 9% with the phase (first order in dt); the step-calibrated γ_n
   // removes the remaining 2.2% bulk error of the scheme at t_c/20. Contact time within 1%.
-  for (double fraction : {20.0, 20.25, 20.5, 20.75, 33.3, 50.5}) {
+  // At the shipped default t_c/10 (chosen on the packing's accuracy, docs/dashpots.md) the
+  // binary collision is coarser: measured worst 0.98% in e and 1.25% in contact time; the
+  // bounds 1% and 1.5% hold that figure (a regression beyond it fails).
+  for (double fraction : {10.0, 10.25, 10.5, 10.75, 20.0, 20.25, 20.5, 20.75, 33.3, 50.5}) {
     const PhaseErrors e = headOnOverPhases(GetParam(), fraction, true);
     std::printf("  dt = t_c/%-6.2f worst over %d phases: restitution %.2e, contact time %.2e\n", fraction, kPhases,
                 e.worstRestitution, e.worstContactTime);
-    EXPECT_LT(e.worstRestitution, 0.005) << "fraction " << fraction;
-    EXPECT_LT(e.worstContactTime, 0.01) << "fraction " << fraction;
+    const bool coarse = fraction < 20.0;
+    EXPECT_LT(e.worstRestitution, coarse ? 0.01 : 0.005) << "fraction " << fraction;
+    EXPECT_LT(e.worstContactTime, coarse ? 0.015 : 0.01) << "fraction " << fraction;
   }
 }
 

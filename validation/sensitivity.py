@@ -9,7 +9,7 @@ sensitivity (docs/sensitivity.md): the paper's numbers against the choices it le
   fill and 10 taps, φ = 0.798 and 0.494, seeds 1 and 2.
 dashpots (docs/dashpots.md): the implicit dashpots against the explicit ones, and the step,
   on the accuracy study's packing runs (300 grains in a 6 D cylinder, φ = 0.798, a fill and 20
-  taps), against the reference t_c/40 with implicit dashpots; 3 to 5 seeds.
+  taps), against the reference t_c/40 with implicit dashpots; 3 seeds.
 
 Each finished run leaves a compact summary in data/<study>/<name>.json (per rest state η, Z, C;
 the analysis; the cost), which is committed; the run file itself stays in out/<study>/ (an
@@ -57,7 +57,7 @@ STUDIES = {
                         title="Sensitivity of the unstated choices (N = 1000)",
                         setup="one factor at a time against the baseline (data/scenes/paper.toml as shipped); a fill "
                               "and 10 taps"),
-    "dashpots": dict(grid=DASHPOTS, seeds=[1, 2, 3, 4, 5], taps=20, common=["fill.count=300", "container.radius=0.03"],
+    "dashpots": dict(grid=DASHPOTS, seeds=[1, 2, 3], taps=20, common=["fill.count=300", "container.radius=0.03"],
                      reference=("reference", "implicit, t_c/40"),
                      title="Implicit against explicit dashpots, and the step",
                      setup="300 grains in a 6 D cylinder (the accuracy study's packing runs), φ = 0.798, a fill and 20 "
@@ -189,14 +189,17 @@ def report(out_path):
 
 
 def main():
+    global BIN
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--study", choices=sorted(STUDIES), default="sensitivity")
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--only", nargs="*", help="factors to run (default: all)")
     p.add_argument("--report-only", action="store_true")
+    p.add_argument("--interlock", default=BIN, help="the binary (a copy keeps a long study safe from rebuilds)")
     p.add_argument("--out", help="the report (default docs/<study>.md)")
     args = p.parse_args()
     select(args.study)
+    BIN = args.interlock
     args.out = args.out or os.path.join(ROOT, "docs", args.study + ".md")
     if not args.report_only:
         # Seed 1 of every setting first, then seed 2: a stopped session leaves a whole grid of one seed.

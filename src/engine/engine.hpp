@@ -84,7 +84,7 @@ struct EngineCounters {
   int wallObjects = 0;          ///< wall surfaces constructed (cylinder, floor, lid)
   bool gravity = false;         ///< a gravity field was constructed
   bool drive = false;           ///< a container drive is attached
-  long normalKernelCalls = 0;
+  long normalKernelCalls = 0;      ///< contacts the normal law gave a force (the window reached them)
   long tangentialKernelCalls = 0;
   long steps = 0;
   long neighbourRebuilds = 0;

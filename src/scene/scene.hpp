@@ -72,7 +72,7 @@ struct RelaxSection {
 
 /// [integration]: time step and engine knobs.
 struct IntegrationSection {
-  double dtFraction = 20.0;   ///< n in dt = t_c / n (dimensionless), t_c of the smallest effective mass
+  double dtFraction = 10.0;   ///< n in dt = t_c / n (docs/dashpots.md) (dimensionless), t_c of the smallest effective mass
   std::int64_t threads = 1;   ///< DEM worker threads
   double verletSkin = 0.5;    ///< units of the smallest child radius (dimensionless)
   /// Guard: a contact deeper than this stops the run (units of the smallest child radius).

@@ -484,8 +484,8 @@ void BulletEngine::evaluateContacts(double dt, bool apply) const {
     const contact::NormalContact normal =
         contact::normalForce(law, c.overlap, relative.dot(c.normal), dt, had ? had->damping : 0.0,
                              contacts * mobility_.normal);
+    if (!(normal.fraction > 0.0)) continue;  // the window does not reach this near point: not counted
     if (apply) ++counters_.normalKernelCalls;
-    if (!(normal.fraction > 0.0)) continue;  // the window does not reach this near point
     c.normalForce = normal.force;
     if (friction_) {
       c.tangentialForce = contact::tangentialForce(law, c.normalForce, relative, c.normal,

@@ -395,8 +395,8 @@ bool DemEngine::applyLaw(const contact::PairLaw& law, const Vec3& relative, doub
                          PairResult& r, long& normalCalls, long& tangentialCalls) const {
   const contact::NormalContact normal =
       contact::normalForce(law, r.overlap, relative.dot(r.normal), dt, wasActive ? r.damping : 0.0, contacts * mobility_.normal);
+  if (!(normal.fraction > 0.0)) return false;  // the window does not reach it: no contact, no call counted
   ++normalCalls;
-  if (!(normal.fraction > 0.0)) return false;
   r.normalForce = normal.force;
   r.damping = normal.damping;
   r.force = r.normalForce * r.normal;
