@@ -115,6 +115,65 @@ TEST_P(EnginePhysics, SphereThrownAtTheFloorReboundsWithTheWallLaw) {
   EXPECT_LT(std::abs(r.contactTime / tc - 1.0), 0.01);
 }
 
+TEST_P(EnginePhysics, FloorReboundIsRightAtEveryPhaseOfTheOnset) {
+  // The wall law's γ_n is found for the step the same way (m_eff = m): the sphere thrown at the
+  // floor rebounds with ε at every phase of the onset, at t_c/20 and non-integer step counts
+  // (the grain-grain target, 0.5%).
+  for (double fraction : {20.0, 20.25, 20.5, 20.75, 33.3}) {
+    double worst = 0.0;
+    for (int phase = 0; phase < kPhases; ++phase) {
+      WorldSpec w = emptyWorld(1.0);
+      w.friction = false;
+      w.container = engine::ContainerSpec{0.05, 0.0, std::nullopt};
+      const double tc = contact::contactTime(mass(w), w.law);
+      GrainState s;
+      s.position = Vec3(0, 0, 0.0052 + phaseShift(tc / fraction, phase, 1.0));
+      s.velocity = Vec3(0, 0, -1.0);
+      w.grains = {s};
+      auto e = make(w);
+      const CollisionResult r = collide(*e, tc / fraction, 0, [](const engine::Engine& en) {
+        return 0.005 - en.grain(0).position.z();
+      });
+      worst = std::max(worst, std::abs(r.velocityOut.z() / w.law.restitution - 1.0));
+    }
+    std::printf("  dt = t_c/%-6.2f worst floor restitution error over %d phases %.2e\n", fraction, kPhases, worst);
+    EXPECT_LT(worst, 0.005) << "fraction " << fraction;
+  }
+}
+
+TEST_P(EnginePhysics, OffCentreClumpCollisionIsRightAtEveryPhaseOfTheOnset) {
+  // Two φ = 0.494 clumps meeting arm to arm off their centres: the restitution is not ε here
+  // (the contact sees a smaller mass), so the reference is the same collision at t_c/400. At
+  // t_c/20 and non-integer step counts, the worst of 8 onset phases must change the velocity
+  // that the collision gives grain 0 by at most 0.5% of that change (the target of the central
+  // collision; measured 0.28%).
+  auto outcome = [&](double fraction, double shift) {
+    WorldSpec w = emptyWorld(0.494);
+    w.friction = false;
+    GrainState a, b;
+    a.position = Vec3(-0.0075, 0.002, 0.0);
+    a.velocity = Vec3(1.0, 0, 0);
+    b.position = Vec3(0.0075 + shift, -0.002, 0.0);
+    b.velocity = Vec3(-1.0, 0, 0);
+    b.orientation = engine::Quat(Eigen::AngleAxisd(0.3, Vec3(0, 0, 1)));
+    w.grains = {a, b};
+    auto e = make(w);
+    const double dt = engine::stableTimeStep(w, fraction);
+    for (int s = 0; s < static_cast<int>(400 * fraction); ++s) e->step(dt);  // 400 contact times: met and parted
+    return std::make_pair(e->grain(0).velocity - Vec3(1.0, 0, 0), dt);
+  };
+  const Vec3 reference = outcome(400.0, 0.0).first;
+  ASSERT_GT(reference.norm(), 0.5) << "the clumps must collide";
+  for (double fraction : {20.0, 20.25, 20.5, 20.75}) {
+    double worst = 0.0;
+    const double dt = outcome(fraction, 0.0).second;
+    for (int phase = 0; phase < kPhases; ++phase)
+      worst = std::max(worst, (outcome(fraction, phaseShift(dt, phase, 2.0)).first - reference).norm() / reference.norm());
+    std::printf("  dt = t_c/%-6.2f worst off-centre velocity-change error over %d phases %.2e\n", fraction, kPhases, worst);
+    EXPECT_LT(worst, 0.005) << "fraction " << fraction;
+  }
+}
+
 TEST_P(EnginePhysics, GrainAtRestOnTheFloorSinksByItsWeightOverTheStiffness) {
   // Static overlap m g / k_n within 0.1%: a sphere, and a grain standing on one arm.
   for (double phi : {1.0, 0.798}) {
