@@ -26,7 +26,9 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // --help and --version are ParseErrors of code 0; every real one (a typo in an option, a
+    // value of the wrong type) is bad input: the documented exit code 2, not CLI11's own.
+    return app.exit(e) == 0 ? 0 : 2;
   }
   return interlock::app::exitCode();
 }

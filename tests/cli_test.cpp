@@ -68,6 +68,12 @@ TEST(Cli, ImpossibleRequestsAreRefused) {
   r = runCli("run " + scene + " --set contact.normal_stifness=1e5" + out);
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("did you mean 'normal_stiffness'"), std::string::npos) << r.err;
+  // Command-line parse errors (a non-number, a non-integer, a misspelt option) exit with 2 too.
+  for (const char* bad : {" --taps abc", " --taps 1.5", " --engin dem"}) {
+    r = runCli("run " + scene + bad + out);
+    EXPECT_EQ(r.code, 2) << bad << ": " << r.err;
+  }
+  EXPECT_EQ(runCli("--help").code, 0);
   // A missing scene file and an unknown engine.
   EXPECT_EQ(runCli("run /nonexistent.toml" + out).code, 2);
   EXPECT_EQ(runCli("run " + scene + " --engine physx" + out).code, 2);

@@ -26,6 +26,9 @@ import sys
 import h5py
 import numpy as np
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from snapshot_contacts import child_contacts, children  # noqa: E402
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BIN = os.path.join(ROOT, "build", "app", "interlock")
 SCENE = os.path.join(ROOT, "data", "scenes", "paper.toml")
@@ -85,6 +88,59 @@ def name_of(factor, level, phi, seed):
     return f"{slug(factor)}--{slug(level)}--phi{phi}-seed{seed}"
 
 
+def definitions(f, index):
+    """The observables under other definitions, from the snapshot of rest state `index` (0 or the
+    last): η with three free-surface heights, and Z, C over the whole pile, over the core and with
+    the walls counted as neighbours. The whole-pile Z and C recomputed here from the geometry
+    must equal the run's own (a check of the recount)."""
+    snaps = f["snapshots"]
+    key = sorted(snaps)[index]
+    snap = snaps[key]
+    tap = int(key)
+    x = snap["position"][:]
+    n = len(x)
+    grain = f["grain"]
+    diameter = float(grain.attrs["diameter"])
+    p, r, g = children(snap)
+    bound = float(np.max(np.linalg.norm(grain["child_centers"][:], axis=1) + grain["child_radii"][:]))
+    radius, floor = float(f["container"]["radius"][0]), float(f["container"]["floor_z"][0])
+    surface = float(f["taps"]["surface_height"][tap])
+    eta = float(f["taps"]["eta"][tap])
+    solid = eta * np.pi * radius ** 2 * (surface - floor)  # N V, from the run's own η
+    top = x[:, 2] + bound
+    highest = top.max()
+    layer = top[x[:, 2] > x[:, 2].max() - diameter].mean()
+    pairs = child_contacts(snap)
+    per_grain_c = np.zeros(n)
+    neighbours = [set() for _ in range(n)]
+    for a, b, _, _ in pairs:
+        per_grain_c[a] += 1
+        per_grain_c[b] += 1
+        neighbours[a].add(b)
+        neighbours[b].add(a)
+    per_grain_z = np.array([len(s) for s in neighbours], dtype=float)
+    rho = np.hypot(p[:, 0], p[:, 1])
+    wall_c = np.zeros(n)
+    walls = [set() for _ in range(n)]
+    for child in np.nonzero(rho + r > radius)[0]:
+        wall_c[g[child]] += 1
+        walls[g[child]].add("cylinder")
+    for child in np.nonzero(p[:, 2] - r < floor)[0]:
+        wall_c[g[child]] += 1
+        walls[g[child]].add("floor")
+    wall_z = np.array([len(s) for s in walls], dtype=float)
+    core = (np.hypot(x[:, 0], x[:, 1]) < radius - diameter) & (x[:, 2] > floor + diameter) & (x[:, 2] < surface - diameter)
+    return {"tap": tap,
+            "eta_half_density_surface": eta,
+            "eta_top_layer_surface": solid / (np.pi * radius ** 2 * (layer - floor)),
+            "eta_highest_point": solid / (np.pi * radius ** 2 * (highest - floor)),
+            "Z_pile": per_grain_z.mean(), "C_pile": per_grain_c.mean(),
+            "Z_core": per_grain_z[core].mean() if core.any() else float("nan"),
+            "C_core": per_grain_c[core].mean() if core.any() else float("nan"),
+            "core_grains": int(core.sum()),
+            "Z_with_walls": (per_grain_z + wall_z).mean(), "C_with_walls": (per_grain_c + wall_c).mean()}
+
+
 def summarise(path, factor, level, sets, phi, seed):
     analysis = json.loads(subprocess.run([BIN, "analyze", path, "--json"], check=True, capture_output=True,
                                          text=True).stdout)
@@ -93,7 +149,8 @@ def summarise(path, factor, level, sets, phi, seed):
             ["eta", "eta_bulk", "Z", "C", "steps", "wall_seconds", "relax_reached_rest", "wall_contacts"]
             if k in f["taps"]}
     return dict(factor=factor, level=level, overrides=sets, phi=float(phi), seed=seed, taps=taps, analysis=analysis,
-                dt=float(f.attrs["dt"]), version=str(f.attrs["version"]))
+                dt=float(f.attrs["dt"]), version=str(f.attrs["version"]),
+                definitions=[definitions(f, 0), definitions(f, -1)])
 
 
 def run_one(job):
@@ -177,6 +234,27 @@ def report(out_path):
                      f"| {delta(group, reference, 'Z', -1)} | {delta(group, reference, 'C', -1)} | {rest}/{total} "
                      f"| {cell([g['taps']['wall_seconds'][-1] / 60 for g in group], 1)} "
                      f"| {cell([g['taps']['steps'][-1] / 1e6 for g in group], 2)} |")
+    names = ["eta_half_density_surface", "eta_top_layer_surface", "eta_highest_point", "Z_pile", "Z_core",
+             "Z_with_walls", "C_pile", "C_core", "C_with_walls"]
+    lines += ["", "### Definitions side by side (the same runs)", "",
+              "η over three free surfaces: where the horizontally averaged solid fraction falls to half its bulk "
+              "value (the code's, docs/physics.md), the mean top of the grains within one diameter of the highest "
+              "centre, and the highest point of any grain. Z and C over the whole pile (the code's; recounted here "
+              "from the snapshot's geometry, equal to the run's), over the core (centres more than 1 D from the "
+              "cylinder, the floor and the surface) and with the walls (cylinder, floor) counted as neighbours and "
+              "their child contacts as contacts. Mean over the seeds; after the fill / after the last tap.", "",
+              "| factor | level | φ | " + " | ".join(names) + " |", "| --- " * (3 + len(names)) + "|"]
+    for (factor, level, phi), group in sorted(rows.items(), key=lambda kv: (order.get(kv[0][0], 99), kv[0][1], -kv[0][2])):
+        with_defs = [g for g in group if "definitions" in g]
+        if not with_defs:
+            continue
+        cells = []
+        for name in names:
+            first = np.mean([g["definitions"][0][name] for g in with_defs])
+            last = np.mean([g["definitions"][-1][name] for g in with_defs])
+            digits = 3 if name.startswith("eta") else 2
+            cells.append(f"{first:.{digits}f} / {last:.{digits}f}")
+        lines.append(f"| {factor} | {level} | {phi} | " + " | ".join(cells) + " |")
     missing = [name_of(f, l, phi, seed) for f, l, _, shapes in GRID for phi in shapes for seed in SEEDS
                if not os.path.exists(os.path.join(SUMMARIES, name_of(f, l, phi, seed) + ".json"))]
     lines += ["", f"Runs of the grid still missing: {len(missing)} of "
