@@ -7,6 +7,8 @@
 
 #include <chrono>
 #include <cstring>
+#include <fstream>
+#include <iterator>
 #include <filesystem>
 #include <random>
 #include <thread>
@@ -121,6 +123,46 @@ TEST_P(Resume, KilledFiveTimesAndResumedEqualsTheUninterruptedRun) {
                    "forces of snapshot " + std::to_string(s));
   }
   expectSameBits(a.checkpoint->engineState, b.checkpoint->engineState, "final engine state");
+}
+
+// SIGTERM (and SIGINT) during a tap: the run says where it stopped and how to go on, exits with
+// 128 + 15, and the file holds the completed rest states, from which --resume finishes it.
+TEST(Interrupt, SigtermSaysWhereItStoppedAndTheFileResumes) {
+  const fs::path dir = fs::temp_directory_path() / "interlock-tests";
+  fs::create_directories(dir);
+  const std::string output = (dir / "interrupt.h5").string(), log = (dir / "interrupt.log").string();
+  fs::remove(output);
+  const pid_t pid = fork();
+  if (pid == 0) {
+    std::vector<std::string> args = {kBinary, "run", kScene, "-o", output, "--no-progress"};
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    if (!freopen("/dev/null", "w", stdout) || !freopen(log.c_str(), "w", stderr)) _exit(127);
+    execv(argv[0], argv.data());
+    _exit(127);
+  }
+  // Wait for the first tap in the file (at most a minute), then interrupt the run.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  long done = -1;
+  while (std::chrono::steady_clock::now() < deadline && done < 1) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    if (fs::exists(output)) done = io::readRun(output).checkpoint->tapsDone;
+  }
+  ASSERT_GE(done, 1) << "the run never wrote a tap";
+  kill(pid, SIGTERM);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 128 + SIGTERM);
+  std::ifstream in(log);
+  const std::string err((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(err.find("interrupted at tap "), std::string::npos) << err;
+  EXPECT_NE(err.find("resume with --resume"), std::string::npos) << err;
+  const io::RunRecord r = io::readRun(output);
+  EXPECT_FALSE(r.complete);
+  EXPECT_EQ(waitFor(start("dem", output, true)), 0);
+  EXPECT_TRUE(io::readRun(output).complete);
 }
 
 INSTANTIATE_TEST_SUITE_P(AllEngines, Resume, ::testing::Values("dem", "bullet"),

@@ -8,6 +8,8 @@
 #include <ostream>
 #include <sstream>
 
+#include <csignal>
+#include <cstdio>
 #include <unistd.h>
 
 #include "analysis/coordination.hpp"
@@ -79,6 +81,41 @@ std::map<std::string, double> measure(const scene::Scene& scene, const engine::W
   }
   if (scene.observes("mu_r")) v["mu_r"] = previous ? analysis::rotationalMobility(*previous, states) : nan;
   return v;
+}
+
+// SIGINT and SIGTERM: the run file on disk is always a complete set of rest states (it is
+// replaced atomically after each), so the handler only says where the run stopped and how to go
+// on, with async-signal-safe calls, and exits with 128 + the signal.
+volatile std::sig_atomic_t gInterruptedTap = -1;  // the tap in progress (0: the fill), or -1
+char gResumeHint[512] = "";
+
+void onInterrupt(int signal) {
+  char message[640];
+  std::size_t length = 0;
+  auto put = [&](const char* text) {
+    while (*text && length + 1 < sizeof message) message[length++] = *text++;
+  };
+  put("\ninterlock run: interrupted ");
+  const long tap = gInterruptedTap;
+  if (tap <= 0) {
+    put(tap == 0 ? "during the fill, before the first rest state: nothing to resume, start it again\n"
+                 : "before the first step\n");
+    if (write(STDERR_FILENO, message, length) < 0) {
+    }
+    _exit(128 + signal);
+  } else {
+    char digits[24];
+    int n = 0;
+    for (long t = tap; t > 0 && n < 23; t /= 10) digits[n++] = static_cast<char>('0' + t % 10);
+    put("at tap ");
+    while (n > 0 && length + 1 < sizeof message) message[length++] = digits[--n];
+  }
+  put("; the file holds every completed rest state; resume with --resume");
+  put(gResumeHint);
+  put("\n");
+  if (write(STDERR_FILENO, message, length) < 0) {
+  }
+  _exit(128 + signal);
 }
 
 bool isSnapshotTap(const scene::Scene& s, long tap, long lastTap) {
@@ -176,6 +213,9 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   auto lastPrint = Clock::now();
   const long totalTaps = scene.tapping ? scene.tapping->taps : 0;
   long tapInProgress = 0;
+  std::snprintf(gResumeHint, sizeof gResumeHint, " (-o %s)", outputPath.c_str());
+  std::signal(SIGINT, onInterrupt);
+  std::signal(SIGTERM, onInterrupt);
   // On a terminal the progress line is redrawn in place every second; in a log (stderr not a
   // terminal) it is one line per rest state, so the log stays readable.
   const bool terminal = isatty(STDERR_FILENO) != 0;
@@ -256,11 +296,13 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
       firstTap = record.checkpoint->tapsDone + 1;
     } else if (scene.fill) {
       tapInProgress = 0;
+      gInterruptedTap = 0;
       restState(0, proto.relax());
     }
     if (scene.fill) {
       for (long tap = firstTap; tap <= totalTaps; ++tap) {
         tapInProgress = tap;
+        gInterruptedTap = tap;
         restState(tap, proto.tap());
       }
     } else {
