@@ -16,7 +16,9 @@ void registerRun(CLI::App& app) {
   cmd->add_option("--seed", options->seed, "Random seed of the fill (overrides [run] seed)");
   cmd->add_option("--set", options->overrides, "Override a scene key: section.key=value (TOML value); repeatable");
   cmd->add_option("-o,--output", options->output, "Output HDF5 file (default: <scene name>.h5)");
-  cmd->add_flag("--resume", options->resume, "Continue the interrupted run recorded in the output file");
+  cmd->add_flag("--resume", options->resume,
+                "Continue the interrupted run recorded in the output file (a missing file: start the run)");
+  cmd->add_flag("--force", options->force, "Replace an existing output file (without it, an existing output is refused)");
   cmd->add_flag("!--no-progress", options->progress, "Do not print the progress line");
   cmd->callback([options]() {
     options->version = INTERLOCK_VERSION " (" INTERLOCK_GIT_HASH ")";

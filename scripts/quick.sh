@@ -6,4 +6,4 @@ cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
 bash scripts/build.sh
 mkdir -p out
-./build/app/interlock run data/scenes/quick.toml -o out/quick.h5 "$@"
+./build/app/interlock run data/scenes/quick.toml -o out/quick.h5 --force "$@"

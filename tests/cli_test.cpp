@@ -16,19 +16,23 @@ const fs::path kSource = INTERLOCK_SOURCE_DIR;
 
 struct Result {
   int code = -1;
-  std::string err;
+  std::string err, out;
 };
 
 Result runCli(const std::string& args) {
   // One stderr file per process: CTest runs these tests in parallel.
   const fs::path errFile = fs::temp_directory_path() / ("interlock-cli-stderr-" + std::to_string(getpid()) + ".txt");
-  const std::string command = kBinary + " " + args + " > /dev/null 2> " + errFile.string();
+  const fs::path outFile = fs::temp_directory_path() / ("interlock-cli-stdout-" + std::to_string(getpid()) + ".txt");
+  const std::string command = kBinary + " " + args + " > " + outFile.string() + " 2> " + errFile.string();
   const int status = std::system(command.c_str());
   Result r;
   r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   std::stringstream s;
   s << std::ifstream(errFile).rdbuf();
   r.err = s.str();
+  std::stringstream o;
+  o << std::ifstream(outFile).rdbuf();
+  r.out = o.str();
   return r;
 }
 
@@ -77,8 +81,10 @@ TEST(Cli, ImpossibleRequestsAreRefused) {
   // A missing scene file and an unknown engine.
   EXPECT_EQ(runCli("run /nonexistent.toml" + out).code, 2);
   EXPECT_EQ(runCli("run " + scene + " --engine physx" + out).code, 2);
-  // Resuming a file that does not exist.
-  EXPECT_NE(runCli("run " + scene + " -o /nonexistent/x.h5 --resume --no-progress").code, 0);
+  // An output in a directory that does not exist: an I/O error at once, before any work.
+  r = runCli("run " + scene + " -o /nonexistent/x.h5 --resume --no-progress");
+  EXPECT_EQ(r.code, 4);
+  EXPECT_NE(r.err.find("/nonexistent"), std::string::npos) << r.err;
   // bench --set is checked like run --set: a typo, and a step fraction below the spring's limit.
   const std::string packing = (kSource / "data/packings/settled-phi0.798-n1000.h5").string();
   r = runCli("bench " + packing + " --engines dem --threads 1 --steps 1 --set integration.verlet_skn=1");
@@ -89,6 +95,28 @@ TEST(Cli, ImpossibleRequestsAreRefused) {
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("dt_fraction"), std::string::npos) << r.err;
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << "one message: " << r.err;
+}
+
+// An existing output is never replaced silently: refused (2) unless --resume or --force; a
+// --resume on a missing file starts the run and says so.
+TEST(Cli, AnExistingOutputIsRefusedWithoutResumeOrForce) {
+  const std::string scene = (kSource / "data/scenes/collision-head-on.toml").string();
+  const fs::path dir = fs::temp_directory_path() / ("interlock-cli-out-" + std::to_string(getpid()));
+  fs::create_directories(dir);
+  const std::string output = (dir / "x.h5").string();
+  { std::ofstream(output) << "not a run file, but someone's"; }
+  Result r = runCli("run " + scene + " -o " + output + " --no-progress");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("exists: --resume continues it, --force replaces it"), std::string::npos) << r.err;
+  std::ifstream in(output);
+  EXPECT_EQ(std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>()),
+            "not a run file, but someone's") << "the refused file must be untouched";
+  EXPECT_EQ(runCli("run " + scene + " -o " + output + " --no-progress --force").code, 0);
+  fs::remove(output);
+  r = runCli("run " + scene + " -o " + output + " --no-progress --resume");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("does not exist: starting the run"), std::string::npos) << r.out;
+  fs::remove_all(dir);
 }
 
 TEST(Cli, ShapeRejectsBadSphericities) {

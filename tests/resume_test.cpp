@@ -69,6 +69,7 @@ TEST_P(Resume, KilledFiveTimesAndResumedEqualsTheUninterruptedRun) {
   const std::string reference = (dir / ("resume-ref-" + GetParam() + ".h5")).string();
   const std::string killed = (dir / ("resume-killed-" + GetParam() + ".h5")).string();
   fs::remove(killed);
+  fs::remove(reference);
 
   const auto t0 = std::chrono::steady_clock::now();
   ASSERT_EQ(waitFor(start(GetParam(), reference, false)), 0);

@@ -31,6 +31,7 @@ int run(const std::string& scene, const std::string& engineName, const std::stri
   o.scenePath = scene;
   o.engine = engineName;
   o.output = output;
+  o.force = true;  // the tests' own temporary files, made anew each time
   o.overrides = std::move(overrides);
   o.progress = false;
   std::ostringstream out, err;

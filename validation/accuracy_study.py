@@ -62,7 +62,7 @@ PACKING_TAPS = 20
 
 
 def run(scene, engine, out, sets):
-    cmd = [BIN, "run", scene, "--engine", engine, "-o", out, "--no-progress"]
+    cmd = [BIN, "run", scene, "--engine", engine, "-o", out, "--no-progress", "--force"]
     for s in sets:
         cmd += ["--set", s]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
@@ -319,7 +319,7 @@ def scan_run(n):
     if os.path.exists(out):
         return out
     cmd = [BIN, "run", os.path.join(ROOT, "data/scenes/paper.toml"), "--engine", "dem", "--seed", "1", "--taps",
-           str(SCAN_TAPS), "-o", out, "--no-progress"]
+           str(SCAN_TAPS), "-o", out, "--no-progress", "--force"]
     for x in PACKING_SETS + [f"integration.dt_fraction={n}"]:
         cmd += ["--set", x]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
@@ -412,7 +412,7 @@ def skin_section(run=True):
         out = os.path.join(ROOT, "out", "accuracy", f"skin-{skin:g}.h5")
         if run and not os.path.exists(out):
             cmd = [BIN, "run", os.path.join(ROOT, "data/scenes/paper.toml"), "--engine", "dem", "--seed", "1", "--taps", "1",
-                   "-o", out + ".part", "--no-progress"]
+                   "-o", out + ".part", "--no-progress", "--force"]
             for x in PACKING_SETS + [f"integration.verlet_skin={skin}"]:
                 cmd += ["--set", x]
             subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)

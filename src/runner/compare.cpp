@@ -83,6 +83,7 @@ int compare(const CompareOptions& o, std::ostream& out, std::ostream& err) {
         }
       }
       std::ostringstream quiet;
+      r.force = true;  // compare's own run files in its output directory, not reused: made anew
       const int code = runScene(r, quiet, err);
       if (code != 0) {
         err << "interlock compare: the " << engine << " run of seed " << seed << " failed (exit " << code << ")\n";

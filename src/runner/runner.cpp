@@ -140,6 +140,33 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   std::string outputPath = options.output;
   if (outputPath.empty()) outputPath = std::filesystem::path(options.scenePath).stem().string() + ".h5";
 
+  // The output, checked before any work: its directory must exist and be writable (else I/O
+  // error, 4); an existing file is never replaced silently (bad input, 2).
+  {
+    namespace fs = std::filesystem;
+    const fs::path parent = fs::path(outputPath).parent_path().empty() ? fs::path(".") : fs::path(outputPath).parent_path();
+    std::error_code ec;
+    if (!fs::is_directory(parent, ec)) {
+      err << "interlock run: cannot write " << outputPath << ": the directory " << parent.string() << " does not exist\n";
+      return 4;
+    }
+    if (access(parent.c_str(), W_OK) != 0) {
+      err << "interlock run: cannot write " << outputPath << ": the directory " << parent.string() << " is not writable\n";
+      return 4;
+    }
+    const bool exists = fs::exists(outputPath, ec);
+    if (options.resume && !exists) {
+      out << "interlock run: " << outputPath << " does not exist: starting the run\n";
+      RunOptions fresh = options;
+      fresh.resume = false;
+      return runScene(fresh, out, err);
+    }
+    if (!options.resume && exists && !options.force) {
+      err << "interlock run: " << outputPath << " exists: --resume continues it, --force replaces it\n";
+      return 2;
+    }
+  }
+
   // The scene: from the file (with overrides), or, on resume, exactly as the run recorded it.
   io::RunRecord record;
   scene::Scene scene;

@@ -17,7 +17,8 @@ struct RunOptions {
   std::optional<long> taps;
   std::optional<std::uint64_t> seed;
   std::string output;                  ///< HDF5 file; default: scene name + ".h5" in the working directory
-  bool resume = false;
+  bool resume = false;                 ///< continue the run in `output` (a missing file: start it)
+  bool force = false;                  ///< replace an existing `output` (otherwise refused)
   bool progress = true;                ///< progress line on stderr
   std::string version = "unknown";
 };
