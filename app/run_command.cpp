@@ -13,7 +13,21 @@ void registerRun(CLI::App& app) {
   cmd->add_option("scene", options->scenePath, "Scene file (TOML), e.g. data/scenes/quick.toml")->required();
   cmd->add_option("--engine", options->engine, "Engine: dem or bullet (overrides [run] engine)");
   cmd->add_option("--taps", options->taps, "Number of taps (overrides [tapping] taps)");
-  cmd->add_option("--seed", options->seed, "Random seed of the fill (overrides [run] seed)");
+  // The seed: a whole number 0 .. 2^63 - 1 (the range of a TOML integer, so that the recorded
+  // scene can hold it), digits only: "-1", "1.5" and "1e23" are bad input, not some other seed.
+  cmd->add_option_function<std::string>(
+         "--seed",
+         [options](const std::string& text) { options->seed = std::stoull(text); },
+         "Random seed of the fill, 0 .. 2^63-1 (overrides [run] seed)")
+      ->check(CLI::Validator(
+          [](std::string& text) -> std::string {
+            const bool digits = !text.empty() && text.size() <= 19 &&
+                                text.find_first_not_of("0123456789") == std::string::npos;
+            if (!digits || std::stoull(text) > 9223372036854775807ULL)
+              return "the seed must be a whole number from 0 to 2^63-1, got '" + text + "'";
+            return "";
+          },
+          "SEED"));
   cmd->add_option("--set", options->overrides, "Override a scene key: section.key=value (TOML value); repeatable");
   cmd->add_option("-o,--output", options->output, "Output HDF5 file (default: <scene name>.h5)");
   cmd->add_flag("--resume", options->resume,

@@ -73,7 +73,8 @@ TEST(Cli, ImpossibleRequestsAreRefused) {
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("did you mean 'normal_stiffness'"), std::string::npos) << r.err;
   // Command-line parse errors (a non-number, a non-integer, a misspelt option) exit with 2 too.
-  for (const char* bad : {" --taps abc", " --taps 1.5", " --engin dem"}) {
+  for (const char* bad : {" --taps abc", " --taps 1.5", " --engin dem", " --seed -1", " --seed 1e23", " --seed 1.5",
+                          " --seed 9223372036854775808"}) {
     r = runCli("run " + scene + bad + out);
     EXPECT_EQ(r.code, 2) << bad << ": " << r.err;
   }

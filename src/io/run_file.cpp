@@ -55,6 +55,17 @@ void writeNumber(H5::H5Object& o, const std::string& name, double value) {
   H5::Attribute a = o.createAttribute(name, H5::PredType::NATIVE_DOUBLE, H5::DataSpace(H5S_SCALAR));
   a.write(H5::PredType::NATIVE_DOUBLE, &value);
 }
+// Integer attributes (seed, thread count, completeness) are stored as integers: a seed above
+// 2^53 survives the file exactly. Reading converts, so files that stored them as float64 still read.
+void writeInteger(H5::H5Object& o, const std::string& name, std::uint64_t value) {
+  H5::Attribute a = o.createAttribute(name, H5::PredType::NATIVE_UINT64, H5::DataSpace(H5S_SCALAR));
+  a.write(H5::PredType::NATIVE_UINT64, &value);
+}
+std::uint64_t readInteger(const H5::H5Object& o, const std::string& name) {
+  std::uint64_t v = 0;
+  o.openAttribute(name).read(H5::PredType::NATIVE_UINT64, &v);
+  return v;
+}
 double readNumber(const H5::H5Object& o, const std::string& name) {
   double v = 0.0;
   o.openAttribute(name).read(H5::PredType::NATIVE_DOUBLE, &v);
@@ -164,10 +175,10 @@ void writeRun(const std::string& path, const RunRecord& r) {
     writeString(root, "engine", r.engine);
     writeString(root, "version", r.version);
     writeString(root, "effects", r.effects);
-    writeNumber(root, "seed", static_cast<double>(r.seed));
+    writeInteger(root, "seed", r.seed);
     writeNumber(root, "dt", r.dt);
-    writeNumber(root, "threads", static_cast<double>(r.threads));
-    writeNumber(root, "complete", r.complete ? 1.0 : 0.0);
+    writeInteger(root, "threads", static_cast<std::uint64_t>(r.threads));
+    writeInteger(root, "complete", r.complete ? 1 : 0);
 
     H5::Group grain = file.createGroup("/grain");
     std::vector<double> centers;
@@ -272,10 +283,10 @@ RunRecord readRun(const std::string& path) {
     r.engine = readString(root, "engine");
     r.version = readString(root, "version");
     r.effects = readString(root, "effects");
-    r.seed = static_cast<std::uint64_t>(readNumber(root, "seed"));
+    r.seed = readInteger(root, "seed");
     r.dt = readNumber(root, "dt");
-    r.threads = static_cast<long>(readNumber(root, "threads"));
-    r.complete = readNumber(root, "complete") != 0.0;
+    r.threads = static_cast<long>(readInteger(root, "threads"));
+    r.complete = readInteger(root, "complete") != 0;
     H5::Group grain = file.openGroup("/grain");
     const auto centers = readArray(grain, "child_centers");
     for (std::size_t i = 0; i + 2 < centers.size(); i += 3) r.childCenters.emplace_back(centers[i], centers[i + 1], centers[i + 2]);
