@@ -16,7 +16,7 @@ target_link_libraries(test_engine_packing PRIVATE interlock_engines interlock_en
 gtest_discover_tests(test_engine_packing DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")
 
 add_executable(test_scene scene_test.cpp)
-target_link_libraries(test_scene PRIVATE interlock_scene GTest::gtest_main interlock_warnings)
+target_link_libraries(test_scene PRIVATE interlock_protocol interlock_scene GTest::gtest_main interlock_warnings)
 target_compile_definitions(test_scene PRIVATE INTERLOCK_TEST_SCENES="${CMAKE_CURRENT_SOURCE_DIR}/scenes")
 gtest_discover_tests(test_scene DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")
 

@@ -2,6 +2,8 @@
 // first line expects ("# expect: ..."), naming file:line and the key; good scenes parse.
 #include <gtest/gtest.h>
 
+#include "protocol/world_builder.hpp"
+
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -36,7 +38,8 @@ TEST(Scene, EveryMalformedSceneIsRejectedWithItsExpectedMessage) {
     std::stringstream text;
     text << std::ifstream(file).rdbuf();
     try {
-      parseScene(text.str(), name);
+      // The scene, then the world built from it (where a grain placed through a wall is found).
+      interlock::protocol::buildWorld(parseScene(text.str(), name));
       ADD_FAILURE() << file << " was accepted";
     } catch (const SceneError& e) {
       EXPECT_NE(std::string(e.what()).find(expected), std::string::npos)

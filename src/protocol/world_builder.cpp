@@ -46,12 +46,31 @@ engine::WorldSpec buildWorld(const scene::Scene& scene) {
         throw scene::SceneError(scene.fileName + ": [container] lid_z: the fill column does not fit under the lid");
     }
   }
-  for (const scene::ExplicitGrain& g : scene.grains) {
+  for (std::size_t index = 0; index < scene.grains.size(); ++index) {
+    const scene::ExplicitGrain& g = scene.grains[index];
     engine::GrainState s;
     s.position = engine::Vec3(g.position[0], g.position[1], g.position[2]);
     s.orientation = engine::Quat(g.orientation[0], g.orientation[1], g.orientation[2], g.orientation[3]);
     s.velocity = engine::Vec3(g.velocity[0], g.velocity[1], g.velocity[2]);
     s.angularVelocity = engine::Vec3(g.angularVelocity[0], g.angularVelocity[1], g.angularVelocity[2]);
+    // A grain placed through a wall is bad input, not something to move quietly.
+    if (w.container) {
+      const Eigen::Matrix3d rotation = s.orientation.normalized().toRotationMatrix();
+      for (std::size_t c = 0; c < w.shape.childCenters.size(); ++c) {
+        const engine::Vec3 p = s.position + rotation * w.shape.childCenters[c];
+        const double r = w.shape.childRadii[c];
+        const char* where = std::hypot(p.x(), p.y()) + r > w.container->radius ? "reaches through the cylinder wall"
+                            : p.z() - r < w.container->floorZ                 ? "reaches below the floor"
+                            : (w.container->lidZ && p.z() + r > *w.container->lidZ) ? "reaches above the lid"
+                                                                                     : nullptr;
+        if (where) {
+          std::ostringstream os;
+          os << scene.fileName << ": [[grains]] number " << index + 1 << " (position " << s.position.transpose()
+             << ") " << where << " of the container";
+          throw scene::SceneError(os.str());
+        }
+      }
+    }
     w.grains.push_back(s);
   }
   return w;
