@@ -126,6 +126,22 @@ TEST_P(Resume, KilledFiveTimesAndResumedEqualsTheUninterruptedRun) {
   expectSameBits(a.checkpoint->engineState, b.checkpoint->engineState, "final engine state");
 }
 
+namespace {
+int runWith(std::vector<std::string> args) {
+  const pid_t pid = fork();
+  if (pid == 0) {
+    args.insert(args.begin(), {kBinary, "run"});
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    if (!freopen("/dev/null", "w", stdout) || !freopen("/dev/null", "w", stderr)) _exit(127);
+    execv(argv[0], argv.data());
+    _exit(127);
+  }
+  return waitFor(pid);
+}
+}  // namespace
+
 // SIGTERM (and SIGINT) during a tap: the run says where it stopped and how to go on, exits with
 // 128 + 15, and the file holds the completed rest states, from which --resume finishes it.
 TEST(Interrupt, SigtermSaysWhereItStoppedAndTheFileResumes) {
@@ -162,8 +178,44 @@ TEST(Interrupt, SigtermSaysWhereItStoppedAndTheFileResumes) {
   EXPECT_NE(err.find("resume with --resume"), std::string::npos) << err;
   const io::RunRecord r = io::readRun(output);
   EXPECT_FALSE(r.complete);
-  EXPECT_EQ(waitFor(start("dem", output, true)), 0);
+  // The same command with --resume finishes it (another engine or overrides would be refused).
+  EXPECT_EQ(runWith({kScene, "-o", output, "--no-progress", "--resume"}), 0);
   EXPECT_TRUE(io::readRun(output).complete);
+}
+
+
+// --resume is strict and extendable: other overrides, another seed or another scene are refused
+// (exit 2, the file untouched); --taps N beyond the recorded count extends a finished run, and
+// the extended run equals an uninterrupted N-tap run bit for bit.
+TEST(ResumeContract, ExtendsAFinishedRunAndRefusesAnotherRun) {
+  const fs::path dir = fs::temp_directory_path() / "interlock-tests";
+  fs::create_directories(dir);
+  const std::string extended = (dir / "extended.h5").string(), straight = (dir / "straight.h5").string();
+  const std::string common = "--no-progress";
+  ASSERT_EQ(runWith({kScene, "--taps", "3", "-o", extended, "--force", common}), 0);
+  ASSERT_EQ(runWith({kScene, "--taps", "6", "-o", straight, "--force", common}), 0);
+  const std::vector<double> before = io::readRun(extended).checkpoint->engineState;
+  EXPECT_EQ(runWith({kScene, "--taps", "3", "-o", extended, "--resume", "--set", "contact.restitution=0.5", common}), 2);
+  EXPECT_EQ(runWith({kScene, "--taps", "3", "-o", extended, "--resume", "--seed", "7", common}), 2);
+  EXPECT_EQ(runWith({std::string(INTERLOCK_SOURCE_DIR) + "/tests/scenes/short-tapping.toml", "--taps", "3", "-o", extended,
+                     "--resume", common}),
+            2);
+  EXPECT_EQ(runWith({kScene, "--taps", "2", "-o", extended, "--resume", common}), 2) << "fewer taps than done";
+  expectSameBits(io::readRun(extended).checkpoint->engineState, before, "a refused resume must leave the file as it was");
+  ASSERT_EQ(runWith({kScene, "--taps", "6", "-o", extended, "--resume", common}), 0);
+  const io::RunRecord a = io::readRun(straight), b = io::readRun(extended);
+  ASSERT_TRUE(b.complete);
+  for (const std::string& name : a.tapNames) {
+    if (name == "wall_seconds") continue;
+    expectSameBits(a.taps.at(name), b.taps.at(name), "/taps/" + name);
+  }
+  ASSERT_EQ(a.snapshots.size(), b.snapshots.size());
+  for (std::size_t s = 0; s < a.snapshots.size(); ++s) {
+    EXPECT_EQ(a.snapshots[s].tap, b.snapshots[s].tap);
+    expectSameBits(flatten(a.snapshots[s].grains), flatten(b.snapshots[s].grains), "snapshot " + std::to_string(s));
+  }
+  expectSameBits(a.checkpoint->engineState, b.checkpoint->engineState, "final engine state");
+  EXPECT_EQ(b.overrides, a.overrides) << "the extended file records what was run";
 }
 
 INSTANTIATE_TEST_SUITE_P(AllEngines, Resume, ::testing::Values("dem", "bullet"),

@@ -1,5 +1,6 @@
 #include "runner/runner.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -174,12 +175,54 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   try {
     if (options.resume) {
       record = io::readRun(outputPath);
-      if (record.complete) {
+      if (!record.checkpoint) throw std::runtime_error(outputPath + " has no checkpoint to resume from");
+      // Strict: what this command asks for must be what the file records (scene, --set, --seed,
+      // --engine), but for the number of taps, which may grow (the run is then extended).
+      std::vector<std::string> recorded;
+      for (std::istringstream lines(record.overrides); std::getline(lines, recorded.emplace_back());) {
+      }
+      recorded.pop_back();
+      auto withoutTaps = [](std::vector<std::string> v) {
+        v.erase(std::remove_if(v.begin(), v.end(), [](const std::string& o) { return o.rfind("tapping.taps=", 0) == 0; }),
+                v.end());
+        return v;
+      };
+      if (withoutTaps(recorded) != withoutTaps(overrides))
+        throw scene::SceneError("--resume: this command's overrides (" + join(withoutTaps(overrides), ", ") +
+                                ") differ from those " + outputPath + " was made with (" +
+                                join(withoutTaps(recorded), ", ") + "); the run is left as it is");
+      if (scene::loadScene(options.scenePath, recorded).text != record.sceneText)
+        throw scene::SceneError("--resume: " + options.scenePath + " is not the scene " + outputPath +
+                                " was made from (its recorded scene differs); the run is left as it is");
+      const scene::Scene before = scene::parseScene(record.sceneText, outputPath + ":/scene");
+      const long recordedTaps = before.tapping ? before.tapping->taps : 0;
+      if (options.taps && *options.taps < record.checkpoint->tapsDone)
+        throw scene::SceneError("--resume: --taps " + std::to_string(*options.taps) + " is fewer than the " +
+                                std::to_string(record.checkpoint->tapsDone) + " taps " + outputPath + " already holds");
+      const bool extend = options.taps && *options.taps != recordedTaps;
+      if (record.complete && !extend) {
         out << "interlock run: " << outputPath << " is already complete; nothing to resume\n";
         return 0;
       }
-      if (!record.checkpoint) throw std::runtime_error(outputPath + " has no checkpoint to resume from");
-      scene = scene::parseScene(record.sceneText, outputPath + ":/scene", overrides);
+      scene = extend ? scene::parseScene(record.sceneText, outputPath + ":/scene",
+                                         {"tapping.taps=" + std::to_string(*options.taps)})
+                     : before;
+      if (extend) {
+        // The file describes what is run: the new number of taps and overrides. The old last
+        // tap's snapshot goes unless it is a regular one (as an uninterrupted run would have it).
+        record.overrides = recordedOverrides(options);
+        record.sceneText = scene.text;
+        record.complete = false;
+        const long every = scene.output.snapshotEvery;
+        record.snapshots.erase(std::remove_if(record.snapshots.begin(), record.snapshots.end(),
+                                              [&](const io::Snapshot& snap) {
+                                                return snap.tap == recordedTaps && snap.tap != 0 &&
+                                                       !(every > 0 && snap.tap % every == 0);
+                                              }),
+                               record.snapshots.end());
+        out << "interlock run: extending " << outputPath << " from " << recordedTaps << " to " << *options.taps
+            << " taps\n";
+      }
     } else {
       scene = scene::loadScene(options.scenePath, overrides);
     }
