@@ -45,13 +45,20 @@ class Run : public ::testing::TestWithParam<std::string> {};
 }  // namespace
 
 TEST_P(Run, HeadOnSceneGivesTheRestitutionFromItsTrajectory) {
-  const std::string out = tempFile("head-on-" + GetParam() + ".h5");
-  ASSERT_EQ(run((kSource / "data/scenes/collision-head-on.toml").string(), GetParam(), out), 0);
-  const io::RunRecord r = io::readRun(out);
-  ASSERT_GT(r.trajectory.samples.size(), 100u);
-  const double vIn = r.trajectory.samples.front()[0].velocity.x();
-  const double vOut = r.trajectory.samples.back()[0].velocity.x();
-  EXPECT_NEAR(-vOut / vIn / 0.25, 1.0, 0.005);
+  // Through the run command, at the step counts the numerics target names (whole and not):
+  // the restitution read from the trajectory within 0.5% of ε at each (the scene's gap puts
+  // the onset at a different phase of the step for every n).
+  for (const char* fraction : {"50", "20", "20.25", "20.5", "20.75", "33.3", "50.5"}) {
+    const std::string out = tempFile("head-on-" + GetParam() + ".h5");
+    ASSERT_EQ(run((kSource / "data/scenes/collision-head-on.toml").string(), GetParam(), out,
+                  {std::string("integration.dt_fraction=") + fraction}),
+              0);
+    const io::RunRecord r = io::readRun(out);
+    ASSERT_GT(r.trajectory.samples.size(), 100u);
+    const double vIn = r.trajectory.samples.front()[0].velocity.x();
+    const double vOut = r.trajectory.samples.back()[0].velocity.x();
+    EXPECT_NEAR(-vOut / vIn / 0.25, 1.0, 0.005) << "dt = t_c/" << fraction;
+  }
 }
 
 TEST_P(Run, ShortTappingRunWritesEveryName) {
