@@ -44,6 +44,7 @@ SENSITIVITY = [
     ("rest criterion", "looser (0.05 m/s, 0.01 s)", ["relax.max_speed=0.05", "relax.min_duration=0.01"], SHAPES),
     ("rest criterion", "stricter (0.002 m/s, 1e-9 J, 0.05 s)",
      ["relax.max_speed=0.002", "relax.kinetic_energy=1e-9", "relax.min_duration=0.05"], SHAPES),
+    ("dt", "t_c/20", ["integration.dt_fraction=20"], ["0.494"]),
     ("dt", "t_c/40", ["integration.dt_fraction=40"], ["0.494"]),
     ("N", "200 grains (6 D cylinder)", ["fill.count=200", "container.radius=0.03"], SHAPES),
     ("N", "500 grains (8 D cylinder)", ["fill.count=500", "container.radius=0.04"], SHAPES),
@@ -54,6 +55,12 @@ DASHPOTS = [
     ("implicit dashpots", "t_c/20", ["integration.dt_fraction=20"], ["0.798"]),
     ("explicit dashpots", "t_c/20", ["integration.dt_fraction=20", "contact.implicit_dashpots=false"], ["0.798"]),
     ("explicit dashpots", "t_c/10", ["integration.dt_fraction=10", "contact.implicit_dashpots=false"], ["0.798"]),
+    # Bullet, the same law through its own collision detection and integration (against the DEM's
+    # reference; the engines should agree within the seeds' scatter).
+    ("Bullet, implicit dashpots", "t_c/10", ["integration.dt_fraction=10", 'run.engine="bullet"'], ["0.798"]),
+    ("Bullet, implicit dashpots", "t_c/40", ["integration.dt_fraction=40", 'run.engine="bullet"'], ["0.798"]),
+    ("Bullet, explicit dashpots", "t_c/20",
+     ["integration.dt_fraction=20", "contact.implicit_dashpots=false", 'run.engine="bullet"'], ["0.798"]),
 ]
 STUDIES = {
     "sensitivity": dict(grid=SENSITIVITY, seeds=[1, 2], taps=10, common=[], reference=("baseline", "paper.toml"),
