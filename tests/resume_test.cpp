@@ -23,19 +23,25 @@ namespace {
 const std::string kBinary = INTERLOCK_BINARY;
 const std::string kScene = std::string(INTERLOCK_SOURCE_DIR) + "/tests/scenes/kill-resume.toml";
 
-pid_t start(const std::string& engine, const std::string& output, bool resume) {
+// `interlock run ARGS` in a child process, stdout discarded, stderr to `errPath`.
+pid_t spawn(std::vector<std::string> args, const std::string& errPath = "/dev/null") {
   const pid_t pid = fork();
   if (pid == 0) {
-    std::vector<std::string> args = {kBinary, "run", kScene, "--engine", engine, "-o", output, "--no-progress"};
-    if (resume) args.push_back("--resume");
+    args.insert(args.begin(), {kBinary, "run"});
     std::vector<char*> argv;
     for (auto& a : args) argv.push_back(a.data());
     argv.push_back(nullptr);
-    if (!freopen("/dev/null", "w", stdout) || !freopen("/dev/null", "w", stderr)) _exit(127);
+    if (!freopen("/dev/null", "w", stdout) || !freopen(errPath.c_str(), "w", stderr)) _exit(127);
     execv(argv[0], argv.data());
     _exit(127);
   }
   return pid;
+}
+
+pid_t start(const std::string& engine, const std::string& output, bool resume) {
+  std::vector<std::string> args = {kScene, "--engine", engine, "-o", output, "--no-progress"};
+  if (resume) args.push_back("--resume");
+  return spawn(args);
 }
 
 int waitFor(pid_t pid) {
@@ -127,19 +133,7 @@ TEST_P(Resume, KilledFiveTimesAndResumedEqualsTheUninterruptedRun) {
 }
 
 namespace {
-int runWith(std::vector<std::string> args) {
-  const pid_t pid = fork();
-  if (pid == 0) {
-    args.insert(args.begin(), {kBinary, "run"});
-    std::vector<char*> argv;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    if (!freopen("/dev/null", "w", stdout) || !freopen("/dev/null", "w", stderr)) _exit(127);
-    execv(argv[0], argv.data());
-    _exit(127);
-  }
-  return waitFor(pid);
-}
+int runWith(const std::vector<std::string>& args) { return waitFor(spawn(args)); }
 }  // namespace
 
 // SIGTERM (and SIGINT) during a tap: the run says where it stopped and how to go on, exits with
@@ -149,16 +143,7 @@ TEST(Interrupt, SigtermSaysWhereItStoppedAndTheFileResumes) {
   fs::create_directories(dir);
   const std::string output = (dir / "interrupt.h5").string(), log = (dir / "interrupt.log").string();
   fs::remove(output);
-  const pid_t pid = fork();
-  if (pid == 0) {
-    std::vector<std::string> args = {kBinary, "run", kScene, "-o", output, "--no-progress"};
-    std::vector<char*> argv;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    if (!freopen("/dev/null", "w", stdout) || !freopen(log.c_str(), "w", stderr)) _exit(127);
-    execv(argv[0], argv.data());
-    _exit(127);
-  }
+  const pid_t pid = spawn({kScene, "-o", output, "--no-progress"}, log);
   // Wait for the first tap in the file (at most a minute), then interrupt the run.
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
   long done = -1;
