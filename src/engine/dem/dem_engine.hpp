@@ -11,8 +11,9 @@
 //   5. kick    v += (F/m + g) dt/2,  L += T dt/2
 //
 // Why these schemes: velocity Verlet is second order and time-reversible for position-
-// dependent forces; the dashpot uses the half-step velocity, which is what LAMMPS and YADE do,
-// and its effect on the restitution is measured in the tests (it falls with dt). For the
+// dependent forces; the contact law itself (the impulse window, γ_n for the step, the implicit
+// dashpots: src/contact/contact_law.hpp) makes the restitution right at any phase of a
+// contact's onset and keeps a resting pile a stable state of the step. For the
 // rotation, the free-rotor splitting of Dullweber, Leimkuhler & McLachlan (1997) rotates about
 // the body's principal axes in the sequence x(h/2) y(h/2) z(h) y(h/2) x(h/2): it is second
 // order, symplectic and correct for any inertia tensor, and keeps |L| exactly. For an
@@ -104,7 +105,7 @@ class DemEngine final : public Engine {
   int threads_ = 1;
 
   // Contacts per grain at the last force evaluation (pairs and walls): the network mobility
-  // of the implicit tangential law (contact::tangentialForce) uses them at the next.
+  // of the implicit dashpots (contact::normalForce, contact::tangentialForce) uses them at the next.
   std::vector<int> contactCount_;
   // How far apart two children can be and still meet this step's impulse window (unit: m):
   // contact::windowReach of the fastest closing speed, set by step() before the forces.
