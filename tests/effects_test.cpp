@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <memory>
 
 #include "contact/contact_law.hpp"
 #include "engine/engine.hpp"
@@ -28,11 +29,30 @@ velocity = [-1.0, 0.0, 0.0]
 duration = 0.002
 )";
 
+// A scene made ready to run with one engine: the scene, its world, the engine and the protocol
+// (which refers to the others, so they live together and do not move).
+struct Simulation {
+  scene::Scene scene;
+  engine::WorldSpec world;
+  std::unique_ptr<engine::Engine> engine;
+  std::unique_ptr<protocol::Protocol> protocol;
+};
+
+std::unique_ptr<Simulation> simulate(const std::string& engineName, const std::string& text) {
+  auto sim = std::make_unique<Simulation>();
+  sim->scene = scene::parseScene(text, "effects.toml", {"run.engine=\"" + engineName + "\""});
+  sim->world = protocol::buildWorld(sim->scene);
+  sim->engine = engine::makeEngine(engineName, sim->world);
+  sim->protocol = std::make_unique<protocol::Protocol>(*sim->engine, sim->scene, sim->world,
+                                                       protocol::timeStep(sim->scene, sim->world));
+  return sim;
+}
+
 engine::EngineCounters runScene(const std::string& engineName, const std::string& extra) {
-  const scene::Scene s = scene::parseScene(std::string(kBase) + extra, "effects.toml", {"run.engine=\"" + engineName + "\""});
-  const engine::WorldSpec w = protocol::buildWorld(s);
-  auto e = engine::makeEngine(engineName, w);
-  protocol::Protocol p(*e, s, w, protocol::timeStep(s, w));
+  auto sim = simulate(engineName, std::string(kBase) + extra);
+  const scene::Scene& s = sim->scene;
+  engine::Engine* e = sim->engine.get();
+  protocol::Protocol& p = *sim->protocol;
   bool driveSeen = false;
   p.setStepObserver([&](const engine::Engine& en, long) { driveSeen = driveSeen || en.counters().drive; });
   p.runFor(*s.run.duration);
@@ -62,12 +82,9 @@ TEST_P(Effects, NoGravitySectionBuildsNoGravity) {
 TEST_P(Effects, GravityActsOnlyWhenTheSceneHasIt) {
   const char* lone = "[grain]\nsphericity = 0.798\n[[grains]]\nposition = [0.0, 0.0, 0.5]\n[run]\nduration = 0.01\n";
   for (bool withGravity : {false, true}) {
-    const scene::Scene s = scene::parseScene(std::string(lone) + (withGravity ? "[gravity]\n" : ""), "lone.toml",
-                                             {"run.engine=\"" + GetParam() + "\""});
-    const engine::WorldSpec w = protocol::buildWorld(s);
-    auto e = engine::makeEngine(GetParam(), w);
-    protocol::Protocol p(*e, s, w, protocol::timeStep(s, w));
-    p.runFor(*s.run.duration);
+    auto sim = simulate(GetParam(), std::string(lone) + (withGravity ? "[gravity]\n" : ""));
+    const engine::Engine* e = sim->engine.get();
+    sim->protocol->runFor(*sim->scene.run.duration);
     const double vz = e->grain(0).velocity.z();
     if (withGravity) {
       EXPECT_NEAR(vz / (-9.81 * e->time()), 1.0, 1e-9);
@@ -91,11 +108,8 @@ TEST_P(Effects, NoTappingSectionAttachesNoDriver) {
   const char* pile = "[grain]\nsphericity = 0.798\n[fill]\ncount = 8\n[container]\nradius = 0.02\n[gravity]\n"
                      "[relax]\nkinetic_energy = 1e-6\nmax_speed = 0.05\nmin_duration = 0.005\nmax_time = 0.2\n";
   for (bool tapping : {false, true}) {
-    const scene::Scene s = scene::parseScene(std::string(pile) + (tapping ? "[tapping]\ntaps = 1\n" : ""), "pile.toml",
-                                             {"run.engine=\"" + GetParam() + "\""});
-    const engine::WorldSpec w = protocol::buildWorld(s);
-    auto e = engine::makeEngine(GetParam(), w);
-    protocol::Protocol p(*e, s, w, protocol::timeStep(s, w));
+    auto sim = simulate(GetParam(), std::string(pile) + (tapping ? "[tapping]\ntaps = 1\n" : ""));
+    protocol::Protocol& p = *sim->protocol;
     bool driveSeen = false;
     p.setStepObserver([&](const engine::Engine& en, long) { driveSeen = driveSeen || en.counters().drive; });
     p.relax();
@@ -117,10 +131,10 @@ TEST_P(Effects, TapMovesTheContainerAsTheSineAndTheGrainLeavesTheFloorAt1OverGam
                       "[container]\nradius = 0.02\n[gravity]\n[contact]\nrestitution = 0.01\n"
                       "[tapping]\ntaps = 1\ngamma = 2.0\nfrequency = 25.0\n"
                       "[relax]\nkinetic_energy = 1e-12\nmax_speed = 1e-4\nmin_duration = 0.02\nmax_time = 1.0\n";
-  const scene::Scene s = scene::parseScene(floor, "floor.toml", {"run.engine=\"" + GetParam() + "\""});
-  const engine::WorldSpec w = protocol::buildWorld(s);
-  auto e = engine::makeEngine(GetParam(), w);
-  protocol::Protocol p(*e, s, w, protocol::timeStep(s, w));
+  auto sim = simulate(GetParam(), floor);
+  const engine::WorldSpec& w = sim->world;
+  engine::Engine* e = sim->engine.get();
+  protocol::Protocol& p = *sim->protocol;
   ASSERT_TRUE(p.relax().reachedRest);  // the sphere falls and settles on the floor
   const double omega = 2 * M_PI * 25.0, period = 1.0 / 25.0, amplitude = 2.0 * 9.81 / (omega * omega);
   const double t0 = e->time();
