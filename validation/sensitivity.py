@@ -13,13 +13,15 @@ dashpots (docs/dashpots.md): the implicit dashpots against the explicit ones, an
 
 Each finished run leaves a compact summary in data/<study>/<name>.json (per rest state η, Z, C;
 the analysis; the cost), which is committed; the run file itself stays in out/<study>/ (an
-interrupted run resumes from it). The report is built from the summaries alone: a new machine
-with only the repository rebuilds it, and runs only what is missing.
+interrupted run resumes from it; `--park` copies unfinished ones into data/<study>/unfinished/ to
+be committed, and a new machine resumes them from there). The report is built from the
+summaries alone: a new machine with only the repository rebuilds it, and runs only what is missing.
 """
 import argparse
 import concurrent.futures
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -168,6 +170,9 @@ def run_one(job):
         return name, "present"
     os.makedirs(RUNS, exist_ok=True)
     out = os.path.join(RUNS, name + ".h5")
+    parked = os.path.join(SUMMARIES, "unfinished", name + ".h5")
+    if not os.path.exists(out) and os.path.exists(parked):
+        shutil.copyfile(parked, out)  # a run another machine left unfinished: resume it
     cmd = ["nice", BIN, "run", SCENE, "--seed", str(seed), "--taps", str(TAPS), "-o", out,
            "--set", f"grain.sphericity={phi}", "--set", "output.child_spheres=false"]
     for s in STUDY["common"] + sets:
@@ -181,7 +186,21 @@ def run_one(job):
     with open(summary + ".tmp", "w") as fh:
         json.dump(data, fh, indent=1)
     os.replace(summary + ".tmp", summary)
+    if os.path.exists(parked):
+        os.remove(parked)
     return name, "done"
+
+
+def park():
+    """Copy the unfinished runs' files (each a complete set of rest states with its checkpoint)
+    into data/<study>/unfinished/, to be committed, so that a new machine resumes them."""
+    target = os.path.join(SUMMARIES, "unfinished")
+    for fn in sorted(os.listdir(RUNS)) if os.path.isdir(RUNS) else []:
+        name = fn[:-3]
+        if fn.endswith(".h5") and not os.path.exists(os.path.join(SUMMARIES, name + ".json")):
+            os.makedirs(target, exist_ok=True)
+            shutil.copyfile(os.path.join(RUNS, fn), os.path.join(target, fn))
+            print(f"parked {fn}", file=sys.stderr)
 
 
 def mean_se(values):
@@ -280,12 +299,17 @@ def main():
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--only", nargs="*", help="factors to run (default: all)")
     p.add_argument("--report-only", action="store_true")
+    p.add_argument("--park", action="store_true",
+                   help="copy the unfinished runs into data/<study>/unfinished/ (to commit before a machine stops)")
     p.add_argument("--interlock", default=BIN, help="the binary (a copy keeps a long study safe from rebuilds)")
     p.add_argument("--out", help="the report (default docs/<study>.md)")
     args = p.parse_args()
     select(args.study)
     BIN = args.interlock
     args.out = args.out or os.path.join(ROOT, "docs", args.study + ".md")
+    if args.park:
+        park()
+        return
     if not args.report_only:
         # Seed 1 of every setting first, then seed 2: a stopped session leaves a whole grid of one seed.
         jobs = [(f, l, s, phi, seed) for seed in SEEDS for f, l, s, shapes in GRID for phi in shapes
