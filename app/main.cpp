@@ -4,6 +4,7 @@
 #include <iostream>
 
 #include "app_commands.hpp"
+#include "runner/exit_codes.hpp"
 
 namespace interlock::app {
 namespace {
@@ -28,7 +29,12 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     // --help and --version are ParseErrors of code 0; every real one (a typo in an option, a
     // value of the wrong type) is bad input: the documented exit code 2, not CLI11's own.
-    return app.exit(e) == 0 ? 0 : 2;
+    return app.exit(e) == 0 ? 0 : interlock::runner::kExitBadInput;
+  } catch (const std::exception& e) {
+    // Whatever a command did not handle itself: one message and its documented code, never an abort.
+    const auto used = app.get_subcommands();
+    std::cerr << "interlock" << (used.empty() ? "" : " " + used.front()->get_name()) << ": " << e.what() << "\n";
+    return interlock::runner::exitCodeFor(e);
   }
   return interlock::app::exitCode();
 }

@@ -10,7 +10,9 @@ namespace interlock::app {
 void registerRun(CLI::App& app) {
   auto options = std::make_shared<runner::RunOptions>();
   CLI::App* cmd = app.add_subcommand("run", "Run a scene (fill, taps, relaxations) and record it in HDF5");
-  cmd->add_option("scene", options->scenePath, "Scene file (TOML), e.g. data/scenes/quick.toml")->required();
+  cmd->add_option("scene", options->scenePath,
+                  "Scene file (TOML), e.g. data/scenes/quick.toml; with --resume it may be left out (the run's "
+                  "recorded scene is used)");
   cmd->add_option("--engine", options->engine, "Engine: dem or bullet (overrides [run] engine)");
   cmd->add_option("--taps", options->taps, "Number of taps (overrides [tapping] taps)");
   // The seed: a whole number 0 .. 2^63 - 1 (the range of a TOML integer, so that the recorded
@@ -34,6 +36,9 @@ void registerRun(CLI::App& app) {
                 "Continue the interrupted run recorded in the output file (a missing file: start the run)");
   cmd->add_flag("--force", options->force, "Replace an existing output file (without it, an existing output is refused)");
   cmd->add_flag("!--no-progress", options->progress, "Do not print the progress line");
+  cmd->add_option("--fill-checkpoint", options->fillCheckpointSeconds,
+                  "Wall seconds between checkpoints during the fill (default 60)")
+      ->check(CLI::PositiveNumber);
   cmd->callback([options]() {
     options->version = INTERLOCK_VERSION " (" INTERLOCK_GIT_HASH ")";
     setExitCode(runner::runScene(*options, std::cout, std::cerr));

@@ -57,3 +57,13 @@ gtest_discover_tests(test_hard_cases DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT
 # limits it must reproduce (omega dt < 2 undamped, c dt < 1 viscous; docs/physics.md).
 add_test(NAME StepStability.SelfTestReproducesTheOneDegreeOfFreedomLimits
   COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/validation/step_stability.py --self-test)
+
+# Data safety through the binary: a full disk (a tmpfs, root only; skipped otherwise), a second
+# writer, a damaged checkpoint.
+add_executable(test_data_safety data_safety_test.cpp)
+target_include_directories(test_data_safety PRIVATE ${HDF5_INCLUDE_DIRS})
+target_link_libraries(test_data_safety PRIVATE interlock_io ${HDF5_LIBRARIES} GTest::gtest_main interlock_warnings)
+target_compile_definitions(test_data_safety PRIVATE INTERLOCK_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+  INTERLOCK_BINARY="$<TARGET_FILE:interlock>")
+add_dependencies(test_data_safety interlock)
+gtest_discover_tests(test_data_safety DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")

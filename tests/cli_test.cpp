@@ -96,6 +96,25 @@ TEST(Cli, ImpossibleRequestsAreRefused) {
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("dt_fraction"), std::string::npos) << r.err;
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << "one message: " << r.err;
+  // Errors that used to abort (134): an unknown engine and a too narrow container in bench, an
+  // output directory that cannot be made in compare. Each is one message and its code.
+  r = runCli("bench " + packing + " --engines foo --threads 1 --steps 1");
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("unknown engine 'foo'"), std::string::npos) << r.err;
+  EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << "one message: " << r.err;
+  r = runCli("bench " + packing + " --engines dem --threads 1 --steps 1 --set container.radius=0.001");
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("too narrow"), std::string::npos) << r.err;
+  r = runCli("compare " + (kSource / "data/scenes/quick.toml").string() + " --output-dir /proc/nope");
+  EXPECT_EQ(r.code, 4) << r.err;
+  EXPECT_NE(r.err.find("/proc/nope"), std::string::npos) << r.err;
+  // A scene may be left out only by a resume with an output.
+  r = runCli("run -o x.h5");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("a scene file is required"), std::string::npos) << r.err;
+  r = runCli("run --resume -o /tmp/interlock-cli-no-such-run.h5");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("nothing to start"), std::string::npos) << r.err;
 }
 
 // An existing output is never replaced silently: refused (2) unless --resume or --force; a

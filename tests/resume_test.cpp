@@ -39,7 +39,8 @@ pid_t spawn(std::vector<std::string> args, const std::string& errPath = "/dev/nu
 }
 
 pid_t start(const std::string& engine, const std::string& output, bool resume) {
-  std::vector<std::string> args = {kScene, "--engine", engine, "-o", output, "--no-progress"};
+  // The fill is checkpointed every 20 ms of wall time, so that kills during the fill resume too.
+  std::vector<std::string> args = {kScene, "--engine", engine, "-o", output, "--no-progress", "--fill-checkpoint", "0.02"};
   if (resume) args.push_back("--resume");
   return spawn(args);
 }
@@ -69,7 +70,7 @@ class Resume : public ::testing::TestWithParam<std::string> {};
 
 }  // namespace
 
-TEST_P(Resume, KilledFiveTimesAndResumedEqualsTheUninterruptedRun) {
+TEST_P(Resume, KilledDuringTheFillAndTheTapsAndResumedEqualsTheUninterruptedRun) {
   const fs::path dir = fs::temp_directory_path() / "interlock-tests";
   fs::create_directories(dir);
   const std::string reference = (dir / ("resume-ref-" + GetParam() + ".h5")).string();
@@ -81,36 +82,47 @@ TEST_P(Resume, KilledFiveTimesAndResumedEqualsTheUninterruptedRun) {
   ASSERT_EQ(waitFor(start(GetParam(), reference, false)), 0);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
-  // Kill at random moments; a fixed seed keeps the test repeatable. A kill counts only once
-  // the output holds at least one tap: the first start waits for the fill's file, and every
-  // later start is then a resume from a checkpoint with taps in it, so a restore that got
-  // anything wrong (forces, contact history, the step count) changes the bits below.
+  // Kill at random moments; a fixed seed keeps the test repeatable. A kill counts only if the
+  // run it stops had itself resumed from a checkpoint: one of the fill (no rest state yet, the
+  // engine mid-relaxation) or one after a tap. So a restore that got anything wrong (forces,
+  // contact history, the step count, the relaxation's progress) changes the bits below.
   std::mt19937 rng(12345);
   std::uniform_real_distribution<double> moment(0.02 * seconds, 0.12 * seconds);
-  auto tapsDone = [&]() -> long {
-    if (!fs::exists(killed)) return -1;
-    const io::RunRecord r = io::readRun(killed);
-    return r.checkpoint ? r.checkpoint->tapsDone : -1;
+  std::uniform_real_distribution<double> fillMoment(0.0, 0.02 * seconds);
+  struct Saved {
+    bool exists = false, inFill = false;
+    long tapsDone = -1;
   };
-  int resumedKills = 0;
-  for (int attempt = 0; attempt < 60 && resumedKills < 5; ++attempt) {
-    const long before = tapsDone();
-    const pid_t pid = start(GetParam(), killed, before >= 0);
-    if (before < 1) {
-      // Wait (at most the reference run's duration) for the file to hold a tap.
+  auto saved = [&]() -> Saved {
+    if (!fs::exists(killed)) return {};
+    const io::RunRecord r = io::readRun(killed);
+    if (!r.checkpoint) return {};
+    return {true, r.checkpoint->inFill, r.checkpoint->inFill ? -1 : r.checkpoint->tapsDone};
+  };
+  int fillKills = 0, tapKills = 0;
+  for (int attempt = 0; attempt < 80 && (fillKills < 2 || tapKills < 5); ++attempt) {
+    const Saved before = saved();
+    const pid_t pid = start(GetParam(), killed, before.exists);
+    const bool fillWanted = fillKills < 2;
+    if (!before.exists || (before.inFill && !fillWanted) || (!before.inFill && before.tapsDone < 1)) {
+      // Wait (at most the reference run's duration) for the next kind of checkpoint wanted.
       const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
       while (std::chrono::steady_clock::now() < deadline && waitpid(pid, nullptr, WNOHANG) == 0) {
-        std::this_thread::sleep_for(std::chrono::milliseconds(5));
-        if (fs::exists(killed) && tapsDone() >= 1) break;
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+        const Saved now = saved();
+        if (now.exists && (fillWanted ? true : now.tapsDone >= 1)) break;
       }
     } else {
-      std::this_thread::sleep_for(std::chrono::duration<double>(moment(rng)));
+      std::this_thread::sleep_for(std::chrono::duration<double>(before.inFill ? fillMoment(rng) : moment(rng)));
     }
     if (kill(pid, SIGKILL) != 0 || waitFor(pid) == 0) break;  // it had already finished
-    if (before >= 1) ++resumedKills;
+    if (before.exists && before.inFill) ++fillKills;
+    if (before.exists && !before.inFill && before.tapsDone >= 1) ++tapKills;
     EXPECT_NO_THROW(io::readRun(killed)) << "the file must stay readable after a kill";
   }
-  EXPECT_GE(resumedKills, 5) << "killed runs that had resumed from a checkpoint with taps";
+  EXPECT_GE(fillKills, 2) << "killed runs that had resumed from a checkpoint of the fill";
+  EXPECT_GE(tapKills, 5) << "killed runs that had resumed from a checkpoint with taps";
+  auto tapsDone = [&] { return saved().tapsDone; };
   // Finish the run: a resume too.
   ASSERT_GE(tapsDone(), 1);
   ASSERT_EQ(waitFor(start(GetParam(), killed, true)), 0);

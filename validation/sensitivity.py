@@ -177,8 +177,8 @@ def run_one(job):
            "--set", f"grain.sphericity={phi}", "--set", "output.child_spheres=false"]
     for s in STUDY["common"] + sets:
         cmd += ["--set", s]
-    if os.path.exists(out):
-        cmd.append("--resume")
+    if os.path.exists(out):  # resume with the scene and overrides the run records
+        cmd = ["nice", BIN, "run", "--resume", "-o", out]
     with open(os.path.join(RUNS, name + ".log"), "a") as log:
         subprocess.run(cmd, check=True, stdout=log, stderr=log)
     os.makedirs(SUMMARIES, exist_ok=True)

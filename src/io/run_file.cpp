@@ -4,7 +4,12 @@
 
 #include <H5Cpp.h>
 
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
@@ -14,12 +19,17 @@ namespace {
 
 // Arrays of more than a few thousand values are stored compressed (byte shuffle + deflate,
 // lossless): run files are committed to the repository and must stay small.
-void writeArray(H5::Group& g, const std::string& name, const std::vector<double>& data, std::vector<hsize_t> dims) {
+// A checksummed array (the checkpoint's) is always chunked and carries HDF5's fletcher32, so
+// that a damaged file fails to read instead of restoring garbage.
+void writeArray(H5::Group& g, const std::string& name, const std::vector<double>& data, std::vector<hsize_t> dims,
+                bool checksum = false) {
   if (dims.empty()) dims = {data.size()};
   H5::DataSpace space(static_cast<int>(dims.size()), dims.data());
   H5::DSetCreatPropList properties;
-  if (data.size() >= 4096) {
-    properties.setChunk(static_cast<int>(dims.size()), dims.data());
+  const bool chunked = !data.empty() && (data.size() >= 4096 || checksum);
+  if (chunked) properties.setChunk(static_cast<int>(dims.size()), dims.data());
+  if (chunked && checksum) properties.setFletcher32();
+  if (chunked && data.size() >= 4096) {
     properties.setShuffle();
     properties.setDeflate(6);
   }
@@ -79,7 +89,7 @@ std::string snapshotName(long tap) {
 }
 
 // Grains as flat arrays: positions N×3, orientations N×4 (w x y z), velocities, angular velocities.
-void writeGrains(H5::Group& g, const std::vector<engine::GrainState>& grains) {
+void writeGrains(H5::Group& g, const std::vector<engine::GrainState>& grains, bool checksum = false) {
   std::vector<double> p, q, v, w;
   for (const auto& s : grains) {
     p.insert(p.end(), {s.position.x(), s.position.y(), s.position.z()});
@@ -88,10 +98,10 @@ void writeGrains(H5::Group& g, const std::vector<engine::GrainState>& grains) {
     w.insert(w.end(), {s.angularVelocity.x(), s.angularVelocity.y(), s.angularVelocity.z()});
   }
   const hsize_t n = grains.size();
-  writeArray(g, "position", p, {n, 3});
-  writeArray(g, "orientation", q, {n, 4});
-  writeArray(g, "velocity", v, {n, 3});
-  writeArray(g, "angular_velocity", w, {n, 3});
+  writeArray(g, "position", p, {n, 3}, checksum);
+  writeArray(g, "orientation", q, {n, 4}, checksum);
+  writeArray(g, "velocity", v, {n, 3}, checksum);
+  writeArray(g, "angular_velocity", w, {n, 3}, checksum);
 }
 
 std::vector<engine::GrainState> readGrains(const H5::Group& g) {
@@ -144,8 +154,13 @@ void writeXdmf(const std::string& written, const RunRecord& r) {
   x << "</Grid>\n</Domain>\n</Xdmf>\n";
   const std::string xdmf = path.substr(0, path.find_last_of('.')) + ".xdmf";
   const std::string tmp = xdmf + ".tmp";
-  std::ofstream(tmp) << x.str();
-  std::rename(tmp.c_str(), xdmf.c_str());
+  std::ofstream file(tmp);
+  file << x.str();
+  file.close();
+  if (!file || std::rename(tmp.c_str(), xdmf.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    throw WriteError("cannot write " + xdmf + " (disk full?); the run file " + written + " itself is complete");
+  }
 }
 
 }  // namespace
@@ -164,10 +179,75 @@ void RunRecord::addTap(const std::map<std::string, double>& values) {
 
 std::size_t RunRecord::tapCount() const { return taps.empty() ? 0 : taps.begin()->second.size(); }
 
+namespace {
+
+// fsync a file or directory; false on failure.
+bool syncPath(const std::string& path, int flags) {
+  const int fd = ::open(path.c_str(), flags);
+  if (fd < 0) return false;
+  const bool ok = ::fsync(fd) == 0;
+  return ::close(fd) == 0 && ok;
+}
+
+// The whole file, built in memory (HDF5's core driver, no backing store): HDF5 never touches
+// the disk, so a full disk meets only the plain write below, whose every error is checked.
+std::vector<char> runFileImage(const RunRecord& r);
+
+// Write `image` to `path` (created or truncated) and fsync it; false with errno on failure.
+bool writeImage(const std::string& path, const std::vector<char>& image) {
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) return false;
+  std::size_t done = 0;
+  while (done < image.size()) {
+    const ssize_t n = ::write(fd, image.data() + done, image.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      const int saved = n == 0 ? ENOSPC : errno;
+      ::close(fd);
+      errno = saved;
+      return false;
+    }
+    done += static_cast<std::size_t>(n);
+  }
+  if (::fsync(fd) != 0) {
+    const int saved = errno;
+    ::close(fd);
+    errno = saved;
+    return false;
+  }
+  return ::close(fd) == 0;
+}
+
+}  // namespace
+
 void writeRun(const std::string& path, const RunRecord& r) {
+  H5::Exception::dontPrint();
   const std::string tmp = path + ".tmp";
+  auto fail = [&](const std::string& why) {
+    std::remove(tmp.c_str());
+    throw WriteError("cannot write " + path + " (" + why + "); the previous " + path + " is left as it was");
+  };
+  std::vector<char> image;
+  try {
+    image = runFileImage(r);
+  } catch (const H5::Exception& e) {
+    fail(e.getFuncName() + ": " + e.getDetailMsg());
+  }
+  if (!writeImage(tmp, image)) fail(tmp + ": " + std::strerror(errno));
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) fail(std::string("rename: ") + std::strerror(errno));
+  const auto slash = path.find_last_of('/');
+  syncPath(slash == std::string::npos ? "." : path.substr(0, slash + 1), O_RDONLY | O_DIRECTORY);
+  writeXdmf(path, r);
+}
+
+namespace {
+
+std::vector<char> runFileImage(const RunRecord& r) {
+  H5::FileAccPropList access;
+  access.setCore(1 << 20, false);
+  std::vector<char> image;
   {
-    H5::H5File file(tmp, H5F_ACC_TRUNC);
+    H5::H5File file("interlock-run-image", H5F_ACC_TRUNC, H5::FileCreatPropList::DEFAULT, access);
     H5::Group root = file.openGroup("/");
     writeString(root, "scene", r.sceneText);
     writeString(root, "scene_file", r.sceneFile);
@@ -260,16 +340,29 @@ void writeRun(const std::string& path, const RunRecord& r) {
 
     if (r.checkpoint) {
       H5::Group c = file.createGroup("/checkpoint");
-      writeArray(c, "engine_state", r.checkpoint->engineState, {});
+      writeArray(c, "engine_state", r.checkpoint->engineState, {}, true);
       writeNumber(c, "taps_done", static_cast<double>(r.checkpoint->tapsDone));
       writeNumber(c, "steps", static_cast<double>(r.checkpoint->steps));
+      if (r.checkpoint->inFill) {
+        writeNumber(c, "fill_relax_start", r.checkpoint->relaxStart);
+        writeNumber(c, "fill_rest_since", r.checkpoint->restSince);
+        writeNumber(c, "fill_wall_seconds", r.checkpoint->wallSeconds);
+      }
       H5::Group last = c.createGroup("last_rest");
-      writeGrains(last, r.checkpoint->lastRest);
+      writeGrains(last, r.checkpoint->lastRest, true);
     }
+    file.flush(H5F_SCOPE_GLOBAL);
+    const ssize_t size = H5Fget_file_image(file.getId(), nullptr, 0);
+    if (size < 0) throw H5::FileIException("H5Fget_file_image", "cannot size the file image");
+    image.resize(static_cast<std::size_t>(size));
+    if (H5Fget_file_image(file.getId(), image.data(), image.size()) != size)
+      throw H5::FileIException("H5Fget_file_image", "cannot copy the file image");
+    file.close();
   }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) throw std::runtime_error("cannot rename " + tmp + " to " + path);
-  writeXdmf(path, r);
+  return image;
 }
+
+}  // namespace
 
 RunRecord readRun(const std::string& path) {
   H5::Exception::dontPrint();
@@ -287,6 +380,7 @@ RunRecord readRun(const std::string& path) {
     r.dt = readNumber(root, "dt");
     r.threads = static_cast<long>(readInteger(root, "threads"));
     r.complete = readInteger(root, "complete") != 0;
+    if (root.attrExists("failure")) r.failure = readString(root, "failure");
     H5::Group grain = file.openGroup("/grain");
     const auto centers = readArray(grain, "child_centers");
     for (std::size_t i = 0; i + 2 < centers.size(); i += 3) r.childCenters.emplace_back(centers[i], centers[i + 1], centers[i + 2]);
@@ -345,10 +439,22 @@ RunRecord readRun(const std::string& path) {
     if (file.nameExists("/checkpoint")) {
       H5::Group c = file.openGroup("/checkpoint");
       Checkpoint cp;
-      cp.engineState = readArray(c, "engine_state");
+      try {
+        cp.engineState = readArray(c, "engine_state");
+        cp.lastRest = readGrains(c.openGroup("last_rest"));
+      } catch (const H5::Exception& e) {
+        r.checkpointDamage = "the checkpoint in " + path + " is damaged (its checksum or structure does not verify: " +
+                             e.getFuncName() + ": " + e.getDetailMsg() + ")";
+        return r;
+      }
       cp.tapsDone = static_cast<long>(readNumber(c, "taps_done"));
       cp.steps = static_cast<long>(readNumber(c, "steps"));
-      cp.lastRest = readGrains(c.openGroup("last_rest"));
+      cp.inFill = c.attrExists("fill_relax_start");
+      if (cp.inFill) {
+        cp.relaxStart = readNumber(c, "fill_relax_start");
+        cp.restSince = readNumber(c, "fill_rest_since");
+        cp.wallSeconds = readNumber(c, "fill_wall_seconds");
+      }
       r.checkpoint = cp;
     }
   } catch (const H5::Exception& e) {

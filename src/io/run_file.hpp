@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <map>
 #include <optional>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -25,12 +26,24 @@ struct Trajectory {
   std::vector<std::vector<engine::GrainState>> samples;  ///< samples × grains
 };
 
-/// What a resumed run needs to continue bit for bit.
+/// What a resumed run needs to continue bit for bit: after a rest state, or, during the fill,
+/// the engine mid-relaxation with the relaxation's cursor (stored with checksums, so that a
+/// damaged checkpoint is reported as damaged).
 struct Checkpoint {
   std::vector<double> engineState;                ///< Engine::saveState()
   long tapsDone = 0;
   long steps = 0;
   std::vector<engine::GrainState> lastRest;       ///< for μr of the next tap
+  bool inFill = false;        ///< saved during the fill: no rest state yet
+  double relaxStart = 0.0;    ///< the fill's relaxation cursor, if inFill (unit: s)
+  double restSince = -1.0;    ///< (unit: s)
+  double wallSeconds = 0.0;   ///< wall time spent so far, if inFill (unit: s)
+};
+
+/// A run file could not be written (disk full, I/O error): the previous file is left as it was.
+class WriteError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
 };
 
 struct RunRecord {
@@ -58,6 +71,9 @@ struct RunRecord {
   std::vector<Snapshot> snapshots;
   Trajectory trajectory;
   std::optional<Checkpoint> checkpoint;
+  /// Why the checkpoint could not be read (its checksum or structure does not verify), or "";
+  /// the rest states and snapshots still read, but the run cannot be resumed.
+  std::string checkpointDamage;
   /// After a numerical instability: the last state that passed the guard, and the message.
   std::optional<Snapshot> lastGood;
   double lastGoodTime = 0.0;
@@ -68,7 +84,9 @@ struct RunRecord {
   std::size_t tapCount() const;
 };
 
-/// Write `record` to `path` atomically (path.tmp, then rename), and the XDMF file beside it.
+/// Write `record` to `path` atomically: path.tmp is written, flushed, closed and synced with
+/// every error checked, and renamed over `path` only then; the XDMF file follows. Throws
+/// WriteError (path untouched, path.tmp removed) on any failure.
 void writeRun(const std::string& path, const RunRecord& record);
 /// Read a run file back (for --resume and `interlock analyze`). Throws std::runtime_error.
 RunRecord readRun(const std::string& path);

@@ -90,28 +90,29 @@ long Protocol::resolveInitialOverlaps() {
   return quenched;
 }
 
-RelaxResult Protocol::relax() {
+RelaxResult Protocol::relax() { return relaxFrom(RelaxCursor{engine_.time(), -1.0}, {}); }
+
+RelaxResult Protocol::relaxFrom(RelaxCursor cursor, const std::function<void(const RelaxCursor&)>& checkpoint) {
   const scene::RelaxSection& r = scene_.relax;
-  const double start = engine_.time();
-  double restSince = -1.0;
   RelaxResult result;
   // The criterion is checked on every step so that the rest state does not depend on a
   // sampling interval.
-  while (engine_.time() - start < r.maxTime) {
+  for (long n = 1; engine_.time() - cursor.start < r.maxTime; ++n) {
     advance();
     const KineticState k = kineticState(engine_, shape_);  // also the finite-state guard
     const bool still = k.energyPerGrain < r.kineticEnergy && k.maxSpeed < r.maxSpeed;
     if (!still) {
-      restSince = -1.0;
-      continue;
+      cursor.restSince = -1.0;
+    } else {
+      if (cursor.restSince < 0.0) cursor.restSince = engine_.time();
+      if (engine_.time() - cursor.restSince >= r.minDuration) {
+        result.reachedRest = true;
+        break;
+      }
     }
-    if (restSince < 0.0) restSince = engine_.time();
-    if (engine_.time() - restSince >= r.minDuration) {
-      result.reachedRest = true;
-      break;
-    }
+    if (checkpoint && (n & 1023) == 0) checkpoint(cursor);
   }
-  result.duration = engine_.time() - start;
+  result.duration = engine_.time() - cursor.start;
   return result;
 }
 

@@ -24,6 +24,13 @@ struct KineticState {
 
 KineticState kineticState(const engine::Engine& engine, const geometry::GrainShape& shape);
 
+/// Where a relaxation stands: when it began and since when the pile has been still (−1: it is
+/// not), so that a relaxation saved mid-way (the fill's checkpoints) continues exactly.
+struct RelaxCursor {
+  double start = 0.0;       ///< (unit: s)
+  double restSince = -1.0;  ///< (unit: s)
+};
+
 struct RelaxResult {
   double duration = 0.0;     ///< simulated time to rest (unit: s)
   bool reachedRest = false;  ///< false: stopped at max_time
@@ -38,6 +45,9 @@ class Protocol {
 
   /// Step until the pile is at rest by the [relax] criterion for min_duration, or max_time.
   RelaxResult relax();
+  /// Continue the relaxation `cursor` describes; every 1024 steps `checkpoint` (if set) is
+  /// called with the cursor after that step, so that the caller may save the state.
+  RelaxResult relaxFrom(RelaxCursor cursor, const std::function<void(const RelaxCursor&)>& checkpoint);
   /// One tap (a whole number of steps covering one period), then relax.
   RelaxResult tap();
   /// Step for `duration` (unit: s).

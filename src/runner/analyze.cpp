@@ -6,6 +6,7 @@
 
 #include "analysis/observables.hpp"
 #include "io/run_file.hpp"
+#include "runner/exit_codes.hpp"
 
 namespace interlock::runner {
 namespace {
@@ -25,7 +26,18 @@ int analyzeFile(const std::string& path, bool json, std::ostream& out, std::ostr
     r = io::readRun(path);
   } catch (const std::exception& e) {
     err << "interlock analyze: " << e.what() << "\n";
-    return 4;
+    return exitCodeFor(e);
+  }
+  if (r.tapCount() == 0) {
+    // Only a checkpoint of the fill so far: nothing measured yet.
+    if (json)
+      out << "{\"file\": \"" << path << "\", \"engine\": \"" << r.engine << "\", \"sphericity\": " << number(r.sphericity)
+          << ", \"complete\": false, \"taps\": -1, \"fill_in_progress\": true}\n";
+    else
+      out << path << ": engine " << r.engine << ", phi = " << r.sphericity
+          << ": the fill is in progress (a checkpoint of it, no rest state yet); `interlock run --resume -o " << path
+          << "` continues it\n";
+    return 0;
   }
   const double nan = std::numeric_limits<double>::quiet_NaN();
   auto first = [&](const char* name) { return r.taps.count(name) && !r.taps[name].empty() ? r.taps[name].front() : nan; };
@@ -51,7 +63,9 @@ int analyzeFile(const std::string& path, bool json, std::ostream& out, std::ostr
   }
   char line[256];
   out << path << ": engine " << r.engine << ", phi = " << r.sphericity << ", " << taps << " taps"
-      << (r.complete ? " (complete)" : " (in progress or interrupted)") << "\n";
+      << (r.complete ? " (complete)" : !r.failure.empty() ? " (failed)" : " (in progress or interrupted)") << "\n";
+  if (!r.failure.empty()) out << "  failure: " << r.failure << "\n";
+  if (!r.checkpointDamage.empty()) out << "  warning: " << r.checkpointDamage << "; it cannot be resumed\n";
   auto row = [&](const char* label, double a, double b) {
     std::snprintf(line, sizeof line, "  %-16s %10.5f   after the fill %10.5f\n", label, b, a);
     out << line;

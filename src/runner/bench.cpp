@@ -22,18 +22,10 @@ int bench(const BenchOptions& o, std::ostream& out, std::ostream& err) {
     out << line;
   }
   for (const std::string& path : o.packings) {
-    io::RunRecord record;
-    scene::Scene scene;
-    try {
-      record = io::readRun(path);
-      scene = scene::parseScene(record.sceneText, path + ":/scene", o.overrides);
-    } catch (const scene::SceneError& e) {  // a bad --set: exit 2, as for `interlock run`
-      err << "interlock bench: " << e.what() << "\n";
-      return 2;
-    } catch (const std::exception& e) {
-      err << "interlock bench: " << e.what() << "\n";
-      return 4;
-    }
+    // Errors (an unreadable packing, a bad --set, an unknown engine) go to the command line's
+    // one mapping of errors to exit codes (runner/exit_codes.hpp).
+    const io::RunRecord record = io::readRun(path);
+    const scene::Scene scene = scene::parseScene(record.sceneText, path + ":/scene", o.overrides);
     if (record.snapshots.empty()) {
       err << "interlock bench: " << path << " has no snapshot\n";
       return 4;
@@ -44,13 +36,7 @@ int bench(const BenchOptions& o, std::ostream& out, std::ostream& err) {
         world.grains = record.snapshots.back().grains;
         // The step a run of the scene (with any --set applied) takes; for the stored scene it is
         // the run's own dt.
-        double dt = 0.0;
-        try {
-          dt = protocol::timeStep(scene, world);
-        } catch (const scene::SceneError& e) {
-          err << "interlock bench: " << e.what() << "\n";
-          return 2;
-        }
+        const double dt = protocol::timeStep(scene, world);
         world.threads = threads;
         auto e = engine::makeEngine(engineName, world);
         for (int s = 0; s < 200; ++s) e->step(dt);

@@ -1,5 +1,7 @@
 #include "runner/compare.hpp"
 
+#include <unistd.h>
+
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -8,6 +10,7 @@
 #include <sstream>
 
 #include "io/run_file.hpp"
+#include "runner/exit_codes.hpp"
 #include "runner/runner.hpp"
 #include "scene/scene.hpp"
 
@@ -55,11 +58,17 @@ int compare(const CompareOptions& o, std::ostream& out, std::ostream& err) {
   scene::Scene scene;
   try {
     scene = scene::loadScene(o.scenePath, o.overrides);
-  } catch (const scene::SceneError& e) {
+  } catch (const std::exception& e) {
     err << "interlock compare: " << e.what() << "\n";
-    return 2;
+    return exitCodeFor(e);
   }
-  std::filesystem::create_directories(o.outputDir);
+  // The output directory, checked before any work (I/O error 4, naming it).
+  std::error_code ec;
+  std::filesystem::create_directories(o.outputDir, ec);
+  if (ec || access(o.outputDir.c_str(), W_OK) != 0) {
+    err << "interlock compare: cannot write into " << o.outputDir << (ec ? ": " + ec.message() : ": not writable") << "\n";
+    return kExitIo;
+  }
   const std::string stem = std::filesystem::path(o.scenePath).stem().string();
   const bool collision = !scene.fill;
   const long seeds = collision ? 1 : o.seeds;

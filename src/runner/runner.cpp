@@ -11,6 +11,8 @@
 
 #include <csignal>
 #include <cstdio>
+#include <fcntl.h>
+#include <sys/file.h>
 #include <unistd.h>
 
 #include "analysis/coordination.hpp"
@@ -19,6 +21,7 @@
 #include "io/run_file.hpp"
 #include "protocol/protocol.hpp"
 #include "protocol/world_builder.hpp"
+#include "runner/exit_codes.hpp"
 #include "scene/scene.hpp"
 
 namespace interlock::runner {
@@ -88,6 +91,7 @@ std::map<std::string, double> measure(const scene::Scene& scene, const engine::W
 // replaced atomically after each), so the handler only says where the run stopped and how to go
 // on, with async-signal-safe calls, and exits with 128 + the signal.
 volatile std::sig_atomic_t gInterruptedTap = -1;  // the tap in progress (0: the fill), or -1
+volatile std::sig_atomic_t gFillCheckpointed = 0;  // the file holds a checkpoint of the fill
 char gResumeHint[512] = "";
 
 void onInterrupt(int signal) {
@@ -98,8 +102,10 @@ void onInterrupt(int signal) {
   };
   put("\ninterlock run: interrupted ");
   const long tap = gInterruptedTap;
-  if (tap <= 0) {
-    put(tap == 0 ? "during the fill, before the first rest state: nothing to resume, start it again\n"
+  if (tap == 0 && gFillCheckpointed) {
+    put("during the fill; the file holds its last checkpoint");
+  } else if (tap <= 0) {
+    put(tap == 0 ? "during the fill, before its first checkpoint: nothing to resume, start it again\n"
                  : "before the first step\n");
     if (write(STDERR_FILENO, message, length) < 0) {
     }
@@ -111,13 +117,48 @@ void onInterrupt(int signal) {
     put("at tap ");
     while (n > 0 && length + 1 < sizeof message) message[length++] = digits[--n];
   }
-  put("; the file holds every completed rest state; resume with --resume");
+  if (tap > 0) put("; the file holds every completed rest state");
+  put("; resume with --resume");
   put(gResumeHint);
   put("\n");
   if (write(STDERR_FILENO, message, length) < 0) {
   }
   _exit(128 + signal);
 }
+
+// flock on OUTPUT.lock for the run's duration (released by the kernel if the process dies; the
+// file is removed when the run ends normally). The holder's pid is written into it.
+class OutputLock {
+ public:
+  explicit OutputLock(std::string path) : path_(std::move(path)) {
+    fd_ = ::open(path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (fd_ < 0) return;
+    if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+      char buf[32] = {};
+      if (::read(fd_, buf, sizeof buf - 1) > 0) holder_ = "pid " + std::string(buf);
+      ::close(fd_);
+      fd_ = -1;
+      return;
+    }
+    const std::string pid = std::to_string(::getpid());
+    if (::ftruncate(fd_, 0) != 0 || ::write(fd_, pid.data(), pid.size()) < 0) {
+    }
+  }
+  ~OutputLock() {
+    if (fd_ < 0) return;
+    ::unlink(path_.c_str());
+    ::close(fd_);
+  }
+  OutputLock(const OutputLock&) = delete;
+  OutputLock& operator=(const OutputLock&) = delete;
+  bool held() const { return fd_ >= 0; }
+  std::string holder() const { return holder_.empty() ? "lock " + path_ + " held" : holder_ + ", lock " + path_; }
+
+ private:
+  std::string path_;
+  std::string holder_;
+  int fd_ = -1;
+};
 
 bool isSnapshotTap(const scene::Scene& s, long tap, long lastTap) {
   if (tap == 0 || tap == lastTap) return true;
@@ -139,6 +180,12 @@ std::string recordedOverrides(const RunOptions& options) { return join(runOverri
 int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   const auto wallStart = Clock::now();
   std::string outputPath = options.output;
+  // Only a resume may leave out the scene: it then continues with the scene the file records.
+  const bool recordedScene = options.scenePath.empty();
+  if (recordedScene && !(options.resume && !outputPath.empty())) {
+    err << "interlock run: a scene file is required (only `--resume -o RUN.h5` may leave it out)\n";
+    return kExitBadInput;
+  }
   if (outputPath.empty()) outputPath = std::filesystem::path(options.scenePath).stem().string() + ".h5";
 
   // The output, checked before any work: its directory must exist and be writable (else I/O
@@ -149,13 +196,17 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
     std::error_code ec;
     if (!fs::is_directory(parent, ec)) {
       err << "interlock run: cannot write " << outputPath << ": the directory " << parent.string() << " does not exist\n";
-      return 4;
+      return kExitIo;
     }
     if (access(parent.c_str(), W_OK) != 0) {
       err << "interlock run: cannot write " << outputPath << ": the directory " << parent.string() << " is not writable\n";
-      return 4;
+      return kExitIo;
     }
     const bool exists = fs::exists(outputPath, ec);
+    if (options.resume && !exists && recordedScene) {
+      err << "interlock run: " << outputPath << " does not exist, and without a scene file there is nothing to start\n";
+      return kExitBadInput;
+    }
     if (options.resume && !exists) {
       out << "interlock run: " << outputPath << " does not exist: starting the run\n";
       RunOptions fresh = options;
@@ -164,8 +215,16 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
     }
     if (!options.resume && exists && !options.force) {
       err << "interlock run: " << outputPath << " exists: --resume continues it, --force replaces it\n";
-      return 2;
+      return kExitBadInput;
     }
+  }
+
+  // One writer per output: a second run on it is refused while this one holds the lock.
+  OutputLock lock(outputPath + ".lock");
+  if (!lock.held()) {
+    err << "interlock run: " << outputPath << " is being written by another run (" << lock.holder()
+        << "); wait for it or choose another output\n";
+    return kExitBadInput;
   }
 
   // The scene: from the file (with overrides), or, on resume, exactly as the run recorded it.
@@ -175,6 +234,9 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   try {
     if (options.resume) {
       record = io::readRun(outputPath);
+      if (!record.checkpointDamage.empty())
+        throw std::runtime_error(record.checkpointDamage + "; the run cannot be resumed from it. `interlock analyze` "
+                                 "still reads its rest states");
       if (!record.checkpoint) throw std::runtime_error(outputPath + " has no checkpoint to resume from");
       // Strict: what this command asks for must be what the file records (scene, --set, --seed,
       // --engine), but for the number of taps, which may grow (the run is then extended).
@@ -187,11 +249,12 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
                 v.end());
         return v;
       };
-      if (withoutTaps(recorded) != withoutTaps(overrides))
+      // Without a scene file the command names no overrides of its own unless it gives some.
+      if (!(recordedScene && withoutTaps(overrides).empty()) && withoutTaps(recorded) != withoutTaps(overrides))
         throw scene::SceneError("--resume: this command's overrides (" + join(withoutTaps(overrides), ", ") +
                                 ") differ from those " + outputPath + " was made with (" +
                                 join(withoutTaps(recorded), ", ") + "); the run is left as it is");
-      if (scene::loadScene(options.scenePath, recorded).text != record.sceneText)
+      if (!recordedScene && scene::loadScene(options.scenePath, recorded).text != record.sceneText)
         throw scene::SceneError("--resume: " + options.scenePath + " is not the scene " + outputPath +
                                 " was made from (its recorded scene differs); the run is left as it is");
       const scene::Scene before = scene::parseScene(record.sceneText, outputPath + ":/scene");
@@ -210,7 +273,9 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
       if (extend) {
         // The file describes what is run: the new number of taps and overrides. The old last
         // tap's snapshot goes unless it is a regular one (as an uninterrupted run would have it).
-        record.overrides = recordedOverrides(options);
+        std::vector<std::string> kept = withoutTaps(recorded);
+        kept.push_back("tapping.taps=" + std::to_string(*options.taps));
+        record.overrides = join(kept, "\n");
         record.sceneText = scene.text;
         record.complete = false;
         const long every = scene.output.snapshotEvery;
@@ -226,12 +291,9 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
     } else {
       scene = scene::loadScene(options.scenePath, overrides);
     }
-  } catch (const scene::SceneError& e) {
+  } catch (const std::exception& e) {
     err << "interlock run: " << e.what() << "\n";
-    return 2;
-  } catch (const std::runtime_error& e) {
-    err << "interlock run: " << e.what() << "\n";
-    return 4;
+    return exitCodeFor(e);
   }
 
   engine::WorldSpec world;
@@ -241,9 +303,9 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
     world = protocol::buildWorld(scene);
     dt = protocol::timeStep(scene, world);
     eng = engine::makeEngine(scene.run.engine, world);
-  } catch (const scene::SceneError& e) {
+  } catch (const std::exception& e) {
     err << "interlock run: " << e.what() << "\n";
-    return 2;
+    return exitCodeFor(e);
   }
   protocol::Protocol proto(*eng, scene, world, dt);
 
@@ -273,9 +335,9 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
     record.container = world.container;
   }
   record.childSpheres = scene.output.childSpheres;
-  const double wallBefore = record.tapCount() > 0 && record.taps.count("wall_seconds")
-                                ? record.taps["wall_seconds"].back()
-                                : 0.0;
+  const double wallBefore = record.tapCount() > 0 && record.taps.count("wall_seconds") ? record.taps["wall_seconds"].back()
+                            : record.checkpoint && record.checkpoint->inFill       ? record.checkpoint->wallSeconds
+                                                                                    : 0.0;
   auto wallSeconds = [&] { return wallBefore + std::chrono::duration<double>(Clock::now() - wallStart).count(); };
 
   // Trajectory and progress, per step.
@@ -354,6 +416,25 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
       }
     };
 
+    // During the fill, a checkpoint every fillCheckpointSeconds of wall time: a kill then loses
+    // at most that much (saving does not touch the engine, so the run's bits do not change).
+    auto lastSave = Clock::now();
+    auto fillCheckpoint = [&](const protocol::RelaxCursor& cursor) {
+      if (std::chrono::duration<double>(Clock::now() - lastSave).count() < options.fillCheckpointSeconds) return;
+      io::Checkpoint c;
+      c.engineState = eng->saveState();
+      c.steps = proto.steps();
+      c.inFill = true;
+      c.relaxStart = cursor.start;
+      c.restSince = cursor.restSince;
+      c.wallSeconds = wallSeconds();
+      record.checkpoint = c;
+      record.complete = false;
+      io::writeRun(outputPath, record);
+      gFillCheckpointed = 1;
+      lastSave = Clock::now();
+    };
+
     if (!options.resume) {
       const long quenched = proto.resolveInitialOverlaps();
       if (quenched > 0)
@@ -364,10 +445,16 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
       proto.setSteps(record.checkpoint->steps);
       lastRest = record.checkpoint->lastRest;
       firstTap = record.checkpoint->tapsDone + 1;
-    } else if (scene.fill) {
+    }
+    if (scene.fill && (!options.resume || record.checkpoint->inFill)) {
       tapInProgress = 0;
       gInterruptedTap = 0;
-      restState(0, proto.relax());
+      gFillCheckpointed = options.resume ? 1 : 0;
+      const protocol::RelaxCursor cursor = options.resume
+                                               ? protocol::RelaxCursor{record.checkpoint->relaxStart, record.checkpoint->restSince}
+                                               : protocol::RelaxCursor{eng->time(), -1.0};
+      restState(0, proto.relaxFrom(cursor, fillCheckpoint));
+      firstTap = 1;
     }
     if (scene.fill) {
       for (long tap = firstTap; tap <= totalTaps; ++tap) {
@@ -405,10 +492,10 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
     }
     err << "\ninterlock run: " << e.what() << "\n  completed rest states and the last good state (t = "
         << proto.lastGoodTime() << " s, /last_good) are in " << outputPath << "\n";
-    return 3;
+    return exitCodeFor(e);
   } catch (const std::exception& e) {
     err << "\ninterlock run: " << e.what() << "\n";
-    return 4;
+    return exitCodeFor(e);
   }
   if (options.progress && terminal) err << "\n";
 

@@ -20,6 +20,9 @@ struct RunOptions {
   bool resume = false;                 ///< continue the run in `output` (a missing file: start it)
   bool force = false;                  ///< replace an existing `output` (otherwise refused)
   bool progress = true;                ///< progress line on stderr
+  /// During the fill (no rest state yet) the run file gets a checkpoint this often, in wall
+  /// seconds, so that a kill during the fill loses at most this much work.
+  double fillCheckpointSeconds = 60.0;
   std::string version = "unknown";
 };
 
