@@ -35,7 +35,8 @@ target_link_libraries(interlock_engines PUBLIC interlock_engine_core
 add_library(interlock_protocol
   protocol/placement.cpp
   protocol/world_builder.cpp
-  protocol/protocol.cpp)
+  protocol/protocol.cpp
+  protocol/pour.cpp)
 target_link_libraries(interlock_protocol PUBLIC interlock_engine_core interlock_scene PRIVATE interlock_warnings)
 
 add_library(interlock_analysis

@@ -4,6 +4,7 @@
 
 #include <H5Cpp.h>
 
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -118,6 +119,29 @@ TEST_P(Run, OnlyListedObservablesAreComputed) {
   EXPECT_TRUE(r.taps.count("Z"));
   for (const char* absent : {"eta", "eta_bulk", "mu_r", "lambda", "C_over_lambda"}) EXPECT_FALSE(r.taps.count(absent)) << absent;
   EXPECT_FALSE(r.snapshots.back().forcesObserved);
+}
+
+// [fill] batch_height: the same 60-grain column poured in 1.5 cm slabs. Every grain ends in the
+// container, at rest below where the column fill's pile ends plus one grain, and the landing is
+// gentler: the fastest material point of the fill (its relax_max_speed) is below 0.8 of the
+// column's (measured 0.76 against 1.28 m/s for the DEM, 0.91 against 1.41 for Bullet; the
+// column's top grains fall about 8 cm, a slab's about 1.5 cm).
+TEST_P(Run, APouredFillLandsGentlerAndKeepsEveryGrain) {
+  const std::string column = tempFile("column-" + GetParam() + ".h5"), poured = tempFile("poured-" + GetParam() + ".h5");
+  const std::string scene = (kSource / "tests/scenes/kill-resume.toml").string();
+  ASSERT_EQ(run(scene, GetParam(), column, {"tapping.taps=0"}), 0);
+  ASSERT_EQ(run(scene, GetParam(), poured, {"tapping.taps=0", "fill.batch_height=0.015"}), 0);
+  const io::RunRecord a = io::readRun(column), b = io::readRun(poured);
+  ASSERT_EQ(b.snapshots.front().grains.size(), 60u);
+  double columnTop = 0.0;
+  for (const auto& g : a.snapshots.front().grains) columnTop = std::max(columnTop, g.position.z());
+  const double bounding = 0.00575;  // φ = 0.798, D = 1 cm
+  for (const auto& g : b.snapshots.front().grains) {
+    EXPECT_LT(std::hypot(g.position.x(), g.position.y()), 0.025);
+    EXPECT_GT(g.position.z(), 0.0);
+    EXPECT_LT(g.position.z(), columnTop + 2.0 * bounding) << "a grain left perched above the pile";
+  }
+  EXPECT_LT(b.taps.at("relax_max_speed")[0], 0.8 * a.taps.at("relax_max_speed")[0]);
 }
 
 INSTANTIATE_TEST_SUITE_P(AllEngines, Run, ::testing::Values("dem", "bullet"),

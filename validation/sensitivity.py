@@ -38,6 +38,9 @@ SHAPES = ["0.798", "0.494"]
 # (factor, level label, --set overrides, shapes). The baseline is the shipped scene.
 SENSITIVITY = [
     ("baseline", "paper.toml", [], SHAPES),
+    # The same random column, poured in 3 cm slabs each relaxed before the next: a grain falls about
+    # a slab height, landing at <= ~0.8 m/s instead of the column's 2-2.6 m/s.
+    ("fill", "poured in 3 cm slabs", ["fill.batch_height=0.03"], SHAPES),
     ("container diameter", "8 D", ["container.radius=0.04"], SHAPES),
     ("container diameter", "12 D", ["container.radius=0.06"], SHAPES),
     ("k_t", "× 0.25 (5 N s/m)", ["friction.tangential_damping=5"], SHAPES),

@@ -347,6 +347,7 @@ std::vector<char> runFileImage(const RunRecord& r) {
         writeNumber(c, "fill_relax_start", r.checkpoint->relaxStart);
         writeNumber(c, "fill_rest_since", r.checkpoint->restSince);
         writeNumber(c, "fill_wall_seconds", r.checkpoint->wallSeconds);
+        writeNumber(c, "fill_max_speed", r.checkpoint->maxSpeed);
       }
       H5::Group last = c.createGroup("last_rest");
       writeGrains(last, r.checkpoint->lastRest, true);
@@ -454,6 +455,7 @@ RunRecord readRun(const std::string& path) {
         cp.relaxStart = readNumber(c, "fill_relax_start");
         cp.restSince = readNumber(c, "fill_rest_since");
         cp.wallSeconds = readNumber(c, "fill_wall_seconds");
+        cp.maxSpeed = readNumber(c, "fill_max_speed");
       }
       r.checkpoint = cp;
     }

@@ -38,6 +38,7 @@ struct Checkpoint {
   double relaxStart = 0.0;    ///< the fill's relaxation cursor, if inFill (unit: s)
   double restSince = -1.0;    ///< (unit: s)
   double wallSeconds = 0.0;   ///< wall time spent so far, if inFill (unit: s)
+  double maxSpeed = 0.0;      ///< the fill's fastest material point so far, if inFill (unit: m/s)
 };
 
 /// A run file could not be written (disk full, I/O error): the previous file is left as it was.

@@ -95,11 +95,13 @@ RelaxResult Protocol::relax() { return relaxFrom(RelaxCursor{engine_.time(), -1.
 RelaxResult Protocol::relaxFrom(RelaxCursor cursor, const std::function<void(const RelaxCursor&)>& checkpoint) {
   const scene::RelaxSection& r = scene_.relax;
   RelaxResult result;
+  result.maxSpeed = cursor.maxSpeed;
   // The criterion is checked on every step so that the rest state does not depend on a
   // sampling interval.
   for (long n = 1; engine_.time() - cursor.start < r.maxTime; ++n) {
     advance();
     const KineticState k = kineticState(engine_, shape_);  // also the finite-state guard
+    result.maxSpeed = cursor.maxSpeed = std::max(result.maxSpeed, k.maxSpeed);
     const bool still = k.energyPerGrain < r.kineticEnergy && k.maxSpeed < r.maxSpeed;
     if (!still) {
       cursor.restSince = -1.0;

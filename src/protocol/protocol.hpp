@@ -29,11 +29,13 @@ KineticState kineticState(const engine::Engine& engine, const geometry::GrainSha
 struct RelaxCursor {
   double start = 0.0;       ///< (unit: s)
   double restSince = -1.0;  ///< (unit: s)
+  double maxSpeed = 0.0;    ///< fastest material point so far (unit: m/s)
 };
 
 struct RelaxResult {
   double duration = 0.0;     ///< simulated time to rest (unit: s)
   bool reachedRest = false;  ///< false: stopped at max_time
+  double maxSpeed = 0.0;     ///< fastest material point seen during it (unit: m/s): after the fill, the landing speed
 };
 
 class Protocol {

@@ -19,6 +19,7 @@
 #include "analysis/observables.hpp"
 #include "engine/engine.hpp"
 #include "io/run_file.hpp"
+#include "protocol/pour.hpp"
 #include "protocol/protocol.hpp"
 #include "protocol/world_builder.hpp"
 #include "runner/exit_codes.hpp"
@@ -299,15 +300,28 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   engine::WorldSpec world;
   double dt = 0.0;
   std::unique_ptr<engine::Engine> eng;
+  std::optional<protocol::PourResult> pour;
   try {
     world = protocol::buildWorld(scene);
     dt = protocol::timeStep(scene, world);
+    if (scene.fill && scene.fill->batchHeight > 0.0 && !options.resume) {
+      // The fill poured slab by slab (not checkpointed until its last relaxation: a kill before
+      // then starts the pour again).
+      out << "interlock run: pouring the fill in slabs " << scene.fill->batchHeight << " m tall\n" << std::flush;
+      pour = protocol::pourInBatches(
+          scene, world, dt, [&](const engine::WorldSpec& w) { return engine::makeEngine(scene.run.engine, w); }, {});
+      world.grains = pour->grains;
+      out << "  " << pour->batches << " slabs poured (" << pour->batchesAtRest << " came to rest), t = " << pour->time
+          << " s, " << pour->steps << " steps\n";
+    }
     eng = engine::makeEngine(scene.run.engine, world);
+    if (pour) eng->setTime(pour->time);
   } catch (const std::exception& e) {
     err << "interlock run: " << e.what() << "\n";
     return exitCodeFor(e);
   }
   protocol::Protocol proto(*eng, scene, world, dt);
+  if (pour) proto.setSteps(pour->steps);
 
   const std::vector<std::string> effects = scene.effects();
   out << "interlock run: " << (options.resume ? "resuming " : "") << scene.fileName << " with engine " << scene.run.engine
@@ -387,6 +401,8 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
       auto values = measure(scene, world, *eng, states, tap > 0 ? &lastRest : nullptr, snapshotHere ? &snap : nullptr);
       values["relax_time"] = relax.duration;
       values["relax_reached_rest"] = relax.reachedRest ? 1.0 : 0.0;
+      // After the fill: the landing speed (the pour's slabs included).
+      values["relax_max_speed"] = tap == 0 && pour ? std::max(pour->maxSpeed, relax.maxSpeed) : relax.maxSpeed;
       values["time"] = eng->time();
       values["steps"] = static_cast<double>(proto.steps());
       values["wall_seconds"] = wallSeconds();
@@ -428,6 +444,7 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
       c.relaxStart = cursor.start;
       c.restSince = cursor.restSince;
       c.wallSeconds = wallSeconds();
+      c.maxSpeed = cursor.maxSpeed;
       record.checkpoint = c;
       record.complete = false;
       io::writeRun(outputPath, record);
@@ -451,8 +468,9 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
       gInterruptedTap = 0;
       gFillCheckpointed = options.resume ? 1 : 0;
       const protocol::RelaxCursor cursor = options.resume
-                                               ? protocol::RelaxCursor{record.checkpoint->relaxStart, record.checkpoint->restSince}
-                                               : protocol::RelaxCursor{eng->time(), -1.0};
+                                               ? protocol::RelaxCursor{record.checkpoint->relaxStart, record.checkpoint->restSince,
+                                                                        record.checkpoint->maxSpeed}
+                                               : protocol::RelaxCursor{eng->time(), -1.0, 0.0};
       restState(0, proto.relaxFrom(cursor, fillCheckpoint));
       firstTap = 1;
     }

@@ -266,6 +266,7 @@ Scene readScene(Value data, const std::string& name, const std::string& original
     SectionReader r(*t, "fill");
     r.integer("count", f.count, 1, 1000000);
     r.real("clearance", f.clearance, 0.0, 10.0, "bounding diameters");
+    r.real("batch_height", f.batchHeight, 0.0, 100.0, "m");
     s.fill = f;
   }
   if (const Value* t = section("container")) {
@@ -315,6 +316,16 @@ Scene readScene(Value data, const std::string& name, const std::string& original
     r.real("max_speed", s.relax.maxSpeed, 0.0, inf, "m/s", true, true);
     r.real("min_duration", s.relax.minDuration, 0.0, inf, "s", false, true);
     r.real("max_time", s.relax.maxTime, 0.0, inf, "s", true, true);
+    // A grain released at rest in free fall is slower than max_speed for max_speed / g: a
+    // shorter min_duration would call a column (or a poured slab) that has not yet fallen at rest.
+    const double g = s.gravity ? s.gravity->acceleration : 0.0;
+    if (g > 0.0 && s.relax.minDuration * g <= s.relax.maxSpeed) {
+      const std::string key = t->contains("min_duration") ? "min_duration" : "max_speed";
+      std::ostringstream os;
+      os << "min_duration = " << s.relax.minDuration << " s must exceed max_speed / g = " << s.relax.maxSpeed / g
+         << " s, or grains released at rest in free fall would count as at rest";
+      r.fail(t->at(key), key, os.str());
+    }
   }
   if (const Value* t = section("integration")) {
     SectionReader r(*t, "integration");

@@ -33,6 +33,10 @@ struct GrainSection {
 struct FillSection {
   std::int64_t count = 1000;   ///< number of grains (paper: 1000)
   double clearance = 0.05;     ///< gap between bounding spheres at placement (units of the bounding diameter)
+  /// 0: the whole column falls at once (the paper's "gravity free fall"). > 0: the same column
+  /// is poured in horizontal slabs this tall, each lowered onto the pile and relaxed to rest
+  /// before the next (docs/physics.md, "The protocol") (unit: m).
+  double batchHeight = 0.0;
 };
 
 /// [container]: an upright cylinder with a floor.
