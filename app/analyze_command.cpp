@@ -8,16 +8,17 @@
 namespace interlock::app {
 
 void registerAnalyze(CLI::App& app) {
-  struct Options {
-    std::string file;
-    bool json = false;
-  };
-  auto options = std::make_shared<Options>();
+  auto options = std::make_shared<runner::AnalyzeOptions>();
   CLI::App* cmd = app.add_subcommand("analyze", "Summarise a run file: eta0, eta, Z, C, mu_r, lambda, C/lambda and "
                                                 "the eq. (4) fit; works on a run in progress");
   cmd->add_option("file", options->file, "Run file (HDF5) written by interlock run")->required();
-  cmd->add_flag("--json", options->json, "Print one JSON object");
-  cmd->callback([options]() { setExitCode(runner::analyzeFile(options->file, options->json, std::cout, std::cerr)); });
+  cmd->add_flag("--json", options->json, "Print one JSON object (the summary, with units)");
+  auto* perTap = cmd->add_flag("--per-tap", options->perTap,
+                               "One row per rest state: tap, time, eta, eta_bulk, Z, C, mu_r, lambda, C_over_lambda, "
+                               "relax_reached_rest");
+  cmd->add_flag("--csv", options->csv, "With --per-tap: comma-separated values, a header line first")->needs(perTap);
+  perTap->excludes(cmd->get_option("--json"));
+  cmd->callback([options]() { setExitCode(runner::analyzeFile(*options, std::cout, std::cerr)); });
 }
 
 }  // namespace interlock::app

@@ -32,8 +32,12 @@ void registerRun(CLI::App& app) {
           "SEED"));
   cmd->add_option("--set", options->overrides, "Override a scene key: section.key=value (TOML value); repeatable");
   cmd->add_option("-o,--output", options->output, "Output HDF5 file (default: <scene name>.h5)");
-  cmd->add_flag("--resume", options->resume,
+  auto* from = cmd->add_option("--from", options->from,
+                               "Start from this run file's last rest state (velocities zeroed) instead of the fill, "
+                               "e.g. data/packings/settled-phi0.798-n1000.h5");
+  auto* resume = cmd->add_flag("--resume", options->resume,
                 "Continue the interrupted run recorded in the output file (a missing file: start the run)");
+  from->excludes(resume);
   cmd->add_flag("--force", options->force, "Replace an existing output file (without it, an existing output is refused)");
   cmd->add_flag("!--no-progress", options->progress, "Do not print the progress line");
   cmd->add_option("--fill-checkpoint", options->fillCheckpointSeconds,

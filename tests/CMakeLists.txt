@@ -67,3 +67,11 @@ target_compile_definitions(test_data_safety PRIVATE INTERLOCK_SOURCE_DIR="${CMAK
   INTERLOCK_BINARY="$<TARGET_FILE:interlock>")
 add_dependencies(test_data_safety interlock)
 gtest_discover_tests(test_data_safety DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")
+
+# Working with runs: analyze --per-tap --csv, units on every dataset, run --from.
+add_executable(test_working_with_runs working_with_runs_test.cpp)
+target_include_directories(test_working_with_runs PRIVATE ${HDF5_INCLUDE_DIRS})
+target_link_libraries(test_working_with_runs PRIVATE interlock_runner interlock_io ${HDF5_LIBRARIES} GTest::gtest_main
+  interlock_warnings)
+target_compile_definitions(test_working_with_runs PRIVATE INTERLOCK_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+gtest_discover_tests(test_working_with_runs DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")

@@ -11,10 +11,36 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <map>
 #include <sstream>
 #include <stdexcept>
 
 namespace interlock::io {
+
+std::string unitsOf(const std::string& name) {
+  static const std::map<std::string, std::string> units = {
+      // /taps columns
+      {"relax_time", "s"}, {"relax_reached_rest", "1"}, {"relax_max_speed", "m/s"}, {"time", "s"}, {"steps", "1"},
+      {"wall_seconds", "s"}, {"eta", "1"}, {"surface_height", "m"}, {"eta_bulk", "1"}, {"eta_bulk_error", "1"},
+      {"Z", "1"}, {"C", "1"}, {"rattler_fraction", "1"}, {"wall_contacts", "1"}, {"mu_r", "rad"},
+      {"lambda", "1/(m g)"}, {"mean_force_over_mg", "m g"}, {"C_over_lambda", "m g"},
+      // grains (snapshots, trajectory, last_good, checkpoint)
+      {"position", "m"}, {"orientation", "1 (unit quaternion w x y z)"}, {"velocity", "m/s"},
+      {"angular_velocity", "rad/s"}, {"contacts", "1"}, {"child_position", "m"}, {"child_radius", "m"},
+      {"child_grain", "1"},
+      // forces
+      {"normal_over_mg", "m g"}, {"histogram_edges", "m g"}, {"histogram_density", "1/(m g)"},
+      // grain and container
+      {"child_centers", "m"}, {"child_radii", "m"}, {"mass", "kg"}, {"inertia", "kg m^2"}, {"radius", "m"},
+      {"floor_z", "m"}, {"lid_z", "m"},
+      // checkpoint
+      {"engine_state", "mixed SI (the engine's own state vector)"},
+  };
+  const auto it = units.find(name);
+  if (it == units.end()) throw std::logic_error("run file: no unit for the dataset '" + name + "'");
+  return it->second;
+}
+
 namespace {
 
 // Arrays of more than a few thousand values are stored compressed (byte shuffle + deflate,
@@ -35,6 +61,8 @@ void writeArray(H5::Group& g, const std::string& name, const std::vector<double>
   }
   H5::DataSet ds = g.createDataSet(name, H5::PredType::NATIVE_DOUBLE, space, properties);
   if (!data.empty()) ds.write(data.data(), H5::PredType::NATIVE_DOUBLE);
+  H5::StrType type(H5::PredType::C_S1, H5T_VARIABLE);
+  ds.createAttribute("units", type, H5::DataSpace(H5S_SCALAR)).write(type, unitsOf(name));
 }
 
 std::vector<double> readArray(const H5::Group& g, const std::string& name, std::vector<hsize_t>* dimsOut = nullptr) {
@@ -255,6 +283,7 @@ std::vector<char> runFileImage(const RunRecord& r) {
     writeString(root, "engine", r.engine);
     writeString(root, "version", r.version);
     writeString(root, "effects", r.effects);
+    if (!r.startedFrom.empty()) writeString(root, "started_from", r.startedFrom);
     writeInteger(root, "seed", r.seed);
     writeNumber(root, "dt", r.dt);
     writeInteger(root, "threads", static_cast<std::uint64_t>(r.threads));
@@ -341,8 +370,8 @@ std::vector<char> runFileImage(const RunRecord& r) {
     if (r.checkpoint) {
       H5::Group c = file.createGroup("/checkpoint");
       writeArray(c, "engine_state", r.checkpoint->engineState, {}, true);
-      writeNumber(c, "taps_done", static_cast<double>(r.checkpoint->tapsDone));
-      writeNumber(c, "steps", static_cast<double>(r.checkpoint->steps));
+      writeInteger(c, "taps_done", static_cast<std::uint64_t>(r.checkpoint->tapsDone));
+      writeInteger(c, "steps", static_cast<std::uint64_t>(r.checkpoint->steps));
       if (r.checkpoint->inFill) {
         writeNumber(c, "fill_relax_start", r.checkpoint->relaxStart);
         writeNumber(c, "fill_rest_since", r.checkpoint->restSince);
@@ -382,6 +411,7 @@ RunRecord readRun(const std::string& path) {
     r.threads = static_cast<long>(readInteger(root, "threads"));
     r.complete = readInteger(root, "complete") != 0;
     if (root.attrExists("failure")) r.failure = readString(root, "failure");
+    if (root.attrExists("started_from")) r.startedFrom = readString(root, "started_from");
     H5::Group grain = file.openGroup("/grain");
     const auto centers = readArray(grain, "child_centers");
     for (std::size_t i = 0; i + 2 < centers.size(); i += 3) r.childCenters.emplace_back(centers[i], centers[i + 1], centers[i + 2]);

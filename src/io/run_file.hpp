@@ -50,6 +50,8 @@ class WriteError : public std::runtime_error {
 struct RunRecord {
   // Root attributes.
   std::string sceneText, sceneFile, engine, version, effects;
+  /// The run file and tap a run started from (`interlock run --from`), or "" for a fill.
+  std::string startedFrom;
   /// The command line's scene overrides ("section.key=value", in order), one per line.
   std::string overrides;
   std::uint64_t seed = 0;
@@ -84,6 +86,11 @@ struct RunRecord {
   void addTap(const std::map<std::string, double>& values);
   std::size_t tapCount() const;
 };
+
+/// The unit of a dataset of the run file, by its name (a /taps column or an array of a group):
+/// "m", "s", "1" for a pure number, "m g" for a force in grain weights, … Every dataset is
+/// written with it as its `units` attribute. Throws std::logic_error for a name without one.
+std::string unitsOf(const std::string& name);
 
 /// Write `record` to `path` atomically: path.tmp is written, flushed, closed and synced with
 /// every error checked, and renamed over `path` only then; the XDMF file follows. Throws

@@ -1,12 +1,21 @@
 #pragma once
 // `interlock analyze FILE`: the summary of a run file, also while the run is in progress or
-// after it was interrupted (the file is always a complete rest state, docs/output.md).
+// after it was interrupted (the file is always a complete rest state, docs/output.md); with
+// --per-tap, one row per rest state.
+
 #include <iosfwd>
 #include <string>
 
 namespace interlock::runner {
 
-/// Exit codes: 0, or 4 if the file cannot be read.
-int analyzeFile(const std::string& path, bool json, std::ostream& out, std::ostream& err);
+struct AnalyzeOptions {
+  std::string file;
+  bool json = false;    ///< one JSON object (summary) instead of text
+  bool perTap = false;  ///< one row per rest state instead of the summary
+  bool csv = false;     ///< with perTap: comma-separated, a header line first
+};
+
+/// Exit codes: 0, or 4 if the file cannot be read (runner/exit_codes.hpp).
+int analyzeFile(const AnalyzeOptions& options, std::ostream& out, std::ostream& err);
 
 }  // namespace interlock::runner

@@ -161,6 +161,57 @@ class OutputLock {
   int fd_ = -1;
 };
 
+// `--from RUN.h5`: put that run's last rest state into `world` (velocities zeroed) and return
+// "RUN.h5, tap k". The scene must have a [fill] of the same count, the same grain shape, and a
+// container that holds every child (within the overlap guard). Throws SceneError (2) if not.
+std::string startingPoint(const std::string& path, const scene::Scene& scene, engine::WorldSpec& world) {
+  const io::RunRecord source = io::readRun(path);
+  if (!scene.fill || !scene.tapping)
+    throw scene::SceneError("--from " + path + ": the scene needs [fill] (its count) and [tapping] to start from a packing");
+  std::vector<engine::GrainState> grains;
+  long tap = 0;
+  if (source.checkpoint && !source.checkpoint->inFill && !source.checkpoint->lastRest.empty()) {
+    grains = source.checkpoint->lastRest;
+    tap = source.checkpoint->tapsDone;
+  } else if (!source.snapshots.empty()) {
+    grains = source.snapshots.back().grains;
+    tap = source.snapshots.back().tap;
+  } else {
+    throw scene::SceneError("--from " + path + ": the run has no rest state yet");
+  }
+  if (static_cast<long>(grains.size()) != scene.fill->count)
+    throw scene::SceneError("--from " + path + ": it holds " + std::to_string(grains.size()) + " grains, the scene's [fill] count is " +
+                            std::to_string(scene.fill->count));
+  bool sameShape = source.childCenters.size() == world.shape.childCenters.size();
+  for (std::size_t c = 0; sameShape && c < source.childCenters.size(); ++c)
+    sameShape = (source.childCenters[c] - world.shape.childCenters[c]).norm() <= 1e-9 * world.shape.diameter &&
+                std::abs(source.childRadii[c] - world.shape.childRadii[c]) <= 1e-9 * world.shape.diameter;
+  if (!sameShape) {
+    std::ostringstream os;
+    os << "--from " << path << ": its grains (phi = " << source.sphericity << ", D = " << source.diameter
+       << " m) are not the scene's (phi = " << world.shape.sphericity << ", D = " << world.shape.diameter << " m)";
+    throw scene::SceneError(os.str());
+  }
+  if (world.container) {
+    const double guard =
+        scene.integration.maxOverlap * *std::min_element(world.shape.childRadii.begin(), world.shape.childRadii.end());
+    for (std::size_t i = 0; i < grains.size(); ++i) {
+      const Eigen::Matrix3d rot = grains[i].orientation.normalized().toRotationMatrix();
+      for (std::size_t c = 0; c < world.shape.childCenters.size(); ++c) {
+        const engine::Vec3 p = grains[i].position + rot * world.shape.childCenters[c];
+        const double r = world.shape.childRadii[c];
+        if (std::hypot(p.x(), p.y()) + r > world.container->radius + guard || p.z() - r < world.container->floorZ - guard)
+          throw scene::SceneError("--from " + path + ": grain " + std::to_string(i) +
+                                  " lies outside the scene's container (radius " + std::to_string(world.container->radius) +
+                                  " m)");
+      }
+    }
+  }
+  for (auto& g : grains) g.velocity = g.angularVelocity = engine::Vec3::Zero();
+  world.grains = grains;
+  return path + ", tap " + std::to_string(tap);
+}
+
 bool isSnapshotTap(const scene::Scene& s, long tap, long lastTap) {
   if (tap == 0 || tap == lastTap) return true;
   return s.output.snapshotEvery > 0 && tap % s.output.snapshotEvery == 0;
@@ -301,10 +352,14 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   double dt = 0.0;
   std::unique_ptr<engine::Engine> eng;
   std::optional<protocol::PourResult> pour;
+  std::string startedFrom;
   try {
     world = protocol::buildWorld(scene);
     dt = protocol::timeStep(scene, world);
-    if (scene.fill && scene.fill->batchHeight > 0.0 && !options.resume) {
+    if (!options.from.empty() && !options.resume) {
+      startedFrom = startingPoint(options.from, scene, world);
+      out << "interlock run: starting from " << startedFrom << " (velocities zeroed)\n";
+    } else if (scene.fill && scene.fill->batchHeight > 0.0 && !options.resume) {
       // The fill poured slab by slab (not checkpointed until its last relaxation: a kill before
       // then starts the pour again).
       out << "interlock run: pouring the fill in slabs " << scene.fill->batchHeight << " m tall\n" << std::flush;
@@ -337,6 +392,7 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
     record.engine = scene.run.engine;
     record.version = options.version;
     record.effects = join(effects, " ");
+    record.startedFrom = startedFrom;
     record.seed = scene.run.seed;
     record.dt = dt;
     record.threads = scene.integration.threads;
@@ -452,7 +508,7 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
       lastSave = Clock::now();
     };
 
-    if (!options.resume) {
+    if (!options.resume && startedFrom.empty()) {
       const long quenched = proto.resolveInitialOverlaps();
       if (quenched > 0)
         out << "  initial overlaps resolved by " << quenched << " overdamped steps (velocities zeroed each step)\n";
@@ -463,7 +519,12 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
       lastRest = record.checkpoint->lastRest;
       firstTap = record.checkpoint->tapsDone + 1;
     }
-    if (scene.fill && (!options.resume || record.checkpoint->inFill)) {
+    if (!startedFrom.empty()) {
+      // The packing as it is: rest state 0 is measured before any step.
+      tapInProgress = 0;
+      restState(0, protocol::RelaxResult{0.0, true, 0.0});
+      firstTap = 1;
+    } else if (scene.fill && (!options.resume || record.checkpoint->inFill)) {
       tapInProgress = 0;
       gInterruptedTap = 0;
       gFillCheckpointed = options.resume ? 1 : 0;

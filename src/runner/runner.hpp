@@ -19,6 +19,9 @@ struct RunOptions {
   std::string output;                  ///< HDF5 file; default: scene name + ".h5" in the working directory
   bool resume = false;                 ///< continue the run in `output` (a missing file: start it)
   bool force = false;                  ///< replace an existing `output` (otherwise refused)
+  /// Start from this run file's last rest state (positions and orientations, velocities set to
+  /// zero) instead of the fill; its state is the new run's rest state 0, measured as it is.
+  std::string from;
   bool progress = true;                ///< progress line on stderr
   /// During the fill (no rest state yet) the run file gets a checkpoint this often, in wall
   /// seconds, so that a kill during the fill loses at most this much work.

@@ -1,0 +1,162 @@
+// Working with runs: the per-tap table, units on every dataset, a run started from another
+// run's rest state (interlock analyze --per-tap --csv, interlock run --from).
+#include <gtest/gtest.h>
+#include <hdf5.h>
+
+#include <cmath>
+#include <filesystem>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "io/run_file.hpp"
+#include "runner/analyze.hpp"
+#include "runner/runner.hpp"
+
+using namespace interlock;
+namespace fs = std::filesystem;
+
+namespace {
+
+const fs::path kSource = INTERLOCK_SOURCE_DIR;
+const std::string kScene = (kSource / "tests/scenes/kill-resume.toml").string();
+
+std::string tempFile(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / "interlock-tests";
+  fs::create_directories(dir);
+  return (dir / name).string();
+}
+
+int run(const std::string& output, std::vector<std::string> overrides, const std::string& from = "") {
+  runner::RunOptions o;
+  o.scenePath = kScene;
+  o.output = output;
+  o.force = true;
+  o.overrides = std::move(overrides);
+  o.from = from;
+  o.progress = false;
+  std::ostringstream out, err;
+  const int code = runner::runScene(o, out, err);
+  if (code != 0) ADD_FAILURE() << err.str();
+  return code;
+}
+
+// A 3-tap run of the 60-grain test scene, made once for the tests below.
+const std::string& shortRun() {
+  static const std::string path = [] {
+    const std::string p = tempFile("working-with-runs.h5");
+    run(p, {"tapping.taps=3"});
+    return p;
+  }();
+  return path;
+}
+
+std::vector<std::string> split(const std::string& text, char sep) {
+  std::vector<std::string> out;
+  std::string item;
+  for (std::istringstream s(text); std::getline(s, item, sep);) out.push_back(item);
+  return out;
+}
+
+}  // namespace
+
+// --per-tap --csv: a header naming the columns, then one row per rest state whose values are
+// the file's /taps columns (printed with 10 significant digits, so compared to 1e-9).
+TEST(WorkingWithRuns, PerTapCsvHasAHeaderAndOneRowPerRestState) {
+  runner::AnalyzeOptions o;
+  o.file = shortRun();
+  o.perTap = o.csv = true;
+  std::ostringstream out, err;
+  ASSERT_EQ(runner::analyzeFile(o, out, err), 0) << err.str();
+  const std::vector<std::string> lines = split(out.str(), '\n');
+  ASSERT_EQ(lines.size(), 5u) << out.str();
+  EXPECT_EQ(lines[0], "tap,time,eta,eta_bulk,Z,C,mu_r,lambda,C_over_lambda,relax_reached_rest");
+  const io::RunRecord r = io::readRun(shortRun());
+  const std::vector<std::string> names = split(lines[0], ',');
+  for (std::size_t i = 1; i < lines.size(); ++i) {
+    const std::vector<std::string> cells = split(lines[i], ',');
+    ASSERT_EQ(cells.size(), names.size());
+    EXPECT_EQ(std::stod(cells[0]), static_cast<double>(i - 1));
+    for (std::size_t c = 1; c < names.size(); ++c) {
+      const double expected = r.taps.at(names[c]).at(i - 1), got = std::stod(cells[c]);
+      if (std::isnan(expected)) EXPECT_TRUE(std::isnan(got)) << names[c];
+      else EXPECT_NEAR(got, expected, 1e-9 * std::abs(expected)) << names[c] << " at rest state " << i - 1;
+    }
+  }
+}
+
+// Every dataset of a run file has a `units` attribute, and the counts are integers.
+TEST(WorkingWithRuns, EveryDatasetCarriesItsUnits) {
+  const hid_t file = H5Fopen(shortRun().c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  ASSERT_GE(file, 0);
+  struct Seen {
+    int datasets = 0;
+    std::vector<std::string> without;
+  } seen;
+  H5Ovisit(
+      file, H5_INDEX_NAME, H5_ITER_NATIVE,
+      [](hid_t object, const char* name, const H5O_info_t* info, void* data) -> herr_t {
+        auto* s = static_cast<Seen*>(data);
+        if (info->type != H5O_TYPE_DATASET) return 0;
+        ++s->datasets;
+        if (H5Aexists_by_name(object, name, "units", H5P_DEFAULT) <= 0) s->without.push_back(name);
+        return 0;
+      },
+      &seen);
+  EXPECT_GT(seen.datasets, 30);
+  EXPECT_TRUE(seen.without.empty()) << "first without units: " << seen.without.front();
+  for (const char* integer : {"seed", "threads", "complete"}) {
+    const hid_t a = H5Aopen(file, integer, H5P_DEFAULT);
+    const hid_t type = H5Aget_type(a);
+    EXPECT_EQ(H5Tget_class(type), H5T_INTEGER) << integer;
+    H5Tclose(type);
+    H5Aclose(a);
+  }
+  for (const char* integer : {"taps_done", "steps"}) {
+    const hid_t a = H5Aopen_by_name(file, "/checkpoint", integer, H5P_DEFAULT, H5P_DEFAULT);
+    const hid_t type = H5Aget_type(a);
+    EXPECT_EQ(H5Tget_class(type), H5T_INTEGER) << integer;
+    H5Tclose(type);
+    H5Aclose(a);
+  }
+  H5Fclose(file);
+}
+
+// --from: the new run's rest state 0 is the source's last rest state (same positions and
+// orientations bit for bit, velocities zero), so its η and Z are the source's; a scene with
+// another grain count is refused (2).
+TEST(WorkingWithRuns, FromStartsAtTheSourcesLastRestState) {
+  const std::string next = tempFile("working-with-runs-from.h5");
+  ASSERT_EQ(run(next, {"tapping.taps=1"}, shortRun()), 0);
+  const io::RunRecord a = io::readRun(shortRun()), b = io::readRun(next);
+  ASSERT_EQ(b.tapCount(), 2u);
+  EXPECT_EQ(b.taps.at("eta")[0], a.taps.at("eta").back());
+  EXPECT_EQ(b.taps.at("Z")[0], a.taps.at("Z").back());
+  EXPECT_EQ(b.taps.at("C")[0], a.taps.at("C").back());
+  EXPECT_EQ(b.taps.at("steps")[0], 0.0) << "rest state 0 is measured before any step";
+  const auto& start = b.snapshots.front().grains;
+  const auto& end = a.checkpoint->lastRest;
+  ASSERT_EQ(start.size(), end.size());
+  // Positions bit for bit; orientations to rounding (the engine renormalises each quaternion).
+  int moved = 0, turned = 0, moving = 0;
+  for (std::size_t i = 0; i < start.size(); ++i) {
+    moved += start[i].position != end[i].position;
+    turned += start[i].orientation.angularDistance(end[i].orientation) > 1e-12;
+    moving += start[i].velocity.norm() + start[i].angularVelocity.norm() != 0.0;
+  }
+  EXPECT_EQ(moved, 0);
+  EXPECT_EQ(turned, 0);
+  EXPECT_EQ(moving, 0);
+  EXPECT_NE(b.startedFrom.find("tap 3"), std::string::npos) << b.startedFrom;
+
+  runner::RunOptions o;
+  o.scenePath = kScene;
+  o.output = tempFile("working-with-runs-bad.h5");
+  o.force = true;
+  o.overrides = {"fill.count=59"};
+  o.from = shortRun();
+  o.progress = false;
+  std::ostringstream out, err;
+  EXPECT_EQ(runner::runScene(o, out, err), 2);
+  EXPECT_NE(err.str().find("holds 60 grains"), std::string::npos) << err.str();
+}
