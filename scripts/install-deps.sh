@@ -11,7 +11,7 @@ packages=(
   libgtest-dev
   libcli11-dev
   libtoml11-dev
-  python3-numpy python3-scipy python3-matplotlib python3-h5py
+  python3-numpy python3-scipy python3-matplotlib python3-h5py python3-meshio
 )
 if [[ "${INTERLOCK_VALIDATION_DEPS:-0}" == 1 ]]; then
   packages+=(snakemake)

@@ -75,3 +75,8 @@ target_link_libraries(test_working_with_runs PRIVATE interlock_runner interlock_
   interlock_warnings)
 target_compile_definitions(test_working_with_runs PRIVATE INTERLOCK_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 gtest_discover_tests(test_working_with_runs DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")
+
+# The XDMF view read back by a real reader (meshio, Debian python3-meshio).
+add_test(NAME Xdmf.ReadBackByMeshio
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/xdmf_read_test.py $<TARGET_FILE:interlock>
+          ${CMAKE_CURRENT_SOURCE_DIR}/scenes/kill-resume.toml)

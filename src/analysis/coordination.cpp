@@ -24,11 +24,17 @@ Coordination coordination(std::size_t grainCount, const std::vector<engine::Cont
   std::sort(pairs.begin(), pairs.end());
   pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
   c.neighbourPairs = static_cast<long>(pairs.size());
+  c.neighbours.assign(grainCount, 0);
+  for (const auto& [a, b] : pairs) {
+    ++c.neighbours[static_cast<std::size_t>(a)];
+    ++c.neighbours[static_cast<std::size_t>(b)];
+  }
   const double n = static_cast<double>(grainCount);
   c.meanC = 2.0 * static_cast<double>(c.contactCount) / n;
   c.meanZ = 2.0 * static_cast<double>(c.neighbourPairs) / n;
   c.rattlerFraction = static_cast<double>(std::count(perGrain.begin(), perGrain.end(), 0)) / n;
   c.meanWallContacts = static_cast<double>(wall) / n;
+  c.contacts = std::move(perGrain);
   return c;
 }
 

@@ -16,6 +16,8 @@ struct Coordination {
   double meanWallContacts = 0.0; ///< child-wall contacts per grain, reported separately
   long contactCount = 0;         ///< grain-grain child contacts in the packing
   long neighbourPairs = 0;       ///< grain pairs with at least one contact
+  std::vector<int> contacts;     ///< C of each grain (its grain-grain contacts)
+  std::vector<int> neighbours;   ///< Z of each grain
 };
 
 /// From contact records (any engine): grain-grain records (grainB >= 0) count for Z and C.

@@ -7,7 +7,9 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -26,7 +28,8 @@ std::string unitsOf(const std::string& name) {
       {"lambda", "1/(m g)"}, {"mean_force_over_mg", "m g"}, {"C_over_lambda", "m g"},
       // grains (snapshots, trajectory, last_good, checkpoint)
       {"position", "m"}, {"orientation", "1 (unit quaternion w x y z)"}, {"velocity", "m/s"},
-      {"angular_velocity", "rad/s"}, {"contacts", "1"}, {"child_position", "m"}, {"child_radius", "m"},
+      {"angular_velocity", "rad/s"}, {"contacts", "1"}, {"neighbours", "1"}, {"grain_id", "1"},
+      {"axis_1", "1"}, {"axis_2", "1"}, {"axis_3", "1"}, {"child_position", "m"}, {"child_radius", "m"},
       {"child_grain", "1"},
       // forces
       {"normal_over_mg", "m g"}, {"histogram_edges", "m g"}, {"histogram_density", "1/(m g)"},
@@ -110,6 +113,29 @@ double readNumber(const H5::H5Object& o, const std::string& name) {
   return v;
 }
 
+// Whole numbers per grain (ids, contact counts) as 32-bit integers, compressed like the arrays.
+void writeIntArray(H5::Group& g, const std::string& name, const std::vector<int>& data) {
+  const hsize_t dims[1] = {data.size()};
+  H5::DataSpace space(1, dims);
+  H5::DSetCreatPropList properties;
+  if (data.size() >= 4096) {
+    properties.setChunk(1, dims);
+    properties.setShuffle();
+    properties.setDeflate(6);
+  }
+  H5::DataSet ds = g.createDataSet(name, H5::PredType::NATIVE_INT32, space, properties);
+  if (!data.empty()) ds.write(data.data(), H5::PredType::NATIVE_INT32);
+  H5::StrType type(H5::PredType::C_S1, H5T_VARIABLE);
+  ds.createAttribute("units", type, H5::DataSpace(H5S_SCALAR)).write(type, unitsOf(name));
+}
+
+std::vector<int> readIntArray(const H5::Group& g, const std::string& name) {
+  H5::DataSet ds = g.openDataSet(name);
+  std::vector<int> out(static_cast<std::size_t>(ds.getSpace().getSimpleExtentNpoints()));
+  if (!out.empty()) ds.read(out.data(), H5::PredType::NATIVE_INT32);
+  return out;
+}
+
 std::string snapshotName(long tap) {
   char buf[16];
   std::snprintf(buf, sizeof buf, "%05ld", tap);
@@ -150,33 +176,91 @@ std::string baseName(const std::string& path) {
   return slash == std::string::npos ? path : path.substr(slash + 1);
 }
 
-// ParaView opens FILE.xdmf: each snapshot as points at the child sphere centres with their
-// radius, to be drawn with a sphere glyph scaled by "radius". An output named X.part is a run
-// that its workflow renames to X when done (validation/Snakefile, validation/accuracy_study.py):
-// its XDMF is the one of X and refers to X, so it stays valid after the rename.
+// ParaView opens FILE.xdmf (docs/output.md, "ParaView"): the container as a triangle mesh
+// (static), the child spheres of every snapshot with their radius (if the file has them), and
+// the grains of every snapshot as points with their data. An output named X.part is a run that
+// its workflow renames to X when done (validation/Snakefile, validation/accuracy_study.py): its
+// XDMF is the one of X and refers to X, so it stays valid after the rename.
 void writeXdmf(const std::string& written, const RunRecord& r) {
   const std::string suffix = ".part";
   const bool part = written.size() > suffix.size() && written.compare(written.size() - suffix.size(), suffix.size(), suffix) == 0;
   const std::string path = part ? written.substr(0, written.size() - suffix.size()) : written;
-  // Without child spheres in the file (output.child_spheres = false), the view shows the grain
-  // centroids, with the grain index.
-  const std::size_t k = r.childSpheres ? r.childCenters.size() : 1;
   std::ostringstream x;
-  x << "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n<Domain>\n"
-    << "<Grid Name=\"snapshots\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
+  x << "<?xml version=\"1.0\" ?>\n<Xdmf Version=\"3.0\">\n<Domain>\n";
+  auto item = [&](const std::string& group, const std::string& name, const std::string& dims, bool integer = false) {
+    x << "<DataItem Dimensions=\"" << dims << "\" NumberType=\"" << (integer ? "Int\" Precision=\"4" : "Float\" Precision=\"8")
+      << "\" Format=\"HDF\">" << group << "/" << name << "</DataItem>";
+  };
+  if (r.container) {
+    // A cylinder of 48 facets up to the lid, or one grain above the highest snapshot, and the floor.
+    double bounding = 0.0, top = r.container->floorZ;
+    for (std::size_t c = 0; c < r.childCenters.size(); ++c)
+      bounding = std::max(bounding, r.childCenters[c].norm() + r.childRadii[c]);
+    for (const Snapshot& s : r.snapshots)
+      for (const auto& g : s.grains) top = std::max(top, g.position.z() + 3.0 * bounding);
+    if (r.container->lidZ) top = *r.container->lidZ;
+    const int n = 48;
+    const double rad = r.container->radius, z0 = r.container->floorZ;
+    std::ostringstream points, triangles;
+    points.precision(10);
+    for (int i = 0; i < n; ++i) {
+      const double a = 2.0 * M_PI * i / n;
+      points << rad * std::cos(a) << " " << rad * std::sin(a) << " " << z0 << " " << rad * std::cos(a) << " "
+             << rad * std::sin(a) << " " << top << " ";
+    }
+    points << "0 0 " << z0;  // the floor's centre, point 2n
+    for (int i = 0; i < n; ++i) {
+      const int j = (i + 1) % n;
+      triangles << 2 * i << " " << 2 * j << " " << 2 * i + 1 << " " << 2 * j << " " << 2 * j + 1 << " " << 2 * i + 1 << " "
+                << 2 * n << " " << 2 * j << " " << 2 * i << " ";
+    }
+    x << "<Grid Name=\"container\" GridType=\"Uniform\">\n<Topology TopologyType=\"Triangle\" NumberOfElements=\"" << 3 * n
+      << "\"><DataItem Dimensions=\"" << 3 * n << " 3\" NumberType=\"Int\" Format=\"XML\">" << triangles.str()
+      << "</DataItem></Topology>\n<Geometry GeometryType=\"XYZ\"><DataItem Dimensions=\"" << 2 * n + 1
+      << " 3\" NumberType=\"Float\" Precision=\"8\" Format=\"XML\">" << points.str() << "</DataItem></Geometry>\n</Grid>\n";
+  }
+  if (r.childSpheres) {
+    const std::size_t k = r.childCenters.size();
+    x << "<Grid Name=\"child spheres\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
+    for (const Snapshot& s : r.snapshots) {
+      const std::string points = std::to_string(s.grains.size() * k);
+      const std::string group = baseName(path) + ":/snapshots/" + snapshotName(s.tap);
+      x << "<Grid Name=\"children, tap " << s.tap << "\" GridType=\"Uniform\">\n<Time Value=\"" << s.tap << "\"/>\n"
+        << "<Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << points << "\"/>\n<Geometry GeometryType=\"XYZ\">";
+      item(group, "child_position", points + " 3");
+      x << "</Geometry>\n<Attribute Name=\"radius\" AttributeType=\"Scalar\" Center=\"Node\">";
+      item(group, "child_radius", points);
+      x << "</Attribute>\n<Attribute Name=\"grain\" AttributeType=\"Scalar\" Center=\"Node\">";
+      item(group, "child_grain", points);
+      x << "</Attribute>\n</Grid>\n";
+    }
+    x << "</Grid>\n";
+  }
+  x << "<Grid Name=\"grains\" GridType=\"Collection\" CollectionType=\"Temporal\">\n";
   for (const Snapshot& s : r.snapshots) {
-    const std::size_t points = s.grains.size() * k;
+    const std::string n = std::to_string(s.grains.size());
     const std::string group = baseName(path) + ":/snapshots/" + snapshotName(s.tap);
-    x << "<Grid Name=\"tap " << s.tap << "\" GridType=\"Uniform\">\n<Time Value=\"" << s.tap << "\"/>\n"
-      << "<Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << points << "\"/>\n"
-      << "<Geometry GeometryType=\"XYZ\"><DataItem Dimensions=\"" << points
-      << " 3\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">" << group
-      << (r.childSpheres ? "/child_position" : "/position") << "</DataItem></Geometry>\n";
+    x << "<Grid Name=\"grains, tap " << s.tap << "\" GridType=\"Uniform\">\n<Time Value=\"" << s.tap << "\"/>\n"
+      << "<Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << n << "\" NodesPerElement=\"1\">";
+    item(group, "grain_id", n + " 1", true);
+    x << "</Topology>\n<Geometry GeometryType=\"XYZ\">";
+    item(group, "position", n + " 3");
+    x << "</Geometry>\n";
+    auto attribute = [&](const std::string& name, const std::string& type, const std::string& dims, bool integer = false) {
+      x << "<Attribute Name=\"" << name << "\" AttributeType=\"" << type << "\" Center=\"Node\">";
+      item(group, name, dims, integer);
+      x << "</Attribute>\n";
+    };
+    attribute("grain_id", "Scalar", n, true);
+    attribute("velocity", "Vector", n + " 3");
+    attribute("angular_velocity", "Vector", n + " 3");
+    attribute("orientation", "Matrix", n + " 4");
+    if (!s.contacts.empty()) {
+      attribute("contacts", "Scalar", n, true);
+      attribute("neighbours", "Scalar", n, true);
+    }
     if (r.childSpheres)
-      x << "<Attribute Name=\"radius\" AttributeType=\"Scalar\" Center=\"Node\"><DataItem Dimensions=\"" << points
-        << "\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">" << group << "/child_radius</DataItem></Attribute>\n"
-        << "<Attribute Name=\"grain\" AttributeType=\"Scalar\" Center=\"Node\"><DataItem Dimensions=\"" << points
-        << "\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">" << group << "/child_grain</DataItem></Attribute>\n";
+      for (const char* axis : {"axis_1", "axis_2", "axis_3"}) attribute(axis, "Vector", n + " 3");
     x << "</Grid>\n";
   }
   x << "</Grid>\n</Domain>\n</Xdmf>\n";
@@ -316,6 +400,13 @@ std::vector<char> runFileImage(const RunRecord& r) {
     for (const Snapshot& s : r.snapshots) {
       H5::Group g = snapshots.createGroup(snapshotName(s.tap));
       writeGrains(g, s.grains);
+      std::vector<int> ids(s.grains.size());
+      for (std::size_t i = 0; i < ids.size(); ++i) ids[i] = static_cast<int>(i);
+      writeIntArray(g, "grain_id", ids);
+      if (!s.contacts.empty()) {
+        writeIntArray(g, "contacts", s.contacts);
+        writeIntArray(g, "neighbours", s.neighbours);
+      }
       if (r.childSpheres) {
         // Child sphere centres and radii, for the XDMF view.
         std::vector<double> cp, cr, cg;
@@ -331,6 +422,15 @@ std::vector<char> runFileImage(const RunRecord& r) {
         writeArray(g, "child_position", cp, {s.grains.size() * k, 3});
         writeArray(g, "child_radius", cr, {});
         writeArray(g, "child_grain", cg, {});
+        // The body axes in the world frame (columns of the rotation), for glyphs in the view.
+        for (int axis = 0; axis < 3; ++axis) {
+          std::vector<double> a;
+          for (const auto& body : s.grains) {
+            const engine::Vec3 column = body.orientation.toRotationMatrix().col(axis);
+            a.insert(a.end(), {column.x(), column.y(), column.z()});
+          }
+          writeArray(g, "axis_" + std::to_string(axis + 1), a, {s.grains.size(), 3});
+        }
       }
       if (s.forcesObserved) {
         H5::Group f = forces.createGroup(snapshotName(s.tap));
@@ -440,7 +540,12 @@ RunRecord readRun(const std::string& path) {
       const std::string name = snapshots.getObjnameByIdx(i);
       Snapshot s;
       s.tap = std::stol(name);
-      s.grains = readGrains(snapshots.openGroup(name));
+      const H5::Group group = snapshots.openGroup(name);
+      s.grains = readGrains(group);
+      if (group.nameExists("contacts")) {
+        s.contacts = readIntArray(group, "contacts");
+        s.neighbours = readIntArray(group, "neighbours");
+      }
       const std::string forces = "/forces/" + name;
       if (file.nameExists(forces)) {
         s.forcesObserved = true;

@@ -19,6 +19,8 @@ struct Snapshot {
   std::vector<engine::GrainState> grains;
   bool forcesObserved = false;
   std::vector<double> normalForcesOverWeight;  ///< grain-grain contacts, F_n / (m g), if forcesObserved
+  /// C and Z of each grain at this rest state (if Z or C is observed; empty otherwise).
+  std::vector<int> contacts, neighbours;
 };
 
 struct Trajectory {

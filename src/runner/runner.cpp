@@ -70,6 +70,10 @@ std::map<std::string, double> measure(const scene::Scene& scene, const engine::W
       v["C"] = c.meanC;
       v["rattler_fraction"] = c.rattlerFraction;
       v["wall_contacts"] = c.meanWallContacts;
+      if (snapshot) {
+        snapshot->contacts = c.contacts;
+        snapshot->neighbours = c.neighbours;
+      }
     }
     if (scene.observes("forces")) {
       const double weight = e.grainMass() * (scene.gravity ? scene.gravity->acceleration : 9.81);
