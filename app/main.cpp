@@ -1,6 +1,8 @@
 // interlock: command-line entry point. Parses options and calls the library; no physics here.
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <cstdlib>
+#include <unistd.h>
 #include <iostream>
 
 #include "app_commands.hpp"
@@ -15,6 +17,14 @@ void setExitCode(int code) { gExitCode = code; }
 }  // namespace interlock::app
 
 int main(int argc, char** argv) {
+  // OpenMP threads that wait by spinning fight any other process on the cores: with one
+  // competing process the DEM on 2 threads took twice as long as on 1 (docs/performance.md).
+  // libgomp reads OMP_WAIT_POLICY when it is loaded, before main, so the program restarts itself
+  // once with the passive policy unless the user chose one.
+  if (std::getenv("OMP_WAIT_POLICY") == nullptr) {
+    setenv("OMP_WAIT_POLICY", "passive", 1);
+    execv("/proc/self/exe", argv);  // returns only on failure: then go on with the default policy
+  }
   CLI::App app{"interlock: random packings of nonconvex grains under tapping "
                "(Ludewig & Vandewalle, PRE 85, 051307, 2012)"};
   app.set_version_flag("--version", std::string(INTERLOCK_VERSION " (" INTERLOCK_GIT_HASH ")"));

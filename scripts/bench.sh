@@ -17,3 +17,12 @@ for packing in data/packings/*.h5; do
   done
 done
 /usr/bin/python3 validation/peers/ratios.py "$out/results.jsonl"
+# Under load: the DEM on 1 and 2 threads while one competing process (`yes`) shares the cores.
+# Two threads must never be slower than one (the binary waits passively, app/main.cpp).
+echo "# DEM under load (one competing process on the cores), ms per step:"
+yes > /dev/null &
+competitor=$!
+trap 'kill $competitor 2>/dev/null' EXIT
+for packing in data/packings/*.h5; do
+  ./build/app/interlock bench "$packing" --engines dem --threads 1 2 --steps "$steps" | grep ' dem '
+done
