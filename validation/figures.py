@@ -1,7 +1,10 @@
 #!/usr/bin/python3
 """Figures 1-6 and Table I of Ludewig & Vandewalle (2012) from interlock run files.
 
-    /usr/bin/python3 validation/figures.py RUN.h5 [RUN.h5 ...] --out docs/figures
+    /usr/bin/python3 validation/figures.py RUN.h5 [RUN.h5 ...] --out DIR [--interlock BIN]
+
+Any run file works (a tapping run of any size, a run in progress); figures that need what a run
+lacks (several shapes, forces) are drawn with what there is.
 
 Run files are grouped by (engine, sphericity); several seeds of one group are averaged (mean and
 standard error). The eq. (4) fit is `interlock analyze --json` (the C++ Levenberg-Marquardt fit),
@@ -12,6 +15,7 @@ import argparse
 import collections
 import json
 import os
+import shutil
 import subprocess
 
 import h5py
@@ -24,7 +28,10 @@ import numpy as np  # noqa: E402
 from snapshot_contacts import child_contacts, children  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-BIN = os.path.join(ROOT, "build", "app", "interlock")
+# The interlock binary: $INTERLOCK, else this checkout's build, else `interlock` on the PATH.
+BIN = os.environ.get("INTERLOCK") or next(
+    (b for b in [os.path.join(ROOT, "build", "app", "interlock"), shutil.which("interlock")] if b and os.path.exists(b)),
+    os.path.join(ROOT, "build", "app", "interlock"))
 # Table I of the paper.
 PAPER = {0.959: dict(Fmin=0.965, Fmax=1.080, eta0=0.532, eta500=0.588, Z500=4.57, C500=5.49),
          0.798: dict(Fmin=1.010, Fmax=1.150, eta0=0.471, eta500=0.535, Z500=4.86, C500=7.07),
@@ -134,7 +141,11 @@ def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("runs", nargs="+")
     p.add_argument("--out", default=os.path.join(ROOT, "docs", "figures"))
+    p.add_argument("--interlock", help="the interlock binary (default: $INTERLOCK, this checkout's build, the PATH)")
     args = p.parse_args()
+    if args.interlock:
+        global BIN
+        BIN = args.interlock
     os.makedirs(args.out, exist_ok=True)
     runs = [load(r) for r in args.runs]
     groups = collections.defaultdict(list)
