@@ -80,3 +80,9 @@ gtest_discover_tests(test_working_with_runs DISCOVERY_TIMEOUT 60 PROPERTIES ENVI
 add_test(NAME Xdmf.ReadBackByMeshio
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/xdmf_read_test.py $<TARGET_FILE:interlock>
           ${CMAKE_CURRENT_SOURCE_DIR}/scenes/kill-resume.toml)
+
+# The golden regression test: eta, Z, C per rest state of a small run, per engine (tests/golden/).
+add_executable(test_golden golden_test.cpp)
+target_link_libraries(test_golden PRIVATE interlock_runner interlock_io GTest::gtest_main interlock_warnings)
+target_compile_definitions(test_golden PRIVATE INTERLOCK_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+gtest_discover_tests(test_golden DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")
