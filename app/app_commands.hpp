@@ -13,5 +13,6 @@ void registerRun(CLI::App& app);
 void registerAnalyze(CLI::App& app);
 void registerBench(CLI::App& app);
 void registerCompare(CLI::App& app);
+void registerPlan(CLI::App& app);
 
 }  // namespace interlock::app

@@ -34,6 +34,7 @@ int main(int argc, char** argv) {
   interlock::app::registerAnalyze(app);
   interlock::app::registerBench(app);
   interlock::app::registerCompare(app);
+  interlock::app::registerPlan(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

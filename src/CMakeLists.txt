@@ -56,6 +56,7 @@ target_link_libraries(interlock_io PUBLIC interlock_engine_core PRIVATE interloc
 # A whole run: scene, engine, protocol, observables and output together.
 add_library(interlock_runner
   runner/exit_codes.cpp
+  runner/plan.cpp
   runner/runner.cpp
   runner/analyze.cpp
   runner/bench.cpp

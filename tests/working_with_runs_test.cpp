@@ -11,6 +11,7 @@
 
 #include "io/run_file.hpp"
 #include "runner/analyze.hpp"
+#include "runner/plan.hpp"
 #include "runner/runner.hpp"
 
 using namespace interlock;
@@ -159,4 +160,27 @@ TEST(WorkingWithRuns, FromStartsAtTheSourcesLastRestState) {
   std::ostringstream out, err;
   EXPECT_EQ(runner::runScene(o, out, err), 2);
   EXPECT_NE(err.str().find("holds 60 grains"), std::string::npos) << err.str();
+}
+
+// `interlock plan --json` gives what the run then does: the same dt as the run file records,
+// t_c = 10 dt at the scene's dt_fraction, and the effects the run lists.
+TEST(WorkingWithRuns, PlanGivesTheRunsStepAndEffects) {
+  runner::RunOptions o;
+  o.scenePath = kScene;
+  o.taps = 3;
+  std::ostringstream out, err;
+  ASSERT_EQ(runner::printPlan(o, true, out, err), 0) << err.str();
+  const std::string json = out.str();
+  auto value = [&](const std::string& key) {
+    const std::size_t at = json.find("\"" + key + "\": ");
+    EXPECT_NE(at, std::string::npos) << key;
+    return std::stod(json.substr(at + key.size() + 4));
+  };
+  const io::RunRecord r = io::readRun(shortRun());
+  EXPECT_NEAR(value("dt"), r.dt, 1e-9 * r.dt);
+  EXPECT_NEAR(value("contact_time") / value("dt"), 12.0, 1e-6) << "kill-resume.toml: dt_fraction = 12";
+  EXPECT_EQ(value("grains"), 60.0);
+  EXPECT_NE(json.find("\"effects\": [\"container(cylinder, floor)\", \"gravity\", \"friction\", \"tapping\", \"fill\"]"),
+            std::string::npos)
+      << json << " against the run's " << r.effects;
 }

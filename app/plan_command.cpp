@@ -1,0 +1,23 @@
+// `interlock plan`: parse the command line and print the resolved plan of a scene.
+#include <iostream>
+#include <memory>
+
+#include "app_commands.hpp"
+#include "runner/plan.hpp"
+
+namespace interlock::app {
+
+void registerPlan(CLI::App& app) {
+  auto options = std::make_shared<runner::RunOptions>();
+  auto json = std::make_shared<bool>(false);
+  CLI::App* cmd = app.add_subcommand("plan", "Print what a run of the scene would do (dt, contact times, laws, "
+                                             "protocol, effects) without running it");
+  cmd->add_option("scene", options->scenePath, "Scene file (TOML)")->required();
+  cmd->add_option("--engine", options->engine, "Engine: dem or bullet (overrides [run] engine)");
+  cmd->add_option("--taps", options->taps, "Number of taps (overrides [tapping] taps)");
+  cmd->add_option("--set", options->overrides, "Override a scene key: section.key=value (TOML value); repeatable");
+  cmd->add_flag("--json", *json, "Print one JSON object (keys include dt, contact_time, effects)");
+  cmd->callback([options, json]() { setExitCode(runner::printPlan(*options, *json, std::cout, std::cerr)); });
+}
+
+}  // namespace interlock::app

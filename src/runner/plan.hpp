@@ -1,0 +1,15 @@
+#pragma once
+// `interlock plan SCENE`: what a run of the scene would do, resolved but not run: the grain,
+// the time step and the contact times it derives from, the laws, the protocol, the effects.
+// Scripts read these constants from `plan --json` instead of deriving them again.
+
+#include <iosfwd>
+
+#include "runner/runner.hpp"
+
+namespace interlock::runner {
+
+/// Uses the scene, --set, --engine, --taps and --seed of `options`. Exit codes as runScene.
+int printPlan(const RunOptions& options, bool json, std::ostream& out, std::ostream& err);
+
+}  // namespace interlock::runner
