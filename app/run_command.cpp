@@ -41,7 +41,7 @@ void registerRun(CLI::App& app) {
   cmd->add_flag("--force", options->force, "Replace an existing output file (without it, an existing output is refused)");
   cmd->add_flag("!--no-progress", options->progress, "Do not print the progress line");
   cmd->add_option("--fill-checkpoint", options->fillCheckpointSeconds,
-                  "Wall seconds between checkpoints during the fill (default 60)")
+                  "Wall seconds between checkpoints during the fill (default 10)")
       ->check(CLI::PositiveNumber);
   cmd->callback([options]() {
     options->version = INTERLOCK_VERSION " (" INTERLOCK_GIT_HASH ")";

@@ -145,3 +145,15 @@ TEST(DataSafety, ADamagedCheckpointIsReportedAsDamaged) {
   EXPECT_EQ(r.tapCount(), 3U) << "the rest states still read";
   EXPECT_FALSE(r.checkpointDamage.empty());
 }
+
+// In a log (stderr not a terminal) the progress is one line per rest state, without carriage
+// returns; a seed above 2^53 is stored exactly (an unsigned 64-bit integer, not a float64).
+TEST(DataSafety, LogsHaveOneLinePerTapAndSeedsSurviveExactly) {
+  const fs::path dir = scratch("log-and-seed");
+  const std::string out = (dir / "run.h5").string(), err = (dir / "run.err").string();
+  ASSERT_EQ(waitFor(spawn({kScene, "-o", out, "--taps", "2", "--seed", "9007199254740993"}, err)), 0) << slurp(err);
+  const std::string log = slurp(err);
+  EXPECT_EQ(log.find('\r'), std::string::npos) << "no carriage return in a log";
+  for (const char* line : {"  tap 0/2 ", "  tap 1/2 ", "  tap 2/2 "}) EXPECT_NE(log.find(line), std::string::npos) << line << log;
+  EXPECT_EQ(io::readRun(out).seed, 9007199254740993ULL);
+}

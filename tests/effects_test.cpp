@@ -106,7 +106,7 @@ TEST_P(Effects, NoFrictionSectionNeverCallsTheTangentialKernel) {
 // control taps the same pile once and must see one (so the observer can see a driver at all).
 TEST_P(Effects, NoTappingSectionAttachesNoDriver) {
   const char* pile = "[grain]\nsphericity = 0.798\n[fill]\ncount = 8\n[container]\nradius = 0.02\n[gravity]\n"
-                     "[relax]\nkinetic_energy = 1e-6\nmax_speed = 0.05\nmin_duration = 0.005\nmax_time = 0.2\n";
+                     "[relax]\nkinetic_energy = 1e-6\nmax_speed = 0.05\nmin_duration = 0.01\nmax_time = 0.2\n";
   for (bool tapping : {false, true}) {
     auto sim = simulate(GetParam(), std::string(pile) + (tapping ? "[tapping]\ntaps = 1\n" : ""));
     protocol::Protocol& p = *sim->protocol;

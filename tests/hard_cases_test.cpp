@@ -126,7 +126,7 @@ radius = 0.025
 [relax]
 kinetic_energy = 1e-6
 max_speed = 0.05
-min_duration = 0.005
+min_duration = 0.01
 max_time = 0.4
 )";
 

@@ -175,6 +175,9 @@ TEST(Interrupt, SigtermSaysWhereItStoppedAndTheFileResumes) {
   EXPECT_NE(err.find("resume with --resume"), std::string::npos) << err;
   const io::RunRecord r = io::readRun(output);
   EXPECT_FALSE(r.complete);
+  // A resume may extend a run, never shorten it: --taps between the taps done and the 8 the
+  // run was made for is refused (it used to mark the run complete early).
+  EXPECT_EQ(runWith({kScene, "-o", output, "--no-progress", "--resume", "--taps", std::to_string(r.checkpoint->tapsDone)}), 2);
   // The same command with --resume finishes it (another engine or overrides would be refused).
   EXPECT_EQ(runWith({kScene, "-o", output, "--no-progress", "--resume"}), 0);
   EXPECT_TRUE(io::readRun(output).complete);
@@ -197,7 +200,7 @@ TEST(ResumeContract, ExtendsAFinishedRunAndRefusesAnotherRun) {
   EXPECT_EQ(runWith({std::string(INTERLOCK_SOURCE_DIR) + "/tests/scenes/short-tapping.toml", "--taps", "3", "-o", extended,
                      "--resume", common}),
             2);
-  EXPECT_EQ(runWith({kScene, "--taps", "2", "-o", extended, "--resume", common}), 2) << "fewer taps than done";
+  EXPECT_EQ(runWith({kScene, "--taps", "2", "-o", extended, "--resume", common}), 2) << "fewer taps than recorded";
   expectSameBits(io::readRun(extended).checkpoint->engineState, before, "a refused resume must leave the file as it was");
   ASSERT_EQ(runWith({kScene, "--taps", "6", "-o", extended, "--resume", common}), 0);
   const io::RunRecord a = io::readRun(straight), b = io::readRun(extended);
@@ -213,6 +216,8 @@ TEST(ResumeContract, ExtendsAFinishedRunAndRefusesAnotherRun) {
   }
   expectSameBits(a.checkpoint->engineState, b.checkpoint->engineState, "final engine state");
   EXPECT_EQ(b.overrides, a.overrides) << "the extended file records what was run";
+  EXPECT_EQ(b.resumes.rfind("tap 3: ", 0), 0u) << "which build continued after tap 3: " << b.resumes;
+  EXPECT_TRUE(a.resumes.empty());
 }
 
 INSTANTIATE_TEST_SUITE_P(AllEngines, Resume, ::testing::Values("dem", "bullet"),

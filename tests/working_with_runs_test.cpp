@@ -2,6 +2,7 @@
 // run's rest state (interlock analyze --per-tap --csv, interlock run --from).
 #include <gtest/gtest.h>
 #include <hdf5.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <filesystem>
@@ -42,10 +43,11 @@ int run(const std::string& output, std::vector<std::string> overrides, const std
   return code;
 }
 
-// A 3-tap run of the 60-grain test scene, made once for the tests below.
+// A 3-tap run of the 60-grain test scene, made once per test process (CTest runs each test in a
+// process of its own, in parallel: one file per process).
 const std::string& shortRun() {
   static const std::string path = [] {
-    const std::string p = tempFile("working-with-runs.h5");
+    const std::string p = tempFile("working-with-runs-" + std::to_string(getpid()) + ".h5");
     run(p, {"tapping.taps=3"});
     return p;
   }();

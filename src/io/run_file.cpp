@@ -368,6 +368,7 @@ std::vector<char> runFileImage(const RunRecord& r) {
     writeString(root, "version", r.version);
     writeString(root, "effects", r.effects);
     if (!r.startedFrom.empty()) writeString(root, "started_from", r.startedFrom);
+    if (!r.resumes.empty()) writeString(root, "resumes", r.resumes);
     writeInteger(root, "seed", r.seed);
     writeNumber(root, "dt", r.dt);
     writeInteger(root, "threads", static_cast<std::uint64_t>(r.threads));
@@ -512,6 +513,7 @@ RunRecord readRun(const std::string& path) {
     r.complete = readInteger(root, "complete") != 0;
     if (root.attrExists("failure")) r.failure = readString(root, "failure");
     if (root.attrExists("started_from")) r.startedFrom = readString(root, "started_from");
+    if (root.attrExists("resumes")) r.resumes = readString(root, "resumes");
     H5::Group grain = file.openGroup("/grain");
     const auto centers = readArray(grain, "child_centers");
     for (std::size_t i = 0; i + 2 < centers.size(); i += 3) r.childCenters.emplace_back(centers[i], centers[i + 1], centers[i + 2]);

@@ -54,6 +54,9 @@ struct RunRecord {
   std::string sceneText, sceneFile, engine, version, effects;
   /// The run file and tap a run started from (`interlock run --from`), or "" for a fill.
   std::string startedFrom;
+  /// One line per resume: "tap K: VERSION" (the program that continued after rest state K),
+  /// so the file says which build ran which taps ("" if never resumed).
+  std::string resumes;
   /// The command line's scene overrides ("section.key=value", in order), one per line.
   std::string overrides;
   std::uint64_t seed = 0;

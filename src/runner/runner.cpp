@@ -315,9 +315,10 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
                                 " was made from (its recorded scene differs); the run is left as it is");
       const scene::Scene before = scene::parseScene(record.sceneText, outputPath + ":/scene");
       const long recordedTaps = before.tapping ? before.tapping->taps : 0;
-      if (options.taps && *options.taps < record.checkpoint->tapsDone)
+      if (options.taps && *options.taps < recordedTaps)
         throw scene::SceneError("--resume: --taps " + std::to_string(*options.taps) + " is fewer than the " +
-                                std::to_string(record.checkpoint->tapsDone) + " taps " + outputPath + " already holds");
+                                std::to_string(recordedTaps) + " taps " + outputPath +
+                                " was made for; a resume may only extend a run");
       const bool extend = options.taps && *options.taps != recordedTaps;
       if (record.complete && !extend) {
         out << "interlock run: " << outputPath << " is already complete; nothing to resume\n";
@@ -518,6 +519,9 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
         out << "  initial overlaps resolved by " << quenched << " overdamped steps (velocities zeroed each step)\n";
     }
     if (options.resume) {
+      record.resumes += (record.resumes.empty() ? "" : "\n") + std::string("tap ") +
+                        (record.checkpoint->inFill ? "0 (during the fill)" : std::to_string(record.checkpoint->tapsDone)) +
+                        ": " + options.version;
       eng->restoreState(record.checkpoint->engineState);
       proto.setSteps(record.checkpoint->steps);
       lastRest = record.checkpoint->lastRest;

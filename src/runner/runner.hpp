@@ -25,7 +25,7 @@ struct RunOptions {
   bool progress = true;                ///< progress line on stderr
   /// During the fill (no rest state yet) the run file gets a checkpoint this often, in wall
   /// seconds, so that a kill during the fill loses at most this much work.
-  double fillCheckpointSeconds = 60.0;
+  double fillCheckpointSeconds = 10.0;
   std::string version = "unknown";
 };
 
