@@ -11,10 +11,15 @@ add_library(interlock_contact
 target_include_directories(interlock_contact PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(interlock_contact PUBLIC Eigen3::Eigen PRIVATE interlock_warnings)
 
+# The plain types every layer shares (grain state, container, contact record): header only.
+add_library(interlock_types INTERFACE)
+target_include_directories(interlock_types INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(interlock_types INTERFACE Eigen3::Eigen)
+
 # The engine interface and what every engine shares (time-step estimate).
 add_library(interlock_engine_core
   engine/engine_common.cpp)
-target_link_libraries(interlock_engine_core PUBLIC interlock_geometry interlock_contact PRIVATE interlock_warnings)
+target_link_libraries(interlock_engine_core PUBLIC interlock_types interlock_geometry interlock_contact PRIVATE interlock_warnings)
 
 add_library(interlock_engine_dem
   engine/dem/dem_engine.cpp)
@@ -51,7 +56,7 @@ target_link_libraries(interlock_scene PUBLIC interlock_contact PRIVATE toml11::t
 add_library(interlock_io
   io/run_file.cpp)
 target_include_directories(interlock_io PRIVATE ${HDF5_INCLUDE_DIRS})
-target_link_libraries(interlock_io PUBLIC interlock_engine_core PRIVATE interlock_analysis ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES} interlock_warnings)
+target_link_libraries(interlock_io PUBLIC interlock_types PRIVATE ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES} interlock_warnings)
 
 # A whole run: scene, engine, protocol, observables and output together.
 add_library(interlock_runner

@@ -1,6 +1,5 @@
 #include "io/run_file.hpp"
 
-#include "analysis/observables.hpp"
 
 #include <H5Cpp.h>
 
@@ -436,9 +435,8 @@ std::vector<char> runFileImage(const RunRecord& r) {
       if (s.forcesObserved) {
         H5::Group f = forces.createGroup(snapshotName(s.tap));
         writeArray(f, "normal_over_mg", s.normalForcesOverWeight, {});
-        const auto [edges, density] = analysis::histogram(s.normalForcesOverWeight, 0.25);
-        writeArray(f, "histogram_edges", edges, {});
-        writeArray(f, "histogram_density", density, {});
+        writeArray(f, "histogram_edges", s.histogramEdges, {});
+        writeArray(f, "histogram_density", s.histogramDensity, {});
       }
     }
 
@@ -551,7 +549,12 @@ RunRecord readRun(const std::string& path) {
       const std::string forces = "/forces/" + name;
       if (file.nameExists(forces)) {
         s.forcesObserved = true;
-        s.normalForcesOverWeight = readArray(file.openGroup(forces), "normal_over_mg");
+        const H5::Group f = file.openGroup(forces);
+        s.normalForcesOverWeight = readArray(f, "normal_over_mg");
+        if (f.nameExists("histogram_edges")) {
+          s.histogramEdges = readArray(f, "histogram_edges");
+          s.histogramDensity = readArray(f, "histogram_density");
+        }
       }
       r.snapshots.push_back(s);
     }

@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "engine/engine.hpp"
+#include "engine/types.hpp"
 
 namespace interlock::io {
 
@@ -19,6 +19,8 @@ struct Snapshot {
   std::vector<engine::GrainState> grains;
   bool forcesObserved = false;
   std::vector<double> normalForcesOverWeight;  ///< grain-grain contacts, F_n / (m g), if forcesObserved
+  /// Their PDF (analysis::histogram, bins of 0.25 mg), computed by the runner: io only writes it.
+  std::vector<double> histogramEdges, histogramDensity;
   /// C and Z of each grain at this rest state (if Z or C is observed; empty otherwise).
   std::vector<int> contacts, neighbours;
 };

@@ -8,6 +8,7 @@
 #include <map>
 #include <ostream>
 #include <sstream>
+#include <tuple>
 
 #include <csignal>
 #include <cstdio>
@@ -84,6 +85,7 @@ std::map<std::string, double> measure(const scene::Scene& scene, const engine::W
       v["C_over_lambda"] = c.meanC / lambda;
       if (snapshot) {
         snapshot->forcesObserved = true;
+        std::tie(snapshot->histogramEdges, snapshot->histogramDensity) = analysis::histogram(forces, 0.25);
         snapshot->normalForcesOverWeight = std::move(forces);
       }
     }
