@@ -22,7 +22,10 @@ use the extrapolated velocity v + a dt, src/engine/dem) is stable there:
 With A = M^-1 K and B = M^-1 C the step maps (x, v, a) linearly:
     v_h = v + a dt/2, x' = x + v_h dt, a' = -A x' - B (v_h + a dt/2), v' = v_h + a' dt/2.
 The packing at rest is a stable state of the step only if every eigenvalue of that map has
-modulus at most 1. The script iterates the map from a random disturbance and prints, for each n,
+modulus at most 1. The shipped step takes both dashpots implicitly (contact.implicit_dashpots):
+each contact direction's dashpot force is then a state of its own (implicit_step_matrix), and
+the script prints the growth of both schemes. A free mode (a rattler, with no contact) neither
+grows nor decays but drifts; the estimate below then reads 1 + 2 ln 2 / iterations. The script iterates the map from a random disturbance and prints, for each n,
 its growth per step (the largest modulus), with the network's fastest undamped frequency and
 fastest damping rates (normal and tangential dashpots) times dt: for one degree of freedom the
 step is stable iff omega dt < 2 and c dt < 1 (roughly; both together lower the bound).
@@ -75,6 +78,40 @@ def step_matrix(A, B, h):
     return sp.vstack([top, mid, bot]).tocsr()
 
 
+def implicit_step_matrix(A, J, Minv, c, y, h):
+    """The shipped step (contact.implicit_dashpots = true): the spring as in step_matrix, and each
+    contact direction's dashpot force a state of its own, F' = (y F - c J v_pred) / (1 + y), with
+    y = c D h / 2 (D the contact's network mobility bound, as the engines compute it) and
+    v_pred = v + a h/2 + a h/2 (the velocity the engines extrapolate). State (x, h v, h^2 a, f),
+    f = h^2 F / m_ref (an acceleration-scale force), so that every block is of order one."""
+    n = A.shape[0]
+    m = J.shape[0]
+    I = sp.identity(n, format="csr")
+    Im = sp.identity(m, format="csr")
+    keep = sp.diags(y / (1 + y))
+    drag = sp.diags(c / (1 + y))
+    # x' = x + h v + h^2 a / 2 (scaled: x + hv + a2/2); v_pred h = hv + a2 (scaled)
+    # f' = keep f - (h^2/m_ref) drag J (v_pred) = keep f - h drag J (hv + a2) / m_ref  (c h / m_ref ~ 1)
+    # a2' = h^2 a' = -h^2 A x' + m_ref Minv J^T f'
+    mref = 1.0 / Minv.diagonal()[0]
+    fx = sp.csr_matrix((m, n))
+    fv = -(h / mref) * drag @ J
+    fa = -(h / mref) * drag @ J
+    ff = keep
+    back = mref * (Minv @ J.T)  # n x m
+    ax = -h * h * A
+    a_x = ax
+    a_v = ax + back @ fv
+    a_a = 0.5 * ax + back @ fa
+    a_f = back @ ff
+    # v' h = hv + (a2 + a2') / 2
+    top = sp.hstack([I, I, 0.5 * I, sp.csr_matrix((n, m))])
+    mid = sp.hstack([0.5 * a_x, I + 0.5 * a_v, 0.5 * I + 0.5 * a_a, 0.5 * a_f])
+    bot = sp.hstack([a_x, a_v, a_a, a_f])
+    frc = sp.hstack([fx, fv, fa, ff])
+    return sp.vstack([top, mid, bot, frc]).tocsr()
+
+
 def growth_per_step(step, iterations):
     """Iterate the linear map from a random state (what the engine does to a small disturbance):
     after a transient the norm grows by the largest |eigenvalue| per step. (ARPACK does not
@@ -106,6 +143,21 @@ def self_test():
         ok = (g > 1.001) == unstable
         failed += not ok
         print(f"{'ok  ' if ok else 'FAIL'} {name}: growth per step {g:.4f} ({'unstable' if unstable else 'stable'} expected)")
+    # The implicit dashpot, one degree of freedom (m = 1, J = 1, D = 1/m): alone it is stable for
+    # any c dt, the explicit limit c dt < 1 included. With the spring (explicit, and the velocity
+    # extrapolated with the previous force) it is not unconditional: omega dt = 0.5 is stable at
+    # c dt = 5 (growth 0.956) but not at c dt = 50 (1.169), the undamped limit omega dt < 2 stays.
+    # (A contact at t_c/10 has omega dt = 0.34 and c dt = 0.27, times the network's factor in y.)
+    for name, w, c, unstable in [("implicit, c dt = 1.05, no spring", 0.0, 1.05, False),
+                                 ("implicit, c dt = 50, no spring", 0.0, 50.0, False),
+                                 ("implicit, omega dt = 0.5, c dt = 5", 0.5, 5.0, False),
+                                 ("implicit, omega dt = 0.5, c dt = 50", 0.5, 50.0, True),
+                                 ("implicit, omega dt = 2.1, c dt = 0.01", 2.1, 0.01, True)]:
+        step = implicit_step_matrix(w * w * one, one, one, np.array([c]), np.array([0.5 * c]), 1.0)
+        g = growth_per_step(step, 2000)
+        ok = (g > 1.001) == unstable
+        failed += not ok
+        print(f"{'ok  ' if ok else 'FAIL'} {name}: growth per step {g:.4f} ({'unstable' if unstable else 'stable'} expected)")
     return 1 if failed else 0
 
 
@@ -132,14 +184,37 @@ def analyse(run, snapshot=None, ns=(10, 14, 20, 40), tangential_damping=None, it
     count = len(pos)
     cs = contacts(snap, float(f["container/floor_z"][0]), float(f["container/radius"][0]))
     rows, cols, kv, cv, tv = [], [], [], [], []
+    # The implicit scheme's ingredients: one Jacobian row per contact direction, its dashpot
+    # coefficient, and its network mobility D = (contacts of i + contacts of j) x the body's
+    # mobility along that direction (normal: 1/m + d_max^2/I_min, tangential: 1/m + rho^2/I_min;
+    # a wall contact counts the grain alone), as src/contact/contact_law.hpp (bodyMobility).
+    i_min = np.linalg.eigvalsh(inertia).min()
+    bounding = (np.linalg.norm(f["grain/child_centers"][:], axis=1) + f["grain/child_radii"][:]).max()
+    mob_n = 1.0 / mass + offset ** 2 / i_min
+    mob_t = 1.0 / mass + bounding ** 2 / i_min
+    per_grain = np.zeros(count)
+    for i, j, _, _ in cs:
+        per_grain[i] += 1
+        if j >= 0:
+            per_grain[j] += 1
+    jrows, jcols, jvals, coeff, mobility = [], [], [], [], []
     for i, j, point, normal in cs:
         t1 = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
         t1 /= np.linalg.norm(t1)
         t2 = np.cross(normal, t1)
+        shared = max(per_grain[i], 1) + (max(per_grain[j], 1) if j >= 0 else 0)
         for direction, stiff, damp in [(normal, k_n, gamma[j < 0]), (t1, 0.0, k_t), (t2, 0.0, k_t)]:
             jac = {i: np.concatenate([direction, np.cross(point - pos[i], direction)])}
             if j >= 0:
                 jac[j] = -np.concatenate([direction, np.cross(point - pos[j], direction)])
+            row = len(coeff)
+            for a, ja in jac.items():
+                for u in range(6):
+                    jrows.append(row)
+                    jcols.append(6 * a + u)
+                    jvals.append(ja[u])
+            coeff.append(damp)
+            mobility.append(shared * (mob_n if stiff else mob_t))
             for a, ja in jac.items():
                 for b, jb in jac.items():
                     block = np.outer(ja, jb)
@@ -177,12 +252,16 @@ def analyse(run, snapshot=None, ns=(10, 14, 20, 40), tangential_damping=None, it
     result = {"run": run, "k_t": k_t, "snapshot": key, "grains": count, "contacts": len(cs),
               "grain_contacts": sum(1 for c in cs if c[1] >= 0), "wall_contacts": sum(1 for c in cs if c[1] < 0),
               "omega_max_over_single_contact": math.sqrt(w2) / omega1, "steps": []}
+    J = sp.csr_matrix((jvals, (jrows, jcols)), shape=(len(coeff), dof))
+    coeff, mobility = np.array(coeff), np.array(mobility)
     for n in ns:
         h = t_c / n
         growth = growth_per_step(step_matrix(A, B, h), iterations)
+        implicit = growth_per_step(implicit_step_matrix(A, J, Minv, coeff, 0.5 * coeff * mobility * h, h), iterations)
         result["steps"].append({"n": n, "dt": h, "omega_max_dt": math.sqrt(w2) * h, "damping_dt": c_all * h,
                                 "normal_damping_dt": c_n * h, "tangential_damping_dt": c_t * h,
-                                "single_contact_tangential_dt": k_t * h / m_min, "growth_per_step": growth})
+                                "single_contact_tangential_dt": k_t * h / m_min, "growth_per_step": growth,
+                                "growth_per_step_implicit": implicit})
     return result
 
 
@@ -212,11 +291,12 @@ def main():
           f"{result['omega_max_over_single_contact']:.2f} x the single contact's")
     print(f"k_t = {k_t} N s/m. c_max dt: the fastest damping rate of the network times dt (all dashpots; normal "
           "only; tangential only); k_t dt/m_min: the single-contact number interlock checks")
-    print("   n   dt (s)     omega_max dt  c_max dt (all, normal, tangential)  k_t dt/m_min  growth per step")
+    print("   n   dt (s)     omega_max dt  c_max dt (all, normal, tangential)  k_t dt/m_min  growth per step: "
+          "explicit dashpots, implicit (shipped)")
     for r in result["steps"]:
         print(f"{r['n']:5g}  {r['dt']:.3e}  {r['omega_max_dt']:8.3f}     {r['damping_dt']:6.3f} {r['normal_damping_dt']:6.3f} "
               f"{r['tangential_damping_dt']:6.3f}             {r['single_contact_tangential_dt']:6.3f}      "
-              f"{r['growth_per_step']:9.4f}")
+              f"{r['growth_per_step']:9.4f}  {r['growth_per_step_implicit']:9.4f}")
     return 0
 
 
