@@ -33,6 +33,7 @@ import numpy as np
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 BIN = os.path.join(ROOT, "build", "app", "interlock")
 FRACTIONS = [5, 10, 20, 50, 100, 200]
+PHASES = 8  # onset phases within a step per n (a): worst and mean
 STIFFNESSES = [1e4, 1e5, 1e6]
 ENGINES = ["dem", "bullet"]
 # (c): (engine, k_n, n, extra --set overrides, label). The DEM over the whole grid; Bullet, which
@@ -303,7 +304,7 @@ def packing_section(rows, ms_per_step):
 # about the reference runs' rested piles, and, as the nonlinear test of what it predicts, short
 # runs (fill + SCAN_TAPS taps, seed 1) at n between the grid's 10 and 20: do they come to rest?
 STABILITY_N = [10, 12, 14, 16, 20, 30, 40]
-STABILITY_EXTRA = ("data/packings/settled-phi0.494-n1000.h5", [20, 40, 60])  # the most interlocked shape
+STABILITY_EXTRA = ("data/packings/settled-phi0.494-n1000.h5", [10, 20, 40])  # the most interlocked shape
 SCAN_N = [12, 14, 16]
 SCAN_TAPS = 2
 
@@ -366,8 +367,8 @@ def stability_section(run=True):
            "single-contact number `interlock run` checks.", "",
            f"Rested piles of the reference runs (k_n = 1e6 N/m, n = {FINEST[2]}, 300 grains, φ = 0.798, after "
            f"{PACKING_TAPS} taps), seeds {PACKING_SEEDS[:len(refs)]}: mean (min–max over the seeds).", "",
-           "| n | ω_max dt | c_max dt, normal dashpots | c_max dt, tangential dashpots | k_t dt/m_min | growth per step |",
-           "| --- | --- | --- | --- | --- | --- |"]
+           "| n | ω_max dt | c_max dt, normal dashpots | c_max dt, tangential dashpots | k_t dt/m_min | growth per step, explicit dashpots | growth per step, implicit (shipped) |",
+           "| --- | --- | --- | --- | --- | --- | --- |"]
     results = [cached(p, STABILITY_N) for p in refs]
     if results:
         for i, n in enumerate(STABILITY_N):
@@ -375,13 +376,18 @@ def stability_section(run=True):
                 x = [r["steps"][i][key] for r in results]
                 return f"{np.mean(x):.{digits}f} ({min(x):.{digits}f}–{max(x):.{digits}f})"
             out.append(f"| {n} | {cell('omega_max_dt')} | {cell('normal_damping_dt')} | {cell('tangential_damping_dt')} | "
-                       f"{cell('single_contact_tangential_dt')} | {cell('growth_per_step', 3)} |")
+                       f"{cell('single_contact_tangential_dt')} | {cell('growth_per_step', 3)} | "
+                       f"{cell('growth_per_step_implicit', 4)} |")
     extra, ns = STABILITY_EXTRA
     if os.path.exists(os.path.join(ROOT, extra)):
         r = cached(os.path.join(ROOT, extra), ns)
         out += ["", f"The most interlocked shape, `{extra}` ({r['grains']} grains at rest, φ = 0.494): "
                 + "; ".join(f"n = {x['n']}: c_max dt normal {x['normal_damping_dt']:.2f}, tangential "
-                            f"{x['tangential_damping_dt']:.2f}, growth {x['growth_per_step']:.3f}" for x in r["steps"]) + "."]
+                            f"{x['tangential_damping_dt']:.2f}, growth per step with explicit dashpots "
+                            f"{x['growth_per_step']:.3f}, with the shipped implicit ones "
+                            f"{x.get('growth_per_step_implicit', float('nan')):.4f}" for x in r["steps"])
+                + " (a growth of 1 + 2 ln 2 / 4000 = 1.0003 is that of a freely drifting mode, a rattler's: "
+                "validation/step_stability.py)."]
     out += ["", f"Does a pile come to rest? Seed 1, 300 grains, k_n = 1e6 N/m, the fill and the first taps "
             f"(n = {', '.join(map(str, SCAN_N))}: `interlock run data/scenes/paper.toml --taps {SCAN_TAPS}` with the (c) "
             "overrides; n = 10, 20, 40: the (c) runs). Rest: the relaxations that met the rest criterion before "
@@ -455,11 +461,22 @@ def main():
         for engine in ENGINES:
             for k in STIFFNESSES:
                 for n in FRACTIONS:
-                    e_ratio, dt = collision(engine, n, k, 0.25, tmp)
-                    elastic, _ = collision(engine, n, k, 1.0, tmp)
+                    # The phase of the onset within a step: the spheres meet after gap / (2 v dt)
+                    # steps; stretching n by j / (8 S), S that many steps, moves the onset by
+                    # about j/8 of a step while changing dt by less than 1/(8 S) (0.6% at n = 20).
+                    t_c = 8.78e-5 * math.sqrt(1e6 / k)
+                    steps_to_contact = 2e-4 / (2.0 * 1.0 * t_c / n)
+                    errors, energies, dt = [], [], None
+                    for j in range(PHASES):
+                        nj = n * (1.0 + j / (PHASES * steps_to_contact))
+                        e_ratio, dt_j = collision(engine, nj, k, 0.25, tmp)
+                        elastic, _ = collision(engine, nj, k, 1.0, tmp)
+                        errors.append(abs(e_ratio / 0.25 - 1.0))
+                        energies.append(abs(elastic ** 2 - 1.0))
+                        dt = dt if dt is not None else dt_j
                     row = {"engine": engine, "k_n": k, "n": n, "dt": dt,
-                           "restitution_error": abs(e_ratio / 0.25 - 1.0),
-                           "energy_error": abs(elastic ** 2 - 1.0),
+                           "restitution_error": max(errors), "restitution_error_mean": float(np.mean(errors)),
+                           "energy_error": max(energies), "energy_error_mean": float(np.mean(energies)),
                            "wall_per_sim_second": ms_per_step[engine] * 1e-3 / dt}
                     rows.append(row)
                     print(json.dumps(row), flush=True)
@@ -471,19 +488,24 @@ def main():
              f"Cost per step: `interlock bench` on `{os.path.relpath(args.packing, ROOT)}` (1000 grains, 1 thread): " +
              ", ".join(f"{e} {ms:.3f} ms/step" for e, ms in ms_per_step.items()) +
              ". Wall time per simulated second = (ms/step) / dt.", "",
-             "| engine | k_n (N/m) | n = t_c/dt | dt (s) | restitution error (a) | energy error, ε = 1 (b) | wall s per simulated s (d) |",
+             f"(a) and (b) over {PHASES} phases of the contact's onset within a step (n stretched by j/(8 S), S the "
+             "steps before the spheres meet: the onset moves by j/8 of a step, dt by less than 0.6%): the worst and "
+             "the mean. The law is the shipped one (impulse-window onset and end, γ_n for the step, implicit "
+             "dashpots; docs/physics.md).", "",
+             "| engine | k_n (N/m) | n = t_c/dt | dt (s) | restitution error (a), worst / mean | energy error, ε = 1 (b), worst / mean | wall s per simulated s (d) |",
              "| --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
-        lines.append(f"| {r['engine']} | {r['k_n']:.0e} | {r['n']} | {r['dt']:.3e} | {r['restitution_error']:.2e} | "
-                     f"{r['energy_error']:.2e} | {r['wall_per_sim_second']:.0f} |")
+        lines.append(f"| {r['engine']} | {r['k_n']:.0e} | {r['n']} | {r['dt']:.3e} | {r['restitution_error']:.2e} / "
+                     f"{r['restitution_error_mean']:.2e} | {r['energy_error']:.2e} / {r['energy_error_mean']:.2e} | "
+                     f"{r['wall_per_sim_second']:.0f} |")
     lines += ["", "![error against cost](accuracy.png)", "",
-              "**Reading the restitution curves.** The dashpot force jumps to γ_n v_n when a contact begins, so "
-              "the impulse of the first step depends on where in that step the contact began: a first-order "
-              "error whose size depends on the phase of the onset, on top of the second-order error of the "
-              "scheme. At k_n = 1e6 N/m the shipped head-on scene happens to start its contact near a step "
-              "boundary for every n and shows clean second order; at k_n = 1e5 N/m the phase varies with n and "
-              "the error is not monotonic (5.6% at n = 50). Both engines show the same numbers, because both "
-              "evaluate the same law at the same positions and extrapolated velocities.", "",
+              "**Reading the restitution curves.** The curves show the worst over the onset phases. Before the "
+              "impulse window (docs/physics.md) the dashpot force jumped to γ_n v_n when a contact began, a "
+              "first-order error whose size depended on the phase (5.5% at n = 25.5 down to 0.68% at 200.5); the "
+              "window averages the force over the part of the step in contact, so the worst phase now converges "
+              "at second order and γ_n for the step removes the scheme's bias at each n. Both engines show the "
+              "same numbers, because both evaluate the same law at the same positions and extrapolated "
+              "velocities.", "",
               ]
     lines += skin_section(run=not args.no_packing_runs)
     lines += packing_section(packing_rows, ms_per_step)
