@@ -30,8 +30,7 @@ import tomllib
 import h5py
 import numpy as np
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-BIN = os.path.join(ROOT, "build", "app", "interlock")
+from runfile import BIN, ROOT  # noqa: E402
 FRACTIONS = [5, 10, 20, 50, 100, 200]
 PHASES = 8  # onset phases within a step per n (a): worst and mean
 STIFFNESSES = [1e4, 1e5, 1e6]

@@ -15,7 +15,6 @@ import argparse
 import collections
 import json
 import os
-import shutil
 import subprocess
 
 import h5py
@@ -27,16 +26,7 @@ import numpy as np  # noqa: E402
 
 from snapshot_contacts import child_contacts, children  # noqa: E402
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-# The interlock binary: $INTERLOCK, else this checkout's build, else `interlock` on the PATH.
-BIN = os.environ.get("INTERLOCK") or next(
-    (b for b in [os.path.join(ROOT, "build", "app", "interlock"), shutil.which("interlock")] if b and os.path.exists(b)),
-    os.path.join(ROOT, "build", "app", "interlock"))
-# Table I of the paper.
-PAPER = {0.959: dict(Fmin=0.965, Fmax=1.080, eta0=0.532, eta500=0.588, Z500=4.57, C500=5.49),
-         0.798: dict(Fmin=1.010, Fmax=1.150, eta0=0.471, eta500=0.535, Z500=4.86, C500=7.07),
-         0.621: dict(Fmin=1.065, Fmax=1.225, eta0=0.412, eta500=0.474, Z500=4.72, C500=7.32),
-         0.494: dict(Fmin=1.160, Fmax=1.350, eta0=0.314, eta500=0.388, Z500=4.84, C500=8.11)}
+from runfile import BIN, ROOT, TABLE_I as PAPER, mean_se  # noqa: E402,F401  (re-exported for reproduction.py)
 
 
 def load(path):
@@ -113,13 +103,6 @@ def figure1(run, path):
     fig.tight_layout(rect=(0, 0, 1, 0.95))
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-def mean_se(values):
-    v = np.array([x for x in values if np.isfinite(x)])
-    if len(v) == 0:
-        return np.nan, np.nan
-    return v.mean(), (v.std(ddof=1) / np.sqrt(len(v)) if len(v) > 1 else np.nan)  # one seed: no error bar
 
 
 def against_phi(ax, phis, groups, engine, values, **style):

@@ -17,11 +17,9 @@ import shutil
 import h5py
 import numpy as np
 
-from figures import mean_se  # one seed: no standard error (nan)
+from runfile import ROOT, SHAPES, TABLE_I, mean_se  # one seed: no standard error (nan)
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-SHAPES = [0.959, 0.798, 0.621, 0.494]
-PAPER_ETA0 = {0.959: 0.532, 0.798: 0.471, 0.621: 0.412, 0.494: 0.314}  # Table I
+PAPER_ETA0 = {phi: row["eta0"] for phi, row in TABLE_I.items()}
 
 
 def runs_in(directory):

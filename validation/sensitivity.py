@@ -32,7 +32,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from snapshot_contacts import child_contacts, children  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-BIN = os.path.join(ROOT, "build", "app", "interlock")
+from runfile import BIN, mean_se  # noqa: E402
 SCENE = os.path.join(ROOT, "data", "scenes", "paper.toml")
 SHAPES = ["0.798", "0.494"]
 # (factor, level label, --set overrides, shapes). The baseline is the shipped scene.
@@ -204,13 +204,6 @@ def park():
             os.makedirs(target, exist_ok=True)
             shutil.copyfile(os.path.join(RUNS, fn), os.path.join(target, fn))
             print(f"parked {fn}", file=sys.stderr)
-
-
-def mean_se(values):
-    v = np.array([x for x in values if np.isfinite(x)])
-    if len(v) == 0:
-        return np.nan, np.nan
-    return v.mean(), (v.std(ddof=1) / np.sqrt(len(v)) if len(v) > 1 else np.nan)
 
 
 def cell(values, digits):

@@ -34,21 +34,18 @@ import argparse
 import json
 import math
 import sys
-import tomllib
 
 import h5py
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from runfile import plan_of_run, rotation_matrices
 from snapshot_contacts import child_contacts, children
 
 
 def quat_matrix(q):
-    w, x, y, z = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    return rotation_matrices(q)[0]
 
 
 def contacts(snap, floor_z, radius):
@@ -164,21 +161,20 @@ def self_test():
 def analyse(run, snapshot=None, ns=(10, 14, 20, 40), tangential_damping=None, iterations=4000):
     """The linearised step about one snapshot of a run file, for each n of dt = t_c/n."""
     f = h5py.File(run, "r")
-    scene = tomllib.loads(f.attrs["scene"])
     key = snapshot or sorted(f["snapshots"].keys())[-1]
     snap = f["snapshots"][key]
     mass = float(f["grain/mass"][0])
     inertia = f["grain/inertia"][:]
-    k_n = scene["contact"]["normal_stiffness"]
-    eps = scene["contact"]["restitution"]
-    k_t = scene.get("friction", {}).get("tangential_damping", 0.0) if tangential_damping is None else tangential_damping
-    ln = math.log(eps)
-    root = math.sqrt(ln * ln + math.pi ** 2)
-    # The engine's time step: t_c of the lightest pair (engine_common.cpp, smallestPairMass).
+    # The program's own constants for the run's scene (`interlock plan --json`): k_n, k_t, the
+    # smallest effective mass m_min and its contact time t_c (dt = t_c/n), and γ_n of a central
+    # grain pair (m/2; the wall law's, of mass m, is √2 times it: γ_n ∝ √(m_eff k_n)).
+    plan = plan_of_run(run)
+    k_n = plan["k_n"]
+    k_t = (plan["k_t"] or 0.0) if tangential_damping is None else tangential_damping
     offset = np.linalg.norm(f["grain/child_centers"][:], axis=1).max()
-    m_min = 1.0 / (2.0 * (1.0 / mass + offset ** 2 / np.linalg.eigvalsh(inertia).min()))
-    t_c = math.sqrt(m_min / k_n) * root
-    gamma = {False: -2 * ln * math.sqrt(0.5 * mass * k_n) / root, True: -2 * ln * math.sqrt(mass * k_n) / root}
+    m_min = plan["smallest_effective_mass"]
+    t_c = plan["contact_time"]
+    gamma = {False: plan["gamma_n_continuum"], True: math.sqrt(2.0) * plan["gamma_n_continuum"]}
     pos = snap["position"][:]
     quats = snap["orientation"][:]
     count = len(pos)

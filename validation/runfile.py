@@ -1,0 +1,112 @@
+"""The one Python reader of interlock run files, and the constants the scripts share.
+
+    import runfile                                  # from validation/ (scripts add it to sys.path)
+    run = runfile.open_run("data/runs/phi0.494-dem-seed1.h5")
+    run["taps"]["eta"], run["phi"], run["scene"]["contact"]["restitution"]
+    runfile.children(run["file"]["snapshots"]["00100"])   # child sphere centres, radii, grain
+    runfile.analyze(path)      # `interlock analyze --json`: the summary and the eq. (4) fit
+    runfile.plan_of_run(path)  # `interlock plan --json` of the run's recorded scene: dt, t_c, ...
+
+Constants come from the program (`plan`, `analyze`), not derived again here; the paper's
+Table I lives here only (TABLE_I). The layout of a run file: docs/output.md.
+"""
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+import tomllib
+
+import h5py
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+# Table I of Ludewig & Vandewalle (2012): Feret widths (units of D) and the packing at t = 0, 500.
+TABLE_I = {0.959: dict(Fmin=0.965, Fmax=1.080, eta0=0.532, eta500=0.588, Z500=4.57, C500=5.49),
+           0.798: dict(Fmin=1.010, Fmax=1.150, eta0=0.471, eta500=0.535, Z500=4.86, C500=7.07),
+           0.621: dict(Fmin=1.065, Fmax=1.225, eta0=0.412, eta500=0.474, Z500=4.72, C500=7.32),
+           0.494: dict(Fmin=1.160, Fmax=1.350, eta0=0.314, eta500=0.388, Z500=4.84, C500=8.11)}
+SHAPES = sorted(TABLE_I, reverse=True)
+
+
+def find_binary():
+    """The interlock binary: $INTERLOCK, else this checkout's build, else `interlock` on the PATH."""
+    build = os.path.join(ROOT, "build", "app", "interlock")
+    for candidate in [os.environ.get("INTERLOCK"), build, shutil.which("interlock")]:
+        if candidate and os.path.exists(candidate):
+            return candidate
+    return build
+
+
+BIN = find_binary()
+
+
+def mean_se(values):
+    """Mean and standard error of the finite values (one value: no error, nan)."""
+    v = np.array([x for x in values if np.isfinite(x)])
+    if len(v) == 0:
+        return np.nan, np.nan
+    return v.mean(), (v.std(ddof=1) / np.sqrt(len(v)) if len(v) > 1 else np.nan)
+
+
+def rotation_matrices(q):
+    """Rotation matrices (N x 3 x 3) of unit quaternions q (N x 4, w x y z), body to world."""
+    q = np.atleast_2d(q)
+    w, x, y, z = q.T
+    return np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+                     np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+                     np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], -2)
+
+
+def children(snap):
+    """World centres, radii and grain index of every child sphere of a snapshot (NK x 3, NK, NK):
+    as stored, or, in a run written with output.child_spheres = false, from the grains' positions
+    and orientations and the file's /grain/child_centers and child_radii."""
+    if "child_position" in snap:
+        return snap["child_position"][:], snap["child_radius"][:], snap["child_grain"][:].astype(int)
+    grain = snap.file["grain"]
+    centres, radii = grain["child_centers"][:], grain["child_radii"][:]
+    x, rot = snap["position"][:], rotation_matrices(snap["orientation"][:])
+    p = (x[:, None, :] + np.einsum("nij,kj->nki", rot, centres)).reshape(-1, 3)
+    n, k = len(x), len(radii)
+    return p, np.tile(radii, n), np.repeat(np.arange(n), k)
+
+
+def open_run(path):
+    """A run file as a dict: path, engine, seed, phi (rounded to 3 digits), taps (name -> array),
+    grains, version, overrides, dt (s), scene (the recorded TOML, parsed), complete, and the open
+    h5py file itself (file) for snapshots, forces and the checkpoint."""
+    f = h5py.File(path, "r")
+    snaps = f["snapshots"]
+    return dict(path=path, file=f, engine=f.attrs["engine"], seed=int(f.attrs["seed"]),
+                phi=round(float(f["grain"].attrs["sphericity"]), 3), taps={k: f["taps"][k][:] for k in f["taps"]},
+                grains=int(snaps[sorted(snaps)[-1]]["position"].shape[0]) if len(snaps) else 0,
+                version=f.attrs["version"], overrides=f.attrs.get("overrides", ""), dt=float(f.attrs["dt"]),
+                scene=tomllib.loads(f.attrs["scene"]), complete=bool(f.attrs["complete"]))
+
+
+def analyze(path, binary=None):
+    """`interlock analyze PATH --json`: the summary, the eq. (4) fit, with units."""
+    out = subprocess.run([binary or BIN, "analyze", path, "--json"], check=True, capture_output=True, text=True)
+    return json.loads(out.stdout)
+
+
+def plan(scene_path, sets=(), binary=None):
+    """`interlock plan SCENE --json` with --set overrides: dt, contact_time, gamma_n, mass, ..."""
+    cmd = [binary or BIN, "plan", scene_path, "--json"]
+    for s in sets:
+        cmd += ["--set", s]
+    return json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
+
+
+def plan_of_run(path, binary=None):
+    """The plan of the scene a run file records (its effective scene, overrides applied)."""
+    with h5py.File(path, "r") as f:
+        text = f.attrs["scene"]
+    with tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False) as tmp:
+        tmp.write(text)
+    try:
+        return plan(tmp.name, binary=binary)
+    finally:
+        os.remove(tmp.name)
