@@ -1,5 +1,6 @@
 // `interlock shape`: print one grain of the family, as text or JSON.
 #include <Eigen/Eigenvalues>
+#include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -54,7 +55,7 @@ void printShape(const geometry::GrainShape& g, bool json) {
   std::printf("  arm ratio a = d/R     %.6f\n", g.armRatio);
   std::printf("  central radius R      %.6f\n", g.centralRadius / D);
   std::printf("  small radius r = R/2  %.6f\n", g.smallRadius / D);
-  std::printf("  volume                %.8f   (pi/6 = %.8f)\n", g.volume / (D * D * D), 3.14159265358979323846 / 6);
+  std::printf("  volume                %.8f   (pi/6 = %.8f)\n", g.volume / (D * D * D), M_PI / 6);
   std::printf("  area                  %.8f\n", g.area / (D * D));
   std::printf("  Feret min, max        %.4f  %.4f   (ratio %.4f)\n", g.feretMin / D, g.feretMax / D,
               g.feretMax / g.feretMin);

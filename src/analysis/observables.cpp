@@ -10,14 +10,13 @@
 namespace interlock::analysis {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 // Volume of a sphere (centre height zc, radius r) between the planes za < zb.
 double sphereSlabVolume(double zc, double r, double za, double zb) {
   const double lo = std::max(za, zc - r) - zc, hi = std::min(zb, zc + r) - zc;
   if (hi <= lo) return 0.0;
-  return kPi * (r * r * (hi - lo) - (hi * hi * hi - lo * lo * lo) / 3.0);
+  return M_PI * (r * r * (hi - lo) - (hi * hi * hi - lo * lo * lo) / 3.0);
 }
 
 double radicalInverse(long i, int base) {
@@ -35,10 +34,10 @@ double radicalInverse(long i, int base) {
 std::vector<double> solidFractionProfile(const geometry::GrainShape& shape, const std::vector<engine::GrainState>& grains,
                                          double containerRadius, double floorZ, double slab, std::size_t slabs) {
   double childVolume = 0.0;
-  for (double r : shape.childRadii) childVolume += 4.0 / 3.0 * kPi * r * r * r;
+  for (double r : shape.childRadii) childVolume += 4.0 / 3.0 * M_PI * r * r * r;
   const double correction = shape.volume / childVolume;
   std::vector<double> profile(slabs, 0.0);
-  const double slabVolume = kPi * containerRadius * containerRadius * slab;
+  const double slabVolume = M_PI * containerRadius * containerRadius * slab;
   for (const engine::GrainState& g : grains) {
     const Eigen::Matrix3d rot = g.orientation.toRotationMatrix();
     for (std::size_t c = 0; c < shape.childCenters.size(); ++c) {
@@ -86,7 +85,7 @@ PackingFraction packingFraction(const geometry::GrainShape& shape, const std::ve
     }
   }
   p.surfaceHeight = surface;
-  p.eta = static_cast<double>(grains.size()) * shape.volume / (kPi * container.radius * container.radius * surface);
+  p.eta = static_cast<double>(grains.size()) * shape.volume / (M_PI * container.radius * container.radius * surface);
   return p;
 }
 
@@ -124,7 +123,7 @@ BulkPackingFraction bulkPackingFraction(const geometry::GrainShape& shape, const
   }
   long inside = 0;
   for (long i = 1; i <= samples; ++i) {
-    const double r = radius * std::sqrt(radicalInverse(i, 2)), theta = 2.0 * kPi * radicalInverse(i, 3);
+    const double r = radius * std::sqrt(radicalInverse(i, 2)), theta = 2.0 * M_PI * radicalInverse(i, 3);
     const Eigen::Vector3d p(r * std::cos(theta), r * std::sin(theta), z0 + (z1 - z0) * radicalInverse(i, 5));
     const Eigen::Array3i c = (((p - lo).array() / h).floor().cast<int>()).max(0).min(dims - 1);
     for (const auto& [centre, rr] : cells[cellIndex(c)]) {

@@ -1,21 +1,19 @@
 #include "contact/contact_law.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 namespace interlock::contact {
-namespace {
-constexpr double kPi = 3.14159265358979323846;
-}
 
 double normalDamping(double effectiveMass, const ContactLawSettings& s) {
   const double lnE = std::log(s.restitution);
-  return -2.0 * lnE * std::sqrt(effectiveMass * s.normalStiffness) / std::sqrt(lnE * lnE + kPi * kPi);
+  return -2.0 * lnE * std::sqrt(effectiveMass * s.normalStiffness) / std::sqrt(lnE * lnE + M_PI * M_PI);
 }
 
 double contactTime(double effectiveMass, const ContactLawSettings& s) {
   const double lnE = std::log(s.restitution);
-  return std::sqrt(effectiveMass / s.normalStiffness) * std::sqrt(lnE * lnE + kPi * kPi);
+  return std::sqrt(effectiveMass / s.normalStiffness) * std::sqrt(lnE * lnE + M_PI * M_PI);
 }
 
 double centralCollisionRestitution(const PairLaw& law, double effectiveMass, double networkMobility, double dt) {
@@ -29,7 +27,7 @@ double centralCollisionRestitution(const PairLaw& law, double effectiveMass, dou
     double overlap = -(0.5 + static_cast<double>(phase) / kPhases) * approach * dt;
     double rate = approach, acceleration = 0.0, damping = 0.0;
     // Ten undamped half periods: far longer than any damped contact.
-    const int maxSteps = 100 + static_cast<int>(10.0 * kPi * std::sqrt(effectiveMass / law.stiffness) / dt);
+    const int maxSteps = 100 + static_cast<int>(10.0 * M_PI * std::sqrt(effectiveMass / law.stiffness) / dt);
     for (int step = 0; step < maxSteps; ++step) {
       rate += 0.5 * dt * acceleration;
       overlap += rate * dt;

@@ -11,7 +11,9 @@ std::vector<std::string> engineNames() { return {"dem", "bullet"}; }
 std::unique_ptr<Engine> makeEngine(const std::string& name, const WorldSpec& spec) {
   if (name == "dem") return std::make_unique<DemEngine>(spec);
   if (name == "bullet") return std::make_unique<bullet::BulletEngine>(spec);
-  throw std::invalid_argument("unknown engine '" + name + "' (known: dem, bullet)");
+  std::string known;
+  for (const std::string& n : engineNames()) known += (known.empty() ? "" : ", ") + n;
+  throw std::invalid_argument("unknown engine '" + name + "' (known: " + known + ")");
 }
 
 }  // namespace interlock::engine

@@ -10,10 +10,9 @@
 namespace interlock::geometry {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 
 double sphericityOf(double volume, double area) {
-  return std::cbrt(kPi) * std::pow(6.0 * volume, 2.0 / 3.0) / area;
+  return std::cbrt(M_PI) * std::pow(6.0 * volume, 2.0 / 3.0) / area;
 }
 
 std::vector<Eigen::Vector3d> armDirections() {
@@ -79,7 +78,7 @@ FeretExtremes feretExtremes(const std::vector<Eigen::Vector3d>& centers, const s
   struct Candidate { double width, theta, phi; };
   std::vector<Candidate> all;
   all.reserve(static_cast<std::size_t>(samples));
-  const double golden = kPi * (3.0 - std::sqrt(5.0));
+  const double golden = M_PI * (3.0 - std::sqrt(5.0));
   for (int i = 0; i < samples; ++i) {
     const double z = 1.0 - (i + 0.5) / samples;  // upper half sphere: width(n) = width(-n)
     const double theta = std::acos(z), phi = golden * i;
@@ -87,7 +86,7 @@ FeretExtremes feretExtremes(const std::vector<Eigen::Vector3d>& centers, const s
   }
   // Pattern search in (θ, φ) from a sample, towards smaller (sign = +1) or larger (-1) width.
   auto refine = [&](Candidate c, double sign) {
-    double step = 2.0 * std::sqrt(4.0 * kPi / samples);
+    double step = 2.0 * std::sqrt(4.0 * M_PI / samples);
     while (step > 1e-12) {
       bool improved = false;
       for (auto [dt, dp] : {std::pair{step, 0.0}, {-step, 0.0}, {0.0, step}, {0.0, -step},
@@ -143,8 +142,8 @@ GrainShape makeGrainFromArmRatio(double armRatio, double diameter) {
     g.smallRadius = 0.5 * g.centralRadius;
     g.childCenters = {Eigen::Vector3d::Zero()};
     g.childRadii = {g.centralRadius};
-    g.volume = kPi * std::pow(diameter, 3) / 6.0;
-    g.area = kPi * diameter * diameter;
+    g.volume = M_PI * std::pow(diameter, 3) / 6.0;
+    g.area = M_PI * diameter * diameter;
     g.sphericity = 1.0;
     g.inertiaOverMass = 0.4 * g.centralRadius * g.centralRadius * Eigen::Matrix3d::Identity();
     g.feretMin = g.feretMax = diameter;
@@ -154,7 +153,7 @@ GrainShape makeGrainFromArmRatio(double armRatio, double diameter) {
   }
   const std::vector<Sphere> unit = arrangement(armRatio);
   const UnionProperties p = unionProperties(unit);
-  const double scale = std::cbrt(kPi * std::pow(diameter, 3) / 6.0 / p.volume);
+  const double scale = std::cbrt(M_PI * std::pow(diameter, 3) / 6.0 / p.volume);
   g.centralRadius = scale;
   g.smallRadius = 0.5 * scale;
   for (const Sphere& s : unit) {

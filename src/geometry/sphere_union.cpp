@@ -8,8 +8,7 @@
 namespace interlock::geometry {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kTwoPi = 2.0 * kPi;
+constexpr double kTwoPi = 2.0 * M_PI;
 
 // The moments integrated over z. A slice contributes its area moments, weighted by z.
 enum Moment : int { kVolume, kMx, kMy, kMz, kMxx, kMyy, kMzz, kMxy, kMxz, kMyz, kArea, kMomentCount };
@@ -35,7 +34,7 @@ struct SliceMoments {
 // Green's theorem along the arc θ ∈ [a, b] of one circle, traversed counter-clockwise.
 void addArc(const Disc& d, double a, double b, SliceMoments& m) {
   // Quarter-circle pieces keep the 16-point rule exact to rounding for degree-4 trig polynomials.
-  const int pieces = std::max(1, static_cast<int>(std::ceil((b - a) / (0.5 * kPi))));
+  const int pieces = std::max(1, static_cast<int>(std::ceil((b - a) / (0.5 * M_PI))));
   const double h = (b - a) / pieces;
   for (int p = 0; p < pieces; ++p) {
     const double mid = a + (p + 0.5) * h;
@@ -267,11 +266,11 @@ UnionProperties unionProperties(const std::vector<Sphere>& spheres, const UnionQ
     bulk = std::max(bulk, s.radius);
   }
   const double length = rmax;
-  const double volumeScale = 4.0 / 3.0 * kPi * bulk * bulk * bulk;
+  const double volumeScale = 4.0 / 3.0 * M_PI * bulk * bulk * bulk;
   Moments tolerance;
   const int order[kMomentCount] = {0, 1, 1, 1, 2, 2, 2, 2, 2, 2, -1};
   for (int c = 0; c < kMomentCount; ++c) {
-    tolerance[c] = order[c] < 0 ? quadrature.relativeTolerance * 4.0 * kPi * bulk * bulk
+    tolerance[c] = order[c] < 0 ? quadrature.relativeTolerance * 4.0 * M_PI * bulk * bulk
                                 : quadrature.relativeTolerance * volumeScale * std::pow(length, order[c]);
   }
   const double totalHeight = z.back() - z.front();
@@ -289,14 +288,14 @@ UnionProperties naiveSumOfSpheres(const std::vector<Sphere>& spheres) {
   UnionProperties p;
   Eigen::Vector3d moment = Eigen::Vector3d::Zero();
   for (const Sphere& s : spheres) {
-    const double v = 4.0 / 3.0 * kPi * std::pow(s.radius, 3);
+    const double v = 4.0 / 3.0 * M_PI * std::pow(s.radius, 3);
     p.volume += v;
-    p.area += 4.0 * kPi * s.radius * s.radius;
+    p.area += 4.0 * M_PI * s.radius * s.radius;
     moment += v * s.center;
   }
   p.centroid = moment / p.volume;
   for (const Sphere& s : spheres) {
-    const double v = 4.0 / 3.0 * kPi * std::pow(s.radius, 3);
+    const double v = 4.0 / 3.0 * M_PI * std::pow(s.radius, 3);
     const Eigen::Vector3d r = s.center - p.centroid;
     p.inertiaPerDensity += 0.4 * v * s.radius * s.radius * Eigen::Matrix3d::Identity() +
                            v * (r.squaredNorm() * Eigen::Matrix3d::Identity() - r * r.transpose());

@@ -24,7 +24,7 @@ std::vector<engine::GrainState> randomColumn(const geometry::GrainShape& shape, 
     int misses = 0;
     while (misses < kMissesPerLayer && grains.size() < s.grains) {
       const double r = s.columnRadius * std::sqrt(uniform());
-      const double phi = 2.0 * 3.14159265358979323846 * uniform();
+      const double phi = 2.0 * M_PI * uniform();
       const engine::Vec3 p(r * std::cos(phi), r * std::sin(phi), layerBottom + diameter * uniform());
       bool free = true;
       for (std::size_t j = 0; j < grains.size() && free; ++j) {
@@ -38,7 +38,7 @@ std::vector<engine::GrainState> randomColumn(const geometry::GrainShape& shape, 
       // Uniform random rotation (Shoemake 1992).
       const double u1 = uniform(), u2 = uniform(), u3 = uniform();
       const double a = std::sqrt(1.0 - u1), b = std::sqrt(u1);
-      const double twoPi = 2.0 * 3.14159265358979323846;
+      const double twoPi = 2.0 * M_PI;
       engine::GrainState g;
       g.position = p;
       g.orientation = engine::Quat(b * std::cos(twoPi * u3), a * std::sin(twoPi * u2), a * std::cos(twoPi * u2),

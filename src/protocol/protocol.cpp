@@ -33,7 +33,7 @@ Protocol::Protocol(engine::Engine& engine, const scene::Scene& scene, const engi
     : engine_(engine), scene_(scene), shape_(world.shape), dt_(dt) {
   if (scene.tapping) {
     omega_ = 2.0 * M_PI * scene.tapping->frequency;
-    const double g = scene.gravity ? scene.gravity->acceleration : 9.81;
+    const double g = scene.gravity ? scene.gravity->acceleration : scene::kStandardGravity;
     amplitude_ = scene.tapping->gamma * g / (omega_ * omega_);
   }
   const double smallest = *std::min_element(world.shape.childRadii.begin(), world.shape.childRadii.end());

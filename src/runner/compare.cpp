@@ -9,6 +9,7 @@
 #include <ostream>
 #include <sstream>
 
+#include "engine/engine.hpp"
 #include "io/run_file.hpp"
 #include "runner/exit_codes.hpp"
 #include "runner/runner.hpp"
@@ -73,7 +74,7 @@ int compare(const CompareOptions& o, std::ostream& out, std::ostream& err) {
   const bool collision = !scene.fill;
   const long seeds = collision ? 1 : o.seeds;
   std::map<std::string, std::vector<io::RunRecord>> runs;
-  for (const std::string engine : {"dem", "bullet"}) {
+  for (const std::string& engine : engine::engineNames()) {
     for (long seed = 1; seed <= seeds; ++seed) {
       RunOptions r;
       r.scenePath = o.scenePath;

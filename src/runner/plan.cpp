@@ -48,7 +48,7 @@ int printPlan(const RunOptions& options, bool json, std::ostream& out, std::ostr
                                                                  world.shape.boundingRadius, world.law);
     contact::StepLaws laws(mass, mobility.normal, world.law);
     laws.prepare(dt);
-    const double g = scene.gravity ? scene.gravity->acceleration : 0.0;
+    const double g = scene.gravity ? scene.gravity->acceleration : scene::kStandardGravity;
     const double omega = scene.tapping ? 2.0 * M_PI * scene.tapping->frequency : 0.0;
     const double amplitude = scene.tapping && g > 0.0 ? scene.tapping->gamma * g / (omega * omega) : 0.0;
     const long tapSteps = scene.tapping ? std::lround(2.0 * M_PI / omega / dt) : 0;

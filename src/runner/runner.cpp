@@ -77,7 +77,7 @@ std::map<std::string, double> measure(const scene::Scene& scene, const engine::W
       }
     }
     if (scene.observes("forces")) {
-      const double weight = e.grainMass() * (scene.gravity ? scene.gravity->acceleration : 9.81);
+      const double weight = e.grainMass() * (scene.gravity ? scene.gravity->acceleration : scene::kStandardGravity);
       std::vector<double> forces = analysis::normalForcesOverWeight(contacts, weight);
       const double lambda = analysis::exponentialRate(forces);
       v["lambda"] = lambda;

@@ -47,8 +47,12 @@ struct ContainerSection {
 };
 
 /// [gravity]: a uniform field along -z.
+/// Standard gravity (unit: m/s²): [gravity] acceleration's default, and the unit of weight a
+/// scene without gravity still uses (forces in units of m g, the tap amplitude A = Γ g / ω²).
+inline constexpr double kStandardGravity = 9.81;
+
 struct GravitySection {
-  double acceleration = 9.81;  ///< g (unit: m/s²)
+  double acceleration = kStandardGravity;  ///< g (unit: m/s²)
 };
 
 /// [friction]: the tangential law (paper eq. 3). Absent: the tangential kernel is never called.
