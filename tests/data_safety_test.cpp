@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "io/run_file.hpp"
+#include "run_process.hpp"
 
 using namespace interlock;
 namespace fs = std::filesystem;
@@ -25,24 +26,10 @@ const std::string kBinary = INTERLOCK_BINARY;
 const std::string kScene = std::string(INTERLOCK_SOURCE_DIR) + "/tests/scenes/kill-resume.toml";
 
 pid_t spawn(std::vector<std::string> args, const std::string& errPath) {
-  const pid_t pid = fork();
-  if (pid == 0) {
-    args.insert(args.begin(), {kBinary, "run"});
-    std::vector<char*> argv;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    if (!freopen("/dev/null", "w", stdout) || !freopen(errPath.c_str(), "w", stderr)) _exit(127);
-    execv(argv[0], argv.data());
-    _exit(127);
-  }
-  return pid;
+  return interlock::testing::spawnRun(kBinary, std::move(args), errPath);
 }
 
-int waitFor(pid_t pid) {
-  int status = 0;
-  waitpid(pid, &status, 0);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-}
+using interlock::testing::waitFor;
 
 std::string slurp(const std::string& path) {
   std::ifstream in(path);

@@ -14,6 +14,7 @@
 #include <thread>
 
 #include "io/run_file.hpp"
+#include "run_process.hpp"
 
 using namespace interlock;
 namespace fs = std::filesystem;
@@ -23,19 +24,9 @@ namespace {
 const std::string kBinary = INTERLOCK_BINARY;
 const std::string kScene = std::string(INTERLOCK_SOURCE_DIR) + "/tests/scenes/kill-resume.toml";
 
-// `interlock run ARGS` in a child process, stdout discarded, stderr to `errPath`.
+// `interlock run ARGS` (tests/run_process.hpp).
 pid_t spawn(std::vector<std::string> args, const std::string& errPath = "/dev/null") {
-  const pid_t pid = fork();
-  if (pid == 0) {
-    args.insert(args.begin(), {kBinary, "run"});
-    std::vector<char*> argv;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    if (!freopen("/dev/null", "w", stdout) || !freopen(errPath.c_str(), "w", stderr)) _exit(127);
-    execv(argv[0], argv.data());
-    _exit(127);
-  }
-  return pid;
+  return interlock::testing::spawnRun(kBinary, std::move(args), errPath);
 }
 
 pid_t start(const std::string& engine, const std::string& output, bool resume) {
@@ -45,11 +36,7 @@ pid_t start(const std::string& engine, const std::string& output, bool resume) {
   return spawn(args);
 }
 
-int waitFor(pid_t pid) {
-  int status = 0;
-  waitpid(pid, &status, 0);
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
+using interlock::testing::waitFor;
 
 void expectSameBits(const std::vector<double>& a, const std::vector<double>& b, const std::string& what) {
   ASSERT_EQ(a.size(), b.size()) << what;

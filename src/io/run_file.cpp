@@ -45,6 +45,20 @@ std::string unitsOf(const std::string& name) {
 
 namespace {
 
+// How an array of `count` values is stored: compressed (shuffle + deflate) from a few thousand
+// values on, chunked whole, and with a fletcher32 checksum if asked.
+H5::DSetCreatPropList storage(const std::vector<hsize_t>& dims, std::size_t count, bool checksum) {
+  H5::DSetCreatPropList properties;
+  const bool chunked = count > 0 && (count >= 4096 || checksum);
+  if (chunked) properties.setChunk(static_cast<int>(dims.size()), dims.data());
+  if (chunked && checksum) properties.setFletcher32();
+  if (chunked && count >= 4096) {
+    properties.setShuffle();
+    properties.setDeflate(6);
+  }
+  return properties;
+}
+
 // Arrays of more than a few thousand values are stored compressed (byte shuffle + deflate,
 // lossless): run files are committed to the repository and must stay small.
 // A checksummed array (the checkpoint's) is always chunked and carries HDF5's fletcher32, so
@@ -53,15 +67,7 @@ void writeArray(H5::Group& g, const std::string& name, const std::vector<double>
                 bool checksum = false) {
   if (dims.empty()) dims = {data.size()};
   H5::DataSpace space(static_cast<int>(dims.size()), dims.data());
-  H5::DSetCreatPropList properties;
-  const bool chunked = !data.empty() && (data.size() >= 4096 || checksum);
-  if (chunked) properties.setChunk(static_cast<int>(dims.size()), dims.data());
-  if (chunked && checksum) properties.setFletcher32();
-  if (chunked && data.size() >= 4096) {
-    properties.setShuffle();
-    properties.setDeflate(6);
-  }
-  H5::DataSet ds = g.createDataSet(name, H5::PredType::NATIVE_DOUBLE, space, properties);
+  H5::DataSet ds = g.createDataSet(name, H5::PredType::NATIVE_DOUBLE, space, storage(dims, data.size(), checksum));
   if (!data.empty()) ds.write(data.data(), H5::PredType::NATIVE_DOUBLE);
   H5::StrType type(H5::PredType::C_S1, H5T_VARIABLE);
   ds.createAttribute("units", type, H5::DataSpace(H5S_SCALAR)).write(type, unitsOf(name));
@@ -114,15 +120,9 @@ double readNumber(const H5::H5Object& o, const std::string& name) {
 
 // Whole numbers per grain (ids, contact counts) as 32-bit integers, compressed like the arrays.
 void writeIntArray(H5::Group& g, const std::string& name, const std::vector<int>& data) {
-  const hsize_t dims[1] = {data.size()};
-  H5::DataSpace space(1, dims);
-  H5::DSetCreatPropList properties;
-  if (data.size() >= 4096) {
-    properties.setChunk(1, dims);
-    properties.setShuffle();
-    properties.setDeflate(6);
-  }
-  H5::DataSet ds = g.createDataSet(name, H5::PredType::NATIVE_INT32, space, properties);
+  const std::vector<hsize_t> dims = {data.size()};
+  H5::DataSpace space(1, dims.data());
+  H5::DataSet ds = g.createDataSet(name, H5::PredType::NATIVE_INT32, space, storage(dims, data.size(), false));
   if (!data.empty()) ds.write(data.data(), H5::PredType::NATIVE_INT32);
   H5::StrType type(H5::PredType::C_S1, H5T_VARIABLE);
   ds.createAttribute("units", type, H5::DataSpace(H5S_SCALAR)).write(type, unitsOf(name));

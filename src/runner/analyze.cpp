@@ -10,16 +10,12 @@
 #include "analysis/observables.hpp"
 #include "io/run_file.hpp"
 #include "runner/exit_codes.hpp"
+#include "runner/json.hpp"
 
 namespace interlock::runner {
 namespace {
 
-std::string number(double v) {
-  if (!std::isfinite(v)) return "null";
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.8g", v);
-  return buf;
-}
+std::string number(double v) { return jsonNumber(v, 8); }
 
 // The per-tap table's columns, in order (each a /taps name, or "tap").
 const std::vector<std::string> kPerTap = {"tap",    "time",   "eta",           "eta_bulk",          "Z", "C",

@@ -11,17 +11,13 @@
 #include "engine/engine.hpp"
 #include "protocol/world_builder.hpp"
 #include "runner/exit_codes.hpp"
+#include "runner/json.hpp"
 #include "scene/scene.hpp"
 
 namespace interlock::runner {
 namespace {
 
-std::string number(double v) {
-  if (!std::isfinite(v)) return "null";
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.10g", v);
-  return buf;
-}
+std::string number(double v) { return jsonNumber(v, 10); }
 
 std::string list(const std::vector<std::string>& items) {
   std::string out = "[";
