@@ -84,28 +84,21 @@ def implicit_step_matrix(A, J, Minv, c, y, h):
     n = A.shape[0]
     m = J.shape[0]
     I = sp.identity(n, format="csr")
-    Im = sp.identity(m, format="csr")
     keep = sp.diags(y / (1 + y))
-    drag = sp.diags(c / (1 + y))
-    # x' = x + h v + h^2 a / 2 (scaled: x + hv + a2/2); v_pred h = hv + a2 (scaled)
-    # f' = keep f - (h^2/m_ref) drag J (v_pred) = keep f - h drag J (hv + a2) / m_ref  (c h / m_ref ~ 1)
-    # a2' = h^2 a' = -h^2 A x' + m_ref Minv J^T f'
     mref = 1.0 / Minv.diagonal()[0]
-    fx = sp.csr_matrix((m, n))
-    fv = -(h / mref) * drag @ J
-    fa = -(h / mref) * drag @ J
-    ff = keep
+    # x' = x + hv + a2/2 (scaled); h v_pred = hv + a2, so the dashpot sees hv and a2 alike:
+    # f' = keep f - (h / m_ref) c/(1+y) J (hv + a2); a2' = -h^2 A x' + m_ref Minv J^T f'.
+    fv = -(h / mref) * sp.diags(c / (1 + y)) @ J
     back = mref * (Minv @ J.T)  # n x m
     ax = -h * h * A
-    a_x = ax
     a_v = ax + back @ fv
-    a_a = 0.5 * ax + back @ fa
-    a_f = back @ ff
+    a_a = 0.5 * ax + back @ fv
+    a_f = back @ keep
     # v' h = hv + (a2 + a2') / 2
     top = sp.hstack([I, I, 0.5 * I, sp.csr_matrix((n, m))])
-    mid = sp.hstack([0.5 * a_x, I + 0.5 * a_v, 0.5 * I + 0.5 * a_a, 0.5 * a_f])
-    bot = sp.hstack([a_x, a_v, a_a, a_f])
-    frc = sp.hstack([fx, fv, fa, ff])
+    mid = sp.hstack([0.5 * ax, I + 0.5 * a_v, 0.5 * I + 0.5 * a_a, 0.5 * a_f])
+    bot = sp.hstack([ax, a_v, a_a, a_f])
+    frc = sp.hstack([sp.csr_matrix((m, n)), fv, fv, keep])
     return sp.vstack([top, mid, bot, frc]).tocsr()
 
 

@@ -54,26 +54,28 @@ engine::WorldSpec buildWorld(const scene::Scene& scene) {
     s.velocity = engine::Vec3(g.velocity[0], g.velocity[1], g.velocity[2]);
     s.angularVelocity = engine::Vec3(g.angularVelocity[0], g.angularVelocity[1], g.angularVelocity[2]);
     // A grain placed through a wall is bad input, not something to move quietly.
-    if (w.container) {
-      const Eigen::Matrix3d rotation = s.orientation.normalized().toRotationMatrix();
-      for (std::size_t c = 0; c < w.shape.childCenters.size(); ++c) {
-        const engine::Vec3 p = s.position + rotation * w.shape.childCenters[c];
-        const double r = w.shape.childRadii[c];
-        const char* where = std::hypot(p.x(), p.y()) + r > w.container->radius ? "reaches through the cylinder wall"
-                            : p.z() - r < w.container->floorZ                 ? "reaches below the floor"
-                            : (w.container->lidZ && p.z() + r > *w.container->lidZ) ? "reaches above the lid"
-                                                                                     : nullptr;
-        if (where) {
-          std::ostringstream os;
-          os << scene.fileName << ": [[grains]] number " << index + 1 << " (position " << s.position.transpose()
-             << ") " << where << " of the container";
-          throw scene::SceneError(os.str());
-        }
-      }
+    if (const char* where = w.container ? outsideContainer(w.shape, s, *w.container) : nullptr) {
+      std::ostringstream os;
+      os << scene.fileName << ": [[grains]] number " << index + 1 << " (position " << s.position.transpose() << ") "
+         << where << " of the container";
+      throw scene::SceneError(os.str());
     }
     w.grains.push_back(s);
   }
   return w;
+}
+
+const char* outsideContainer(const geometry::GrainShape& shape, const engine::GrainState& state,
+                             const engine::ContainerSpec& container, double tolerance) {
+  const Eigen::Matrix3d rotation = state.orientation.normalized().toRotationMatrix();
+  for (std::size_t c = 0; c < shape.childCenters.size(); ++c) {
+    const engine::Vec3 p = state.position + rotation * shape.childCenters[c];
+    const double r = shape.childRadii[c];
+    if (std::hypot(p.x(), p.y()) + r > container.radius + tolerance) return "reaches through the cylinder wall";
+    if (p.z() - r < container.floorZ - tolerance) return "reaches below the floor";
+    if (container.lidZ && p.z() + r > *container.lidZ + tolerance) return "reaches above the lid";
+  }
+  return nullptr;
 }
 
 double timeStep(const scene::Scene& scene, const engine::WorldSpec& world) {

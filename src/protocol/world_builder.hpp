@@ -12,6 +12,12 @@ namespace interlock::protocol {
 /// scene::SceneError for requests no grain or container can meet.
 engine::WorldSpec buildWorld(const scene::Scene& scene);
 
+/// Where a grain in `state` pokes out of `container` by more than `tolerance` (unit: m):
+/// "reaches through the cylinder wall", "reaches below the floor", "reaches above the lid", or
+/// nullptr if every child sphere is inside. For explicit grains and `run --from` packings.
+const char* outsideContainer(const geometry::GrainShape& shape, const engine::GrainState& state,
+                             const engine::ContainerSpec& container, double tolerance = 0.0);
+
 /// dt from [run] dt or [integration] dt_fraction. An explicit dt beyond the stability limit
 /// of the explicit scheme for one contact, 2 sqrt(m_min / k_n), is a SceneError.
 double timeStep(const scene::Scene& scene, const engine::WorldSpec& world);

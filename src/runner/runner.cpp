@@ -199,19 +199,13 @@ std::string startingPoint(const std::string& path, const scene::Scene& scene, en
     throw scene::SceneError(os.str());
   }
   if (world.container) {
+    // Resting grains press into the walls by far less than the overlap guard.
     const double guard =
         scene.integration.maxOverlap * *std::min_element(world.shape.childRadii.begin(), world.shape.childRadii.end());
-    for (std::size_t i = 0; i < grains.size(); ++i) {
-      const Eigen::Matrix3d rot = grains[i].orientation.normalized().toRotationMatrix();
-      for (std::size_t c = 0; c < world.shape.childCenters.size(); ++c) {
-        const engine::Vec3 p = grains[i].position + rot * world.shape.childCenters[c];
-        const double r = world.shape.childRadii[c];
-        if (std::hypot(p.x(), p.y()) + r > world.container->radius + guard || p.z() - r < world.container->floorZ - guard)
-          throw scene::SceneError("--from " + path + ": grain " + std::to_string(i) +
-                                  " lies outside the scene's container (radius " + std::to_string(world.container->radius) +
-                                  " m)");
-      }
-    }
+    for (std::size_t i = 0; i < grains.size(); ++i)
+      if (const char* where = protocol::outsideContainer(world.shape, grains[i], *world.container, guard))
+        throw scene::SceneError("--from " + path + ": grain " + std::to_string(i) + " lies outside the scene's container (" +
+                                where + ", radius " + std::to_string(world.container->radius) + " m)");
   }
   for (auto& g : grains) g.velocity = g.angularVelocity = engine::Vec3::Zero();
   world.grains = grains;
