@@ -41,7 +41,8 @@ add_library(interlock_protocol
   protocol/placement.cpp
   protocol/world_builder.cpp
   protocol/protocol.cpp
-  protocol/pour.cpp)
+  protocol/pour.cpp
+  protocol/run_plan.cpp)
 target_link_libraries(interlock_protocol PUBLIC interlock_engine_core interlock_scene PRIVATE interlock_warnings)
 
 add_library(interlock_analysis

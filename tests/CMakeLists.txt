@@ -5,6 +5,10 @@ add_executable(test_geometry geometry_test.cpp)
 target_link_libraries(test_geometry PRIVATE interlock_geometry GTest::gtest_main interlock_warnings)
 gtest_discover_tests(test_geometry DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")
 
+add_executable(test_contact contact_test.cpp)
+target_link_libraries(test_contact PRIVATE interlock_contact GTest::gtest_main interlock_warnings)
+gtest_discover_tests(test_contact DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")
+
 # Tier 2: engine-level physical checks, for every engine.
 add_executable(test_engine_physics engine_physics_test.cpp)
 target_link_libraries(test_engine_physics PRIVATE interlock_engines GTest::gtest_main interlock_warnings)

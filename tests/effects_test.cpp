@@ -33,6 +33,7 @@ duration = 0.002
 // (which refers to the others, so they live together and do not move).
 struct Simulation {
   scene::Scene scene;
+  protocol::RunPlan plan;
   engine::WorldSpec world;
   std::unique_ptr<engine::Engine> engine;
   std::unique_ptr<protocol::Protocol> protocol;
@@ -41,10 +42,10 @@ struct Simulation {
 std::unique_ptr<Simulation> simulate(const std::string& engineName, const std::string& text) {
   auto sim = std::make_unique<Simulation>();
   sim->scene = scene::parseScene(text, "effects.toml", {"run.engine=\"" + engineName + "\""});
-  sim->world = protocol::buildWorld(sim->scene);
+  sim->plan = protocol::plan(sim->scene);
+  sim->world = sim->plan.world;
   sim->engine = engine::makeEngine(engineName, sim->world);
-  sim->protocol = std::make_unique<protocol::Protocol>(*sim->engine, sim->scene, sim->world,
-                                                       protocol::timeStep(sim->scene, sim->world));
+  sim->protocol = std::make_unique<protocol::Protocol>(*sim->engine, sim->plan.protocol, sim->world.shape, sim->plan.dt);
   return sim;
 }
 

@@ -23,7 +23,7 @@ class EnginePhysics : public ::testing::TestWithParam<std::string> {
 WorldSpec headOn(double v, const contact::ContactLawSettings& law = {}) {
   WorldSpec w = emptyWorld(1.0);
   w.law = law;
-  w.friction = false;
+  w.law.tangential = false;
   GrainState a, b;
   a.position = Vec3(-0.0051, 0, 0);
   a.velocity = Vec3(v, 0, 0);
@@ -100,7 +100,7 @@ TEST_P(EnginePhysics, HeadOnErrorOfTheContinuumDampingFallsAsTheSquareOfTheStep)
 TEST_P(EnginePhysics, SphereThrownAtTheFloorReboundsWithTheWallLaw) {
   // No gravity (so that the only impulse is the contact's), wall m_eff = m.
   WorldSpec w = emptyWorld(1.0);
-  w.friction = false;
+  w.law.tangential = false;
   w.container = engine::ContainerSpec{0.05, 0.0, std::nullopt};
   GrainState s;
   s.position = Vec3(0, 0, 0.0052);
@@ -123,7 +123,7 @@ TEST_P(EnginePhysics, FloorReboundIsRightAtEveryPhaseOfTheOnset) {
     double worst = 0.0;
     for (int phase = 0; phase < kPhases; ++phase) {
       WorldSpec w = emptyWorld(1.0);
-      w.friction = false;
+      w.law.tangential = false;
       w.container = engine::ContainerSpec{0.05, 0.0, std::nullopt};
       const double tc = contact::contactTime(mass(w), w.law);
       GrainState s;
@@ -149,7 +149,7 @@ TEST_P(EnginePhysics, OffCentreClumpCollisionIsRightAtEveryPhaseOfTheOnset) {
   // collision; measured 0.28%).
   auto outcome = [&](double fraction, double shift) {
     WorldSpec w = emptyWorld(0.494);
-    w.friction = false;
+    w.law.tangential = false;
     GrainState a, b;
     a.position = Vec3(-0.0075, 0.002, 0.0);
     a.velocity = Vec3(1.0, 0, 0);
@@ -198,7 +198,7 @@ TEST_P(EnginePhysics, ElasticFrictionlessCollisionConservesKineticEnergy) {
   law.restitution = 1.0;
   WorldSpec w = emptyWorld(0.621);
   w.law = law;
-  w.friction = false;
+  w.law.tangential = false;
   GrainState a, b;
   a.position = Vec3(-0.008, 0.002, 0.001);
   a.velocity = Vec3(1.0, 0, 0);
@@ -254,7 +254,7 @@ TEST_P(EnginePhysics, FreelySpinningAnisotropicClumpKeepsItsAngularMomentum) {
   g.inertiaOverMass = p.inertiaPerDensity / p.volume;
   g.maxChildOffset = 0.003;
   g.diameter = 2 * std::cbrt(3 * p.volume / (4 * kPi));
-  w.friction = false;
+  w.law.tangential = false;
   GrainState s;
   s.angularVelocity = Vec3(30.0, 20.0, 5.0);
   w.grains = {s};

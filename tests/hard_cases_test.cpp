@@ -17,6 +17,7 @@ namespace {
 
 struct Case {
   scene::Scene scene;
+  protocol::RunPlan plan;
   engine::WorldSpec world;
   std::unique_ptr<engine::Engine> engine;
   std::unique_ptr<protocol::Protocol> protocol;
@@ -44,10 +45,11 @@ std::unique_ptr<Case> makeCase(const std::string& engineName, const std::string&
   auto c = std::make_unique<Case>();
   overrides.push_back("run.engine=\"" + engineName + "\"");
   c->scene = scene::parseScene(text, "hard-case.toml", overrides);
-  c->world = protocol::buildWorld(c->scene);
+  c->plan = protocol::plan(c->scene);
+  c->world = c->plan.world;
   c->engine = engine::makeEngine(engineName, c->world);
-  c->protocol = std::make_unique<protocol::Protocol>(*c->engine, c->scene, c->world,
-                                                     dt > 0.0 ? dt : protocol::timeStep(c->scene, c->world));
+  c->protocol = std::make_unique<protocol::Protocol>(*c->engine, c->plan.protocol, c->world.shape,
+                                                     dt > 0.0 ? dt : c->plan.dt);
   c->smallRadius = *std::min_element(c->world.shape.childRadii.begin(), c->world.shape.childRadii.end());
   Case* raw = c.get();
   raw->energy0 = totalEnergy(*raw);

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <utility>
 
+#include "contact/collision.hpp"
+
 namespace interlock::analysis {
 
 Coordination coordination(std::size_t grainCount, const std::vector<engine::ContactRecord>& contacts) {
@@ -51,16 +53,16 @@ std::vector<engine::ContactRecord> bruteForceContacts(const geometry::GrainShape
     for (std::size_t j = i + 1; j < grains.size(); ++j) {
       for (std::size_t a = 0; a < k; ++a) {
         for (std::size_t b = 0; b < k; ++b) {
-          const engine::Vec3 d = world[i][a] - world[j][b];
-          const double reach = shape.childRadii[a] + shape.childRadii[b];
-          if (d.squaredNorm() < reach * reach) {
+          contact::Touch touch;
+          if (contact::sphereSphere(world[i][a], shape.childRadii[a], world[j][b], shape.childRadii[b], 0.0, touch)) {
             engine::ContactRecord rec;
             rec.grainA = static_cast<int>(i);
             rec.grainB = static_cast<int>(j);
             rec.childA = static_cast<int>(a);
             rec.childB = static_cast<int>(b);
-            rec.overlap = reach - d.norm();
-            rec.normal = d.normalized();
+            rec.overlap = touch.overlap;
+            rec.normal = touch.normal;
+            rec.point = touch.point;
             out.push_back(rec);
           }
         }

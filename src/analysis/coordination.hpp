@@ -24,7 +24,8 @@ struct Coordination {
 Coordination coordination(std::size_t grainCount, const std::vector<engine::ContactRecord>& contacts);
 
 /// Independent recount from positions and orientations: every child pair of every grain pair
-/// (O(N² K²), for tests and verification), contact when the centres are closer than r_a + r_b.
+/// (O(N² K²), for tests and verification) with the engines' kernel (contact::sphereSphere) but
+/// none of their neighbour search: contact when the centres are closer than r_a + r_b.
 std::vector<engine::ContactRecord> bruteForceContacts(const geometry::GrainShape& shape,
                                                       const std::vector<engine::GrainState>& grains);
 

@@ -27,7 +27,7 @@ double centralCollisionRestitution(const PairLaw& law, double effectiveMass, dou
     double overlap = -(0.5 + static_cast<double>(phase) / kPhases) * approach * dt;
     double rate = approach, acceleration = 0.0, damping = 0.0;
     // Ten undamped half periods: far longer than any damped contact.
-    const int maxSteps = 100 + static_cast<int>(10.0 * M_PI * std::sqrt(effectiveMass / law.stiffness) / dt);
+    const int maxSteps = 100 + static_cast<int>(10.0 * M_PI * std::sqrt(effectiveMass / law.normal.stiffness) / dt);
     for (int step = 0; step < maxSteps; ++step) {
       rate += 0.5 * dt * acceleration;
       overlap += rate * dt;
@@ -46,20 +46,24 @@ double centralCollisionRestitution(const PairLaw& law, double effectiveMass, dou
 PairLaw makePairLaw(double effectiveMass, const ContactLawSettings& s, double dt, double networkMobility) {
   if (!(effectiveMass > 0.0)) throw std::invalid_argument("contact law: effective mass must be positive");
   PairLaw law;
-  law.stiffness = s.normalStiffness;
-  law.damping = normalDamping(effectiveMass, s);
-  law.friction = s.friction;
-  law.tangentialDamping = s.tangentialDamping;
-  law.clampAttractive = s.clampAttractiveNormalForce;
-  if (!(dt > 0.0) || !s.dampingForStep || law.clampAttractive || !(s.restitution < 1.0)) return law;  // ε = 1: γ_n = 0 exactly
+  law.normal = {s.normalStiffness, s.clampAttractiveNormalForce};
+  law.damping.gamma = normalDamping(effectiveMass, s);
+  if (s.tangential) law.tangential = {&tangentialForce, s.friction, s.tangentialDamping};
+  if (!(dt > 0.0) || !s.dampingForStep || law.normal.clampAttractive || !(s.restitution < 1.0)) return law;  // ε = 1: γ_n = 0 exactly
   // Bisection: the restitution falls monotonically with γ_n.
-  double low = 0.5 * law.damping, high = 1.5 * law.damping;
+  double& gamma = law.damping.gamma;
+  double low = 0.5 * gamma, high = 1.5 * gamma;
   for (int i = 0; i < 50; ++i) {
-    law.damping = 0.5 * (low + high);
-    (centralCollisionRestitution(law, effectiveMass, networkMobility, dt) > s.restitution ? low : high) = law.damping;
+    gamma = 0.5 * (low + high);
+    (centralCollisionRestitution(law, effectiveMass, networkMobility, dt) > s.restitution ? low : high) = gamma;
   }
-  law.damping = 0.5 * (low + high);
+  gamma = 0.5 * (low + high);
   return law;
+}
+
+Eigen::Vector3d noTangentialForce(const TangentialModel&, double, const Eigen::Vector3d&, const Eigen::Vector3d&,
+                                  const Eigen::Vector3d&, double, double, double) {
+  return Eigen::Vector3d::Zero();
 }
 
 double smallestEffectiveMass(double mass, double smallestPrincipalInertia, double maxChildOffset, bool wall) {
@@ -72,9 +76,9 @@ double smallestEffectiveMass(double mass, double smallestPrincipalInertia, doubl
 namespace interlock::contact {
 
 namespace {
-// The wall law's settings: the grains', or frictionless walls.
+// The wall law's settings: the grains', or frictionless walls (no tangential model).
 ContactLawSettings wallSettings(ContactLawSettings s) {
-  if (!s.frictionalWalls) s.friction = s.tangentialDamping = 0.0;
+  if (!s.frictionalWalls) s.tangential = false;
   return s;
 }
 }  // namespace

@@ -39,9 +39,12 @@ struct ContactLawSettings {
   double tangentialDamping = 20.0;
   /// Clamp F_n at zero (no attractive dashpot force at the end of a contact).
   bool clampAttractiveNormalForce = false;
+  /// The scene has [friction]: the tangential model is eq. (3); false: "none" (no tangential
+  /// force, its kernel never called).
+  bool tangential = true;
   /// The walls (cylinder, floor, lid) have the grains' μ and k_t (the paper is silent; its
   /// text shares only ε between grain-grain and grain-wall contacts). false: frictionless
-  /// walls (μ = k_t = 0 in the wall law).
+  /// walls (the wall law's tangential model is "none").
   bool frictionalWalls = true;
   /// γ_n for the step actually taken: the damping whose discrete central collision rebounds
   /// with ε (makePairLaw). false: the continuum formula normalDamping at every dt.
@@ -53,13 +56,38 @@ struct ContactLawSettings {
   bool implicitDashpots = true;
 };
 
-/// The constants of the law for one kind of pair (grain-grain or grain-wall).
+/// The law for one kind of pair (grain-grain or grain-wall), composed of three sub-models
+/// when it is made (makePairLaw): the normal spring, the normal dashpot and the tangential
+/// model. A scene without [friction] (or frictionless walls) gets the tangential model
+/// "none", so that no contact tests which effects the scene has.
+struct NormalSpring {
+  double stiffness = 0.0;        ///< k_n (unit: N/m)
+  bool clampAttractive = false;  ///< F_n >= 0
+};
+struct NormalDashpot {
+  double gamma = 0.0;  ///< γ_n (unit: N s/m)
+};
+struct TangentialModel;
+/// A tangential kernel: F_t on A (unit: N) from F_n (N), the relative velocity (m/s), the
+/// normal, the contact's previous F_t (N), its network mobility D (1/kg), dt (s) and the
+/// in-contact fraction of the window.
+using TangentialKernel = Eigen::Vector3d (*)(const TangentialModel&, double normalForce,
+                                             const Eigen::Vector3d& relativeVelocity, const Eigen::Vector3d& normal,
+                                             const Eigen::Vector3d& previousForce, double networkMobility, double dt,
+                                             double fraction);
+/// No tangential force: the model of a scene without [friction] and of frictionless walls.
+Eigen::Vector3d noTangentialForce(const TangentialModel&, double, const Eigen::Vector3d&, const Eigen::Vector3d&,
+                                  const Eigen::Vector3d&, double, double, double);
+struct TangentialModel {
+  TangentialKernel kernel = &noTangentialForce;
+  double friction = 0.0;  ///< μ (dimensionless)
+  double damping = 0.0;   ///< k_t (unit: N s/m)
+  bool none() const { return kernel == &noTangentialForce; }
+};
 struct PairLaw {
-  double stiffness = 0.0;          ///< k_n (unit: N/m)
-  double damping = 0.0;            ///< γ_n (unit: N s/m)
-  double friction = 0.0;           ///< μ (dimensionless)
-  double tangentialDamping = 0.0;  ///< k_t (unit: N s/m)
-  bool clampAttractive = false;
+  NormalSpring normal;
+  NormalDashpot damping;
+  TangentialModel tangential;
 };
 
 /// γ_n = -2 ln(ε) sqrt(m_eff k_n) / sqrt(ln²ε + π²): the damping for which a linear
@@ -156,19 +184,19 @@ inline NormalContact normalForce(const PairLaw& law, double overlap, double norm
   double spring = 0.0;
   if (overlap - half >= 0.0) {                      // in contact over the whole window
     out.fraction = 1.0;
-    spring = law.stiffness * overlap;
+    spring = law.normal.stiffness * overlap;
   } else if (overlap + half > 0.0) {                // the onset or the end falls in the window
     const double deepest = overlap + half;          // the overlap at the window's deeper end
     out.fraction = deepest / (2.0 * half);
-    spring = out.fraction * law.stiffness * 0.5 * deepest;
+    spring = out.fraction * law.normal.stiffness * 0.5 * deepest;
   } else {
     return out;
   }
-  const double damping = out.fraction * law.damping;
+  const double damping = out.fraction * law.damping.gamma;
   const double y = 0.5 * damping * networkMobility * dt;
   out.damping = (y * previousDamping + damping * rate) / (1.0 + y);
   out.force = spring + out.damping;
-  if (law.clampAttractive) out.force = std::max(out.force, 0.0);
+  if (law.normal.clampAttractive) out.force = std::max(out.force, 0.0);
   return out;
 }
 
@@ -217,19 +245,54 @@ inline BodyMobility bodyMobility(double mass, double smallestPrincipalInertia, d
 /// dt -> 0, F -> -k_t v_t. The Coulomb bound caps the result.
 ///
 /// `networkMobility` D (unit: 1/kg), `dt` the step (s), `fraction` from normalForce.
-inline Eigen::Vector3d tangentialForce(const PairLaw& law, double normalForceValue,
+inline Eigen::Vector3d tangentialForce(const TangentialModel& law, double normalForceValue,
                                        const Eigen::Vector3d& relativeVelocity, const Eigen::Vector3d& normal,
                                        const Eigen::Vector3d& previousForce, double networkMobility, double dt,
                                        double fraction) {
   const Eigen::Vector3d vt = relativeVelocity - relativeVelocity.dot(normal) * normal;
   const Eigen::Vector3d previous = previousForce - previousForce.dot(normal) * normal;
-  const double damping = fraction * law.tangentialDamping;
+  const double damping = fraction * law.damping;
   const double y = 0.5 * damping * networkMobility * dt;
   Eigen::Vector3d ft = (y * previous - damping * vt) / (1.0 + y);
   const double bound = law.friction * std::abs(normalForceValue);
   const double magnitude2 = ft.squaredNorm();
   if (magnitude2 > bound * bound) ft *= bound / std::sqrt(magnitude2);
   return ft;
+}
+
+/// One contact as an engine sees it after collision detection: its geometry, the relative
+/// velocity of A's material point over B's (at t + dt, extrapolated), the history of its
+/// dashpots (zero for a new contact) and its network mobilities (1/kg).
+struct ContactInput {
+  double overlap = 0.0;                                        ///< δ (unit: m)
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();           ///< from B to A
+  Eigen::Vector3d relativeVelocity = Eigen::Vector3d::Zero();  ///< (unit: m/s)
+  double previousDamping = 0.0;                                ///< (unit: N)
+  Eigen::Vector3d previousTangential = Eigen::Vector3d::Zero();  ///< (unit: N)
+  double normalMobility = 0.0, tangentialMobility = 0.0;       ///< D (unit: 1/kg)
+};
+
+/// What the law gives one contact over one step.
+struct ContactForce {
+  double normalForce = 0.0;                               ///< F_n on A along n (unit: N)
+  double damping = 0.0;                                   ///< its dashpot part (unit: N): the next step's history
+  Eigen::Vector3d tangential = Eigen::Vector3d::Zero();  ///< F_t on A (unit: N)
+  double fraction = 0.0;  ///< in-contact share of the window; 0: the window does not reach it, no force
+};
+
+/// The law on one contact: the normal spring and dashpot over the impulse window, then the
+/// tangential model. Both engines call this, and only this, for every contact.
+inline ContactForce evaluate(const PairLaw& law, const ContactInput& c, double dt) {
+  ContactForce out;
+  const NormalContact normal =
+      normalForce(law, c.overlap, c.relativeVelocity.dot(c.normal), dt, c.previousDamping, c.normalMobility);
+  out.fraction = normal.fraction;
+  if (!(normal.fraction > 0.0)) return out;
+  out.normalForce = normal.force;
+  out.damping = normal.damping;
+  out.tangential = law.tangential.kernel(law.tangential, normal.force, c.relativeVelocity, c.normal,
+                                         c.previousTangential, c.tangentialMobility, dt, normal.fraction);
+  return out;
 }
 
 }  // namespace interlock::contact

@@ -24,7 +24,8 @@ struct ContainerPose {
 using ContainerDrive = std::function<ContainerPose(double time)>;
 
 /// Everything an engine is built from. Absent optionals are effects the scene did not ask
-/// for: the engine does not construct them (no wall object, no gravity, no tangential kernel).
+/// for: the engine does not construct them (no wall object, no gravity); without friction the
+/// law's tangential model is "none" (law.tangential).
 struct WorldSpec {
   geometry::GrainShape shape;
   double density = 2500.0;              ///< (unit: kg/m³)
@@ -32,7 +33,6 @@ struct WorldSpec {
   std::optional<ContainerSpec> container;
   std::optional<Vec3> gravity;          ///< (unit: m/s²)
   contact::ContactLawSettings law;
-  bool friction = true;                 ///< false: the tangential kernel is never called
   int threads = 1;                      ///< worker threads (results depend only on this count)
   /// Verlet skin of the neighbour list in units of the small-sphere radius (dimensionless).
   double verletSkin = 0.5;

@@ -15,11 +15,12 @@ std::vector<int> slabsOf(const std::vector<engine::GrainState>& column, double b
   return slab;
 }
 
-PourResult pourInBatches(const scene::Scene& scene, const engine::WorldSpec& world, double dt, const EngineMaker& make,
-                         const Protocol::StepObserver& observer) {
+PourResult pourInBatches(const RunPlan& plan, const EngineMaker& make, const Protocol::StepObserver& observer) {
+  const engine::WorldSpec& world = plan.world;
+  const scene::FillSection& fill = plan.protocol.fill.value();
   const double bounding = world.shape.boundingRadius;
-  const double gap = 2.0 * bounding * scene.fill->clearance;
-  const std::vector<int> slab = slabsOf(world.grains, scene.fill->batchHeight);
+  const double gap = 2.0 * bounding * fill.clearance;
+  const std::vector<int> slab = slabsOf(world.grains, fill.batchHeight);
   const int slabs = slab.empty() ? 0 : *std::max_element(slab.begin(), slab.end()) + 1;
   PourResult result;
   std::vector<engine::GrainState> poured;
@@ -43,7 +44,7 @@ PourResult pourInBatches(const scene::Scene& scene, const engine::WorldSpec& wor
     w.grains = poured;
     std::unique_ptr<engine::Engine> e = make(w);
     e->setTime(result.time);
-    Protocol p(*e, scene, w, dt);
+    Protocol p(*e, plan.protocol, w.shape, plan.dt);
     p.setSteps(result.steps);
     p.setStepObserver(observer);
     const RelaxResult relaxed = p.relax();

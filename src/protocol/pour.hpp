@@ -9,7 +9,7 @@
 
 #include "engine/engine.hpp"
 #include "protocol/protocol.hpp"
-#include "scene/scene.hpp"
+#include "protocol/run_plan.hpp"
 
 namespace interlock::protocol {
 
@@ -28,10 +28,9 @@ using EngineMaker = std::function<std::unique_ptr<engine::Engine>(const engine::
 /// height): grain i belongs to slab floor((z_i − z_0) / batch_height).
 std::vector<int> slabsOf(const std::vector<engine::GrainState>& column, double batchHeight);
 
-/// Pour `world.grains` (the fill's column) slab by slab. Before each slab the grains already
+/// Pour `plan.world.grains` (the fill's column) slab by slab, with the plan's [fill] settings. Before each slab the grains already
 /// poured keep their positions and orientations with velocities set to zero (they are at rest),
 /// and each new engine starts without contact history. `observer` sees every step.
-PourResult pourInBatches(const scene::Scene& scene, const engine::WorldSpec& world, double dt, const EngineMaker& make,
-                         const Protocol::StepObserver& observer);
+PourResult pourInBatches(const RunPlan& plan, const EngineMaker& make, const Protocol::StepObserver& observer);
 
 }  // namespace interlock::protocol

@@ -29,24 +29,16 @@ KineticState kineticState(const engine::Engine& engine, const geometry::GrainSha
   return k;
 }
 
-Protocol::Protocol(engine::Engine& engine, const scene::Scene& scene, const engine::WorldSpec& world, double dt)
-    : engine_(engine), scene_(scene), shape_(world.shape), dt_(dt) {
-  if (scene.tapping) {
-    omega_ = 2.0 * M_PI * scene.tapping->frequency;
-    const double g = scene.gravity ? scene.gravity->acceleration : scene::kStandardGravity;
-    amplitude_ = scene.tapping->gamma * g / (omega_ * omega_);
-  }
-  const double smallest = *std::min_element(world.shape.childRadii.begin(), world.shape.childRadii.end());
-  maxOverlap_ = scene.integration.maxOverlap * smallest;
-}
+Protocol::Protocol(engine::Engine& engine, const ProtocolSettings& settings, const geometry::GrainShape& shape, double dt)
+    : engine_(engine), settings_(settings), shape_(shape), dt_(dt) {}
 
 void Protocol::guard(bool checkFinite) {
   const engine::DeepestContact d = engine_.deepestContact();
-  if (d.overlap > maxOverlap_ || !std::isfinite(d.overlap)) {
+  if (d.overlap > settings_.maxOverlap || !std::isfinite(d.overlap)) {
     std::ostringstream os;
     os << "numerical instability at step " << steps_ << " (t = " << engine_.time() << " s): the contact of grain "
        << d.grainA << " child " << d.childA << " with " << (d.grainB >= 0 ? "grain " + std::to_string(d.grainB) + " child " + std::to_string(d.childB) : std::string("a wall"))
-       << " overlaps by " << d.overlap << " m, beyond [integration] max_overlap = " << maxOverlap_
+       << " overlaps by " << d.overlap << " m, beyond [integration] max_overlap = " << settings_.maxOverlap
        << " m; the time step is too large for the stiffness, or the scene drives grains into each other";
     throw InstabilityError(os.str());
   }
@@ -68,7 +60,7 @@ void Protocol::advance() {
 long Protocol::resolveInitialOverlaps() {
   // Quench down to 1e-4 of the smallest radius: the elastic energy left, ½ k δ², then gives
   // speeds of a few mm/s at most.
-  const double smallest = maxOverlap_ / scene_.integration.maxOverlap;
+  const double smallest = settings_.smallestChildRadius;
   if (!(engine_.deepestContact().overlap > 0.05 * smallest)) {
     engine_.forEachContact([](const engine::ContactRecord&) {});
     if (!(engine_.deepestContact().overlap > 0.05 * smallest)) return 0;
@@ -93,7 +85,7 @@ long Protocol::resolveInitialOverlaps() {
 RelaxResult Protocol::relax() { return relaxFrom(RelaxCursor{engine_.time(), -1.0}, {}); }
 
 RelaxResult Protocol::relaxFrom(RelaxCursor cursor, const std::function<void(const RelaxCursor&)>& checkpoint) {
-  const scene::RelaxSection& r = scene_.relax;
+  const scene::RelaxSection& r = settings_.relax;
   RelaxResult result;
   result.maxSpeed = cursor.maxSpeed;
   // The criterion is checked on every step so that the rest state does not depend on a
@@ -119,11 +111,11 @@ RelaxResult Protocol::relaxFrom(RelaxCursor cursor, const std::function<void(con
 }
 
 RelaxResult Protocol::tap() {
-  if (!scene_.tapping) throw std::logic_error("tap() without a [tapping] section");
+  if (!settings_.tapping) throw std::logic_error("tap() without a [tapping] section");
   const double t0 = engine_.time();
-  const double period = 2.0 * M_PI / omega_;
-  const long tapSteps = std::lround(period / dt_);
-  const double a = amplitude_, w = omega_;
+  const double period = settings_.tapping->period;
+  const long tapSteps = std::lround(period / dt_);  // the plan's stepsPerTap, for this protocol's dt
+  const double a = settings_.tapping->amplitude, w = settings_.tapping->omega;
   engine_.setContainerDrive([t0, a, w, period](double t) {
     const double phase = t - t0;
     if (phase <= 0.0 || phase >= period) return engine::ContainerPose{0.0, 0.0};

@@ -7,7 +7,7 @@
 #include <vector>
 
 #include "engine/engine.hpp"
-#include "scene/scene.hpp"
+#include "protocol/run_plan.hpp"
 
 namespace interlock::protocol {
 
@@ -43,7 +43,8 @@ class Protocol {
   /// Called after every step, with the global step count.
   using StepObserver = std::function<void(const engine::Engine&, long step)>;
 
-  Protocol(engine::Engine& engine, const scene::Scene& scene, const engine::WorldSpec& world, double dt);
+  /// `settings` and `dt` from the run plan (protocol::plan), `shape` the world's grain shape.
+  Protocol(engine::Engine& engine, const ProtocolSettings& settings, const geometry::GrainShape& shape, double dt);
 
   /// Step until the pile is at rest by the [relax] criterion for min_duration, or max_time.
   RelaxResult relax();
@@ -70,19 +71,17 @@ class Protocol {
   long steps() const { return steps_; }
   void setSteps(long steps) { steps_ = steps; }
   double dt() const { return dt_; }
-  double amplitude() const { return amplitude_; }
+  double amplitude() const { return settings_.tapping ? settings_.tapping->amplitude : 0.0; }
 
  private:
   void advance();
   void guard(bool checkFinite);
 
   engine::Engine& engine_;
-  const scene::Scene& scene_;
+  ProtocolSettings settings_;
   const geometry::GrainShape& shape_;
   double dt_;
-  double amplitude_ = 0.0, omega_ = 0.0;
   long steps_ = 0;
-  double maxOverlap_ = 0.0;  // (unit: m)
   StepObserver observer_;
   std::vector<engine::GrainState> lastGood_;
   double lastGoodTime_ = 0.0;

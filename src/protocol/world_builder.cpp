@@ -3,6 +3,7 @@
 #include <cmath>
 #include <sstream>
 
+#include "contact/collision.hpp"
 #include "protocol/placement.hpp"
 
 namespace interlock::protocol {
@@ -27,7 +28,6 @@ engine::WorldSpec buildWorld(const scene::Scene& scene) {
   }
   if (scene.gravity) w.gravity = engine::Vec3(0, 0, -scene.gravity->acceleration);
   w.law = scene.contact;
-  w.friction = scene.friction.has_value();
   w.threads = static_cast<int>(scene.integration.threads);
   w.verletSkin = scene.integration.verletSkin;
   if (scene.fill) {
@@ -68,12 +68,17 @@ engine::WorldSpec buildWorld(const scene::Scene& scene) {
 const char* outsideContainer(const geometry::GrainShape& shape, const engine::GrainState& state,
                              const engine::ContainerSpec& container, double tolerance) {
   const Eigen::Matrix3d rotation = state.orientation.normalized().toRotationMatrix();
+  contact::Walls walls;
+  walls.radius = container.radius;
+  walls.floorZ = container.floorZ;
+  walls.lid = container.lidZ.has_value();
+  walls.lidZ = container.lidZ.value_or(0.0);
   for (std::size_t c = 0; c < shape.childCenters.size(); ++c) {
     const engine::Vec3 p = state.position + rotation * shape.childCenters[c];
-    const double r = shape.childRadii[c];
-    if (std::hypot(p.x(), p.y()) + r > container.radius + tolerance) return "reaches through the cylinder wall";
-    if (p.z() - r < container.floorZ - tolerance) return "reaches below the floor";
-    if (container.lidZ && p.z() + r > *container.lidZ + tolerance) return "reaches above the lid";
+    const contact::WallOverlaps o = contact::wallOverlaps(p, shape.childRadii[c], walls);
+    if (o.overlap[contact::kCylinderSlot] > tolerance) return "reaches through the cylinder wall";
+    if (o.overlap[contact::kFloorSlot] > tolerance) return "reaches below the floor";
+    if (o.overlap[contact::kLidSlot] > tolerance) return "reaches above the lid";
   }
   return nullptr;
 }

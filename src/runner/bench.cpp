@@ -8,7 +8,7 @@
 
 #include "engine/engine.hpp"
 #include "io/run_file.hpp"
-#include "protocol/world_builder.hpp"
+#include "protocol/run_plan.hpp"
 #include "scene/scene.hpp"
 
 namespace interlock::runner {
@@ -32,11 +32,12 @@ int bench(const BenchOptions& o, std::ostream& out, std::ostream& err) {
     }
     for (const std::string& engineName : o.engines) {
       for (int threads : o.threads) {
-        engine::WorldSpec world = protocol::buildWorld(scene);
+        // The world and the step a run of the scene (with any --set applied) has; for the stored
+        // scene dt is the run's own.
+        const protocol::RunPlan plan = protocol::plan(scene);
+        engine::WorldSpec world = plan.world;
         world.grains = record.snapshots.back().grains;
-        // The step a run of the scene (with any --set applied) takes; for the stored scene it is
-        // the run's own dt.
-        const double dt = protocol::timeStep(scene, world);
+        const double dt = plan.dt;
         world.threads = threads;
         auto e = engine::makeEngine(engineName, world);
         for (int s = 0; s < 200; ++s) e->step(dt);

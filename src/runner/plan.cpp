@@ -5,11 +5,7 @@
 #include <ostream>
 #include <sstream>
 
-#include <Eigen/Eigenvalues>
-
-#include "contact/contact_law.hpp"
-#include "engine/engine.hpp"
-#include "protocol/world_builder.hpp"
+#include "protocol/run_plan.hpp"
 #include "runner/exit_codes.hpp"
 #include "runner/json.hpp"
 #include "scene/scene.hpp"
@@ -30,25 +26,14 @@ std::string list(const std::vector<std::string>& items) {
 int printPlan(const RunOptions& options, bool json, std::ostream& out, std::ostream& err) {
   try {
     const scene::Scene scene = scene::loadScene(options.scenePath, runOverrides(options));
-    const engine::WorldSpec world = protocol::buildWorld(scene);
-    const double dt = protocol::timeStep(scene, world);
-    const double mass = world.density * world.shape.volume;
-    const double mMin = engine::smallestPairMass(world);
-    const double tcMin = engine::criticalContactTime(world);
-    const double tcCentral = contact::contactTime(0.5 * mass, world.law);
-    const double gammaContinuum = contact::normalDamping(0.5 * mass, world.law);
-    // The laws as the engines build them (the same mobility of one grain, engine constructors).
-    const double smallestMoment =
-        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(world.shape.inertiaOverMass * mass).eigenvalues().minCoeff();
-    const contact::BodyMobility mobility = contact::bodyMobility(mass, smallestMoment, world.shape.maxChildOffset,
-                                                                 world.shape.boundingRadius, world.law);
-    contact::StepLaws laws(mass, mobility.normal, world.law);
-    laws.prepare(dt);
-    const double g = scene.gravity ? scene.gravity->acceleration : scene::kStandardGravity;
-    const double omega = scene.tapping ? 2.0 * M_PI * scene.tapping->frequency : 0.0;
-    const double amplitude = scene.tapping && g > 0.0 ? scene.tapping->gamma * g / (omega * omega) : 0.0;
-    const long tapSteps = scene.tapping ? std::lround(2.0 * M_PI / omega / dt) : 0;
-    const std::vector<std::string> effects = scene.effects();
+    const protocol::RunPlan plan = protocol::plan(scene);
+    const engine::WorldSpec& world = plan.world;
+    const double dt = plan.dt, mass = plan.mass, mMin = plan.smallestEffectiveMass, tcMin = plan.contactTime;
+    const double tcCentral = plan.contactTimeCentral, gammaContinuum = plan.gammaContinuum;
+    const std::optional<protocol::TapSettings>& tapping = plan.protocol.tapping;
+    const double amplitude = tapping ? tapping->amplitude : 0.0;
+    const long tapSteps = tapping ? tapping->stepsPerTap : 0;
+    const std::vector<std::string>& effects = plan.effects;
     if (json) {
       out << "{\"scene\": \"" << scene.fileName << "\", \"engine\": \"" << scene.run.engine << "\", \"seed\": "
           << scene.run.seed << ", \"threads\": " << scene.integration.threads << ", \"grains\": " << world.grains.size()
@@ -58,15 +43,19 @@ int printPlan(const RunOptions& options, bool json, std::ostream& out, std::ostr
           << ", \"mass\": " << number(mass) << ", \"smallest_effective_mass\": " << number(mMin)
           << ", \"dt\": " << number(dt) << ", \"contact_time\": " << number(tcMin)
           << ", \"contact_time_central\": " << number(tcCentral) << ", \"gamma_n_continuum\": " << number(gammaContinuum)
-          << ", \"gamma_n_step\": " << number(laws.grain().damping) << ", \"k_n\": " << number(world.law.normalStiffness)
+          << ", \"gamma_n_step\": " << number(plan.gammaStep) << ", \"k_n\": " << number(world.law.normalStiffness)
           << ", \"restitution\": " << number(world.law.restitution) << ", \"friction\": "
-          << (scene.friction ? number(scene.friction->coefficient) : "null") << ", \"k_t\": "
-          << (scene.friction ? number(scene.friction->tangentialDamping) : "null")
-          << ", \"taps\": " << (scene.tapping ? scene.tapping->taps : 0) << ", \"tap_amplitude\": " << number(amplitude)
-          << ", \"tap_steps\": " << tapSteps << ", \"effects\": " << list(effects)
-          << ", \"observables\": " << list(scene.output.observables) << ", \"units\": {\"diameter\": \"m\", \"mass\": \"kg\", "
+          << (world.law.tangential ? number(world.law.friction) : "null") << ", \"k_t\": "
+          << (world.law.tangential ? number(world.law.tangentialDamping) : "null")
+          << ", \"taps\": " << (tapping ? tapping->taps : 0) << ", \"tap_amplitude\": " << number(amplitude)
+          << ", \"tap_steps\": " << tapSteps << ", \"gravity\": " << number(plan.gravity)
+          << ", \"max_overlap\": " << number(plan.protocol.maxOverlap) << ", \"relax\": {\"kinetic_energy\": "
+          << number(plan.protocol.relax.kineticEnergy) << ", \"max_speed\": " << number(plan.protocol.relax.maxSpeed)
+          << ", \"min_duration\": " << number(plan.protocol.relax.minDuration) << ", \"max_time\": "
+          << number(plan.protocol.relax.maxTime) << "}" << ", \"effects\": " << list(effects)
+          << ", \"observables\": " << list(plan.observables.names) << ", \"units\": {\"diameter\": \"m\", \"mass\": \"kg\", "
           << "\"dt\": \"s\", \"contact_time\": \"s\", \"gamma_n\": \"N s/m\", \"k_n\": \"N/m\", \"k_t\": \"N s/m\", "
-          << "\"tap_amplitude\": \"m\"}}\n";
+          << "\"tap_amplitude\": \"m\", \"gravity\": \"m/s^2\", \"max_overlap\": \"m\", \"relax\": \"J per grain, m/s, s, s\"}}\n";
       return kExitOk;
     }
     char line[256];
@@ -85,11 +74,11 @@ int printPlan(const RunOptions& options, bool json, std::ostream& out, std::ostr
     row("dt", dt, "s");
     row("dt fraction t_c/dt", tcMin / dt, "");
     row("gamma_n, continuum (central pair)", gammaContinuum, "N s/m");
-    row("gamma_n, for this step (central pair)", laws.grain().damping, "N s/m");
-    if (scene.tapping) {
+    row("gamma_n, for this step (central pair)", plan.gammaStep, "N s/m");
+    if (tapping) {
       row("tap amplitude A = Gamma g / omega^2", amplitude, "m");
       row("steps per tap period", static_cast<double>(tapSteps), "");
-      row("taps", static_cast<double>(scene.tapping->taps), "");
+      row("taps", static_cast<double>(tapping->taps), "");
     }
     out << "  effects: " << (effects.empty() ? "none" : "") ;
     for (std::size_t i = 0; i < effects.size(); ++i) out << (i ? ", " : "") << effects[i];

@@ -22,6 +22,7 @@
 #include "io/run_file.hpp"
 #include "protocol/pour.hpp"
 #include "protocol/protocol.hpp"
+#include "protocol/run_plan.hpp"
 #include "protocol/world_builder.hpp"
 #include "runner/exit_codes.hpp"
 #include "scene/scene.hpp"
@@ -45,28 +46,29 @@ std::vector<engine::GrainState> statesOf(const engine::Engine& e) {
 }
 
 /// Everything measured at one rest state; only what the scene lists is computed.
-std::map<std::string, double> measure(const scene::Scene& scene, const engine::WorldSpec& world, const engine::Engine& e,
+std::map<std::string, double> measure(const protocol::RunPlan& plan, const engine::Engine& e,
                                       const std::vector<engine::GrainState>& states,
                                       const std::vector<engine::GrainState>* previous, io::Snapshot* snapshot) {
   std::map<std::string, double> v;
   const double nan = std::numeric_limits<double>::quiet_NaN();
-  if (world.container && (scene.observes("eta") || scene.observes("eta_bulk"))) {
+  const engine::WorldSpec& world = plan.world;
+  const protocol::ObservableSet& observe = plan.observables;
+  if (world.container && (observe.eta || observe.etaBulk)) {
     const analysis::PackingFraction p = analysis::packingFraction(world.shape, states, *world.container);
-    if (scene.observes("eta")) {
+    if (observe.eta) {
       v["eta"] = p.eta;
       v["surface_height"] = p.surfaceHeight;
     }
-    if (scene.observes("eta_bulk")) {
+    if (observe.etaBulk) {
       const auto b = analysis::bulkPackingFraction(world.shape, states, *world.container, p.surfaceHeight);
       v["eta_bulk"] = b.eta;
       v["eta_bulk_error"] = b.standardError;
     }
   }
-  const bool wantsContacts = scene.observes("Z") || scene.observes("C") || scene.observes("forces");
-  if (wantsContacts) {
+  if (observe.contacts()) {
     const auto contacts = analysis::contactsOf(e);
     const analysis::Coordination c = analysis::coordination(states.size(), contacts);
-    if (scene.observes("Z") || scene.observes("C")) {
+    if (observe.Z || observe.C) {
       v["Z"] = c.meanZ;
       v["C"] = c.meanC;
       v["rattler_fraction"] = c.rattlerFraction;
@@ -76,8 +78,8 @@ std::map<std::string, double> measure(const scene::Scene& scene, const engine::W
         snapshot->neighbours = c.neighbours;
       }
     }
-    if (scene.observes("forces")) {
-      const double weight = e.grainMass() * (scene.gravity ? scene.gravity->acceleration : scene::kStandardGravity);
+    if (observe.forces) {
+      const double weight = e.grainMass() * plan.gravity;
       std::vector<double> forces = analysis::normalForcesOverWeight(contacts, weight);
       const double lambda = analysis::exponentialRate(forces);
       v["lambda"] = lambda;
@@ -90,7 +92,7 @@ std::map<std::string, double> measure(const scene::Scene& scene, const engine::W
       }
     }
   }
-  if (scene.observes("mu_r")) v["mu_r"] = previous ? analysis::rotationalMobility(*previous, states) : nan;
+  if (observe.muR) v["mu_r"] = previous ? analysis::rotationalMobility(*previous, states) : nan;
   return v;
 }
 
@@ -170,9 +172,10 @@ class OutputLock {
 // `--from RUN.h5`: put that run's last rest state into `world` (velocities zeroed) and return
 // "RUN.h5, tap k". The scene must have a [fill] of the same count, the same grain shape, and a
 // container that holds every child (within the overlap guard). Throws SceneError (2) if not.
-std::string startingPoint(const std::string& path, const scene::Scene& scene, engine::WorldSpec& world) {
+std::string startingPoint(const std::string& path, protocol::RunPlan& plan) {
   const io::RunRecord source = io::readRun(path);
-  if (!scene.fill || !scene.tapping)
+  engine::WorldSpec& world = plan.world;
+  if (!plan.protocol.fill || !plan.protocol.tapping)
     throw scene::SceneError("--from " + path + ": the scene needs [fill] (its count) and [tapping] to start from a packing");
   std::vector<engine::GrainState> grains;
   long tap = 0;
@@ -185,9 +188,9 @@ std::string startingPoint(const std::string& path, const scene::Scene& scene, en
   } else {
     throw scene::SceneError("--from " + path + ": the run has no rest state yet");
   }
-  if (static_cast<long>(grains.size()) != scene.fill->count)
+  if (static_cast<long>(grains.size()) != plan.protocol.fill->count)
     throw scene::SceneError("--from " + path + ": it holds " + std::to_string(grains.size()) + " grains, the scene's [fill] count is " +
-                            std::to_string(scene.fill->count));
+                            std::to_string(plan.protocol.fill->count));
   bool sameShape = source.childCenters.size() == world.shape.childCenters.size();
   for (std::size_t c = 0; sameShape && c < source.childCenters.size(); ++c)
     sameShape = (source.childCenters[c] - world.shape.childCenters[c]).norm() <= 1e-9 * world.shape.diameter &&
@@ -200,8 +203,7 @@ std::string startingPoint(const std::string& path, const scene::Scene& scene, en
   }
   if (world.container) {
     // Resting grains press into the walls by far less than the overlap guard.
-    const double guard =
-        scene.integration.maxOverlap * *std::min_element(world.shape.childRadii.begin(), world.shape.childRadii.end());
+    const double guard = plan.protocol.maxOverlap;
     for (std::size_t i = 0; i < grains.size(); ++i)
       if (const char* where = protocol::outsideContainer(world.shape, grains[i], *world.container, guard))
         throw scene::SceneError("--from " + path + ": grain " + std::to_string(i) + " lies outside the scene's container (" +
@@ -349,38 +351,38 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
     return exitCodeFor(e);
   }
 
-  engine::WorldSpec world;
-  double dt = 0.0;
+  protocol::RunPlan plan;
   std::unique_ptr<engine::Engine> eng;
   std::optional<protocol::PourResult> pour;
   std::string startedFrom;
   try {
-    world = protocol::buildWorld(scene);
-    dt = protocol::timeStep(scene, world);
+    plan = protocol::plan(scene);
     if (!options.from.empty() && !options.resume) {
-      startedFrom = startingPoint(options.from, scene, world);
+      startedFrom = startingPoint(options.from, plan);
       out << "interlock run: starting from " << startedFrom << " (velocities zeroed)\n";
-    } else if (scene.fill && scene.fill->batchHeight > 0.0 && !options.resume) {
+    } else if (plan.protocol.fill && plan.protocol.fill->batchHeight > 0.0 && !options.resume) {
       // The fill poured slab by slab (not checkpointed until its last relaxation: a kill before
       // then starts the pour again).
-      out << "interlock run: pouring the fill in slabs " << scene.fill->batchHeight << " m tall\n" << std::flush;
+      out << "interlock run: pouring the fill in slabs " << plan.protocol.fill->batchHeight << " m tall\n" << std::flush;
       pour = protocol::pourInBatches(
-          scene, world, dt, [&](const engine::WorldSpec& w) { return engine::makeEngine(scene.run.engine, w); }, {});
-      world.grains = pour->grains;
+          plan, [&](const engine::WorldSpec& w) { return engine::makeEngine(plan.engine, w); }, {});
+      plan.world.grains = pour->grains;
       out << "  " << pour->batches << " slabs poured (" << pour->batchesAtRest << " came to rest), t = " << pour->time
           << " s, " << pour->steps << " steps\n";
     }
-    eng = engine::makeEngine(scene.run.engine, world);
+    eng = engine::makeEngine(plan.engine, plan.world);
     if (pour) eng->setTime(pour->time);
   } catch (const std::exception& e) {
     err << "interlock run: " << e.what() << "\n";
     return exitCodeFor(e);
   }
-  protocol::Protocol proto(*eng, scene, world, dt);
+  const engine::WorldSpec& world = plan.world;
+  const double dt = plan.dt;
+  protocol::Protocol proto(*eng, plan.protocol, world.shape, dt);
   if (pour) proto.setSteps(pour->steps);
 
-  const std::vector<std::string> effects = scene.effects();
-  out << "interlock run: " << (options.resume ? "resuming " : "") << scene.fileName << " with engine " << scene.run.engine
+  const std::vector<std::string>& effects = plan.effects;
+  out << "interlock run: " << (options.resume ? "resuming " : "") << scene.fileName << " with engine " << plan.engine
       << ", " << world.grains.size() << " grains (phi = " << world.shape.sphericity << "), dt = " << dt << " s\n"
       << "  effects: " << (effects.empty() ? "none" : join(effects, ", "))
       << "; observables: " << (scene.output.observables.empty() ? "none" : join(scene.output.observables, ", ")) << "\n"
@@ -390,7 +392,7 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
     record.sceneText = scene.text;
     record.sceneFile = scene.fileName;
     record.overrides = recordedOverrides(options);
-    record.engine = scene.run.engine;
+    record.engine = plan.engine;
     record.version = options.version;
     record.effects = join(effects, " ");
     record.startedFrom = startedFrom;
@@ -414,7 +416,7 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   // Trajectory and progress, per step.
   long lastProgress = 0;
   auto lastPrint = Clock::now();
-  const long totalTaps = scene.tapping ? scene.tapping->taps : 0;
+  const long totalTaps = plan.protocol.tapping ? plan.protocol.tapping->taps : 0;
   long tapInProgress = 0;
   std::snprintf(gResumeHint, sizeof gResumeHint, " (-o %s)", outputPath.c_str());
   std::signal(SIGINT, onInterrupt);
@@ -426,6 +428,16 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
     if (scene.output.trajectoryEvery > 0 && step % scene.output.trajectoryEvery == 0) {
       record.trajectory.time.push_back(e.time());
       record.trajectory.samples.push_back(statesOf(e));
+    }
+    // In a log, the fill (often the longest relaxation of a run) reports once a minute.
+    if (options.progress && !terminal && tapInProgress == 0 && (step & 1023) == 0) {
+      const auto now = Clock::now();
+      if (std::chrono::duration<double>(now - lastPrint).count() >= 60.0) {
+        lastPrint = now;
+        err << "  fill: t = " << std::fixed << std::setprecision(3) << e.time() << " s  steps " << step << "  wall "
+            << std::setprecision(0) << wallSeconds() << " s\n" << std::flush;
+        err.unsetf(std::ios::floatfield);
+      }
     }
     if (options.progress && terminal && (step & 1023) == 0) {
       const auto now = Clock::now();
@@ -455,7 +467,7 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
       io::Snapshot snap;
       snap.tap = tap;
       const bool snapshotHere = isSnapshotTap(scene, tap, totalTaps);
-      auto values = measure(scene, world, *eng, states, tap > 0 ? &lastRest : nullptr, snapshotHere ? &snap : nullptr);
+      auto values = measure(plan, *eng, states, tap > 0 ? &lastRest : nullptr, snapshotHere ? &snap : nullptr);
       values["relax_time"] = relax.duration;
       values["relax_reached_rest"] = relax.reachedRest ? 1.0 : 0.0;
       // After the fill: the landing speed (the pour's slabs included).
@@ -469,7 +481,7 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
         record.snapshots.push_back(snap);
       }
       if (!relax.reachedRest)
-        err << "\ninterlock run: warning: tap " << tap << " reached [relax] max_time = " << scene.relax.maxTime
+        err << "\ninterlock run: warning: tap " << tap << " reached [relax] max_time = " << plan.protocol.relax.maxTime
             << " s before rest; recorded with relax_reached_rest = 0\n";
       lastRest = states;
       record.checkpoint = io::Checkpoint{eng->saveState(), tap, proto.steps(), lastRest};
@@ -528,7 +540,7 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
       tapInProgress = 0;
       restState(0, protocol::RelaxResult{0.0, true, 0.0});
       firstTap = 1;
-    } else if (scene.fill && (!options.resume || record.checkpoint->inFill)) {
+    } else if (plan.protocol.fill && (!options.resume || record.checkpoint->inFill)) {
       tapInProgress = 0;
       gInterruptedTap = 0;
       gFillCheckpointed = options.resume ? 1 : 0;
@@ -539,16 +551,16 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
       restState(0, proto.relaxFrom(cursor, fillCheckpoint));
       firstTap = 1;
     }
-    if (scene.fill) {
+    if (plan.protocol.fill) {
       for (long tap = firstTap; tap <= totalTaps; ++tap) {
         tapInProgress = tap;
         gInterruptedTap = tap;
         restState(tap, proto.tap());
       }
     } else {
-      proto.runFor(*scene.run.duration);
+      proto.runFor(*plan.protocol.duration);
       const std::vector<engine::GrainState> states = statesOf(*eng);
-      auto values = measure(scene, world, *eng, states, nullptr, nullptr);
+      auto values = measure(plan, *eng, states, nullptr, nullptr);
       values["time"] = eng->time();
       values["steps"] = static_cast<double>(proto.steps());
       values["wall_seconds"] = wallSeconds();

@@ -302,6 +302,7 @@ Scene readScene(Value data, const std::string& name, const std::string& original
     s.contact.friction = f.coefficient;
     s.contact.tangentialDamping = f.tangentialDamping;
   }
+  s.contact.tangential = s.friction.has_value();
   if (const Value* t = section("tapping")) {
     TappingSection tap;
     SectionReader r(*t, "tapping");

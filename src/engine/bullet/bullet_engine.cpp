@@ -180,7 +180,6 @@ BulletEngine::BulletEngine(const WorldSpec& spec) {
   cache.boundingRadius = shape.boundingRadius;
   cache.centres.assign(spec.grains.size() * shape.childCenters.size(), btVector3(0, 0, 0));
 
-  friction_ = spec.friction;
   mobility_ = contact::bodyMobility(mass_, principalInertia_.minCoeff(), shape.maxChildOffset, shape.boundingRadius, spec.law);
   laws_ = contact::StepLaws(mass_, mobility_.normal, spec.law);
 
@@ -474,26 +473,31 @@ void BulletEngine::evaluateContacts(double dt, bool apply) const {
   for (const auto& entry : order_) {
     ContactRecord& c = records_[entry.second];
     const Vec3& relative = scratchRelative_[entry.second];
-    const contact::PairLaw& law = *scratchLaw_[entry.second];
     while (previous < history_.size() && history_[previous].key < entry.first) ++previous;
     const ContactHistory* had =
         previous < history_.size() && history_[previous].key == entry.first ? &history_[previous] : nullptr;
     const std::size_t a = static_cast<std::size_t>(c.grainA);
     double contacts = std::max(contactCount_[a], 1);
     if (c.grainB >= 0) contacts += std::max(contactCount_[static_cast<std::size_t>(c.grainB)], 1);
-    const contact::NormalContact normal =
-        contact::normalForce(law, c.overlap, relative.dot(c.normal), dt, had ? had->damping : 0.0,
-                             contacts * mobility_.normal);
-    if (!(normal.fraction > 0.0)) continue;  // the window does not reach this near point: not counted
-    if (apply) ++counters_.normalKernelCalls;
-    c.normalForce = normal.force;
-    if (friction_) {
-      c.tangentialForce = contact::tangentialForce(law, c.normalForce, relative, c.normal,
-                                                   had ? had->tangential : Vec3::Zero(),
-                                                   contacts * mobility_.tangential, dt, normal.fraction);
-      if (apply) ++counters_.tangentialKernelCalls;
+    contact::ContactInput in;
+    in.overlap = c.overlap;
+    in.normal = c.normal;
+    in.relativeVelocity = relative;
+    if (had) {
+      in.previousDamping = had->damping;
+      in.previousTangential = had->tangential;
     }
-    if (apply) history.push_back({entry.first, c.tangentialForce, normal.damping});
+    in.normalMobility = contacts * mobility_.normal;
+    in.tangentialMobility = contacts * mobility_.tangential;
+    const contact::ContactForce law = contact::evaluate(*scratchLaw_[entry.second], in, dt);
+    if (!(law.fraction > 0.0)) continue;  // the window does not reach this near point: not counted
+    if (apply) {
+      ++counters_.normalKernelCalls;
+      if (!scratchLaw_[entry.second]->tangential.none()) ++counters_.tangentialKernelCalls;
+    }
+    c.normalForce = law.normalForce;
+    c.tangentialForce = law.tangential;
+    if (apply) history.push_back({entry.first, c.tangentialForce, law.damping});
     order_[kept++] = entry;
     if (c.overlap > deepest_.overlap) deepest_ = {c.overlap, c.grainA, c.grainB, c.childA, c.childB};
     const Vec3 f = c.normalForce * c.normal + c.tangentialForce;

@@ -80,7 +80,6 @@ class BulletEngine final : public Engine {
   Vec3 principalInertia_ = Vec3::Ones();
   std::vector<double> childRadius_;
   mutable contact::StepLaws laws_;  // grain-grain and grain-wall, for the step being taken
-  bool friction_ = true;
   Vec3 gravity_ = Vec3::Zero();
   ContainerDrive drive_;
   ContainerPose pose_;

@@ -3,27 +3,30 @@
 #include <algorithm>
 #include <cmath>
 
+#include "contact/collision.hpp"
 #include "engine/bullet/container_shape.hpp"
 
 namespace interlock::engine::bullet {
 namespace {
 
 
-// One contact point, written straight into the manifold: the world-space fields the engine
-// reads (distance, normal on B, positions, child or wall indices). Bypassing
-// btManifoldResult::addContactPoint skips its material callbacks, friction-plane set-up and
-// cache search, which matter only to Bullet's own solver; the manifold is rebuilt from scratch
+Eigen::Vector3d toEigen(const btVector3& v) { return Eigen::Vector3d(v.x(), v.y(), v.z()); }
+btVector3 toBt(const Eigen::Vector3d& v) { return btVector3(v.x(), v.y(), v.z()); }
+
+// One contact point (from the shared kernel, contact/collision.hpp) in Bullet's terms: distance
+// −δ, normal on B, the point on B's surface and on A's. Written straight into the manifold:
+// bypassing btManifoldResult::addContactPoint skips its material callbacks, friction-plane
+// set-up and cache search, which matter only to Bullet's own solver; the manifold is rebuilt
 // every step, so the local-space points (used only by refreshContactPoints) are not needed.
-void writePoint(btPersistentManifold* manifold, const btVector3& normalOnB, const btVector3& pointOnB, double distance,
-                int indexA, int indexB) {
-  manifold->clearManifold();
-  btManifoldPoint point(btVector3(0, 0, 0), btVector3(0, 0, 0), normalOnB, distance);
-  point.m_positionWorldOnB = pointOnB;
-  point.m_positionWorldOnA = pointOnB + normalOnB * distance;
+btManifoldPoint manifoldPoint(const contact::Touch& touch, int indexA, int indexB) {
+  const btVector3 normal = toBt(touch.normal);
+  btManifoldPoint point(btVector3(0, 0, 0), btVector3(0, 0, 0), normal, -touch.overlap);
+  point.m_positionWorldOnB = toBt(touch.point + touch.normal * (0.5 * touch.overlap));
+  point.m_positionWorldOnA = point.m_positionWorldOnB - normal * touch.overlap;
   point.m_index0 = indexA;
   point.m_index1 = indexB;
   point.m_partId0 = point.m_partId1 = -1;
-  manifold->addManifoldPoint(point, true);
+  return point;
 }
 
 }  // namespace
@@ -58,10 +61,8 @@ void SphereClumpPairAlgorithm::processCollision(const btCollisionObjectWrapper* 
       if ((a[i] - originB).length2() >= toB * toB) continue;
       for (int c = 0; c < count; ++c) {
         const int j = candidates[c];
-        const btVector3 d = a[i] - b[j];
-        const double sum = radius[i] + radius[j] + window;
-        const double dist2 = d.length2();
-        if (dist2 >= sum * sum) continue;
+        contact::Touch touch;
+        if (!contact::sphereSphere(toEigen(a[i]), radius[i], toEigen(b[j]), radius[j], window, touch)) continue;
         auto it = std::find_if(manifolds_.begin(), manifolds_.end(),
                                [&](const ChildManifold& m) { return m.childA == i && m.childB == j; });
         if (it == manifolds_.end()) {
@@ -69,9 +70,8 @@ void SphereClumpPairAlgorithm::processCollision(const btCollisionObjectWrapper* 
           it = manifolds_.end() - 1;
         }
         it->touched = true;
-        const double dist = std::sqrt(dist2);
-        const btVector3 normal = dist > 0.0 ? d / dist : btVector3(1, 0, 0);
-        writePoint(it->manifold, normal, b[j] + normal * radius[j], dist - (radius[i] + radius[j]), i, j);
+        it->manifold->clearManifold();
+        it->manifold->addManifoldPoint(manifoldPoint(touch, i, j), true);
       }
     }
   }
@@ -109,40 +109,33 @@ void SphereClumpContainerAlgorithm::processCollision(const btCollisionObjectWrap
   const btVector3* children = &cache_.centres[static_cast<std::size_t>(grainWrap->getCollisionObject()->getUserIndex() * n)];
   childManifolds_.resize(static_cast<std::size_t>(n), nullptr);
   const btVector3 o = containerWrap->getWorldTransform().getOrigin();  // the container only translates
-  const double floorZ = o.z() + container->floorZ();
-  const bool lid = container->lidZ().has_value();
-  const double lidZ = lid ? o.z() + *container->lidZ() : 0.0;
+  contact::Walls walls;  // at the container's current pose
+  walls.radius = container->radius();
+  walls.floorZ = o.z() + container->floorZ();
+  walls.lid = container->lidZ().has_value();
+  walls.lidZ = walls.lid ? o.z() + *container->lidZ() : 0.0;
+  const double window = cache_.reach;
   for (int c = 0; c < n; ++c) {
-    const btVector3& p = children[c];
+    // The kernel's axis passes through the origin: the sphere relative to the container's axis.
+    const Eigen::Vector3d p(children[c].x() - o.x(), children[c].y() - o.y(), children[c].z());
     const double r = cache_.radii[static_cast<std::size_t>(c)];
-    const double x = p.x() - o.x(), y = p.y() - o.y();
-    const double rho = std::sqrt(x * x + y * y);
-    const double window = cache_.reach;
-    const double overlaps[3] = {rho + r - container->radius(), floorZ - (p.z() - r),
-                                lid ? p.z() + r - lidZ : -window - 1.0};
+    const contact::WallOverlaps overlaps = contact::wallOverlaps(p, r, walls);
     btPersistentManifold*& manifold = childManifolds_[static_cast<std::size_t>(c)];
-    if (!(overlaps[0] > -window || overlaps[1] > -window || overlaps[2] > -window)) {
+    if (!(overlaps.overlap[0] > -window || overlaps.overlap[1] > -window || overlaps.overlap[2] > -window)) {
       if (manifold) {
         m_dispatcher->releaseManifold(manifold);
         manifold = nullptr;
       }
       continue;
     }
-    // The manifold's body 0 is the grain, body 1 the container.
+    // The manifold's body 0 is the grain, body 1 the container; the point's index 1 the wall slot.
     if (!manifold) manifold = m_dispatcher->getNewManifold(grainWrap->getCollisionObject(), containerWrap->getCollisionObject());
     manifold->clearManifold();
-    const btVector3 normals[3] = {rho > 0.0 ? btVector3(-x / rho, -y / rho, 0.0) : btVector3(1, 0, 0), btVector3(0, 0, 1),
-                                  btVector3(0, 0, -1)};
     for (int w = 0; w < 3; ++w) {
-      if (!(overlaps[w] > -window)) continue;
-      // Normal from the container (B) towards the sphere (A); the point lies on the container surface.
-      btManifoldPoint point(btVector3(0, 0, 0), btVector3(0, 0, 0), normals[w], -overlaps[w]);
-      point.m_positionWorldOnB = p - normals[w] * (r - overlaps[w]);
-      point.m_positionWorldOnA = point.m_positionWorldOnB - normals[w] * overlaps[w];
-      point.m_index0 = c;
-      point.m_index1 = w;
-      point.m_partId0 = point.m_partId1 = -1;
-      manifold->addManifoldPoint(point, true);
+      if (!(overlaps.overlap[static_cast<std::size_t>(w)] > -window)) continue;
+      contact::Touch touch = contact::wallTouch(p, r, overlaps, w);
+      touch.point += Eigen::Vector3d(o.x(), o.y(), 0.0);
+      manifold->addManifoldPoint(manifoldPoint(touch, c, w), true);
     }
   }
 }

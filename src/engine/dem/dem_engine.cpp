@@ -54,7 +54,6 @@ DemEngine::DemEngine(const WorldSpec& spec) {
   skin_ = spec.verletSkin * *std::min_element(childRadius_.begin(), childRadius_.end());
   if (!(skin_ > 0.0)) throw std::invalid_argument("dem: the Verlet skin must be positive");
 
-  friction_ = spec.friction;
   container_ = spec.container;
   if (container_) counters_.wallObjects = container_->lidZ ? 3 : 2;
   if (spec.gravity) {
@@ -388,25 +387,25 @@ void DemEngine::rebuildNeighbourList() {
   }
 }
 
-// The shared law on one contact whose overlap, normal and point are set: F_n over the step's
-// impulse window, then F_t only if the scene has friction (otherwise the tangential kernel is
-// never called), from the contact's previous F_t if it had one.
+// The shared law on one contact whose touch is set, from the contact's history if it had one.
 bool DemEngine::applyLaw(const contact::PairLaw& law, const Vec3& relative, double contacts, bool wasActive, double dt,
-                         PairResult& r, long& normalCalls, long& tangentialCalls) const {
-  const contact::NormalContact normal =
-      contact::normalForce(law, r.overlap, relative.dot(r.normal), dt, wasActive ? r.damping : 0.0, contacts * mobility_.normal);
-  if (!(normal.fraction > 0.0)) return false;  // the window does not reach it: no contact, no call counted
-  ++normalCalls;
-  r.normalForce = normal.force;
-  r.damping = normal.damping;
-  r.force = r.normalForce * r.normal;
-  if (friction_) {
-    const Vec3 previous = wasActive ? r.tangential : Vec3::Zero();
-    r.tangential = contact::tangentialForce(law, r.normalForce, relative, r.normal, previous,
-                                           contacts * mobility_.tangential, dt, normal.fraction);
-    r.force += r.tangential;
-    ++tangentialCalls;
+                         PairResult& r) const {
+  contact::ContactInput in;
+  in.overlap = r.touch.overlap;
+  in.normal = r.touch.normal;
+  in.relativeVelocity = relative;
+  if (wasActive) {
+    in.previousDamping = r.damping;
+    in.previousTangential = r.tangential;
   }
+  in.normalMobility = contacts * mobility_.normal;
+  in.tangentialMobility = contacts * mobility_.tangential;
+  const contact::ContactForce f = contact::evaluate(law, in, dt);
+  if (!(f.fraction > 0.0)) return false;  // the window does not reach it: no contact, no call counted
+  r.normalForce = f.normalForce;
+  r.damping = f.damping;
+  r.tangential = f.tangential;
+  r.force = r.normalForce * r.touch.normal + r.tangential;
   return true;
 }
 
@@ -415,7 +414,7 @@ void DemEngine::computeForces(double dt) {
   laws_.prepare(dt);
   const int k = childrenPerGrain_;
   const long pairCount = static_cast<long>(pairs_.size());
-  long tangentialCalls = 0, normalCalls = 0;
+  long pairCalls = 0, wallCalls = 0;  // contacts the window reached, per law
   const double reach = closingReach_;
 
   // The deepest pair and wall contact of each thread's chunk. With schedule(static) the chunks
@@ -427,32 +426,27 @@ void DemEngine::computeForces(double dt) {
   deepestWall.assign(static_cast<std::size_t>(threads_), {});
 
   // Pass 1: each child pair, into its own slot.
-#pragma omp parallel for schedule(static) num_threads(threads_) reduction(+ : normalCalls, tangentialCalls)
+#pragma omp parallel for schedule(static) num_threads(threads_) reduction(+ : pairCalls)
   for (long p = 0; p < pairCount; ++p) {
     const ChildPair& pair = pairs_[p];
-    const Vec3 d = childWorld_[pair.a] - childWorld_[pair.b];
-    const double ra = worldChildRadius_[pair.a], rb = worldChildRadius_[pair.b];
-    const double dist2 = d.squaredNorm();
     const bool wasActive = pairActive_[p] != 0;
+    PairResult& out = pairResults_[p];
     // Most candidate pairs are beyond the window's reach: they touch only a byte, not their slot.
-    const double touch = ra + rb + reach;
-    if (dist2 >= touch * touch) {
+    if (!contact::sphereSphere(childWorld_[pair.a], worldChildRadius_[pair.a], childWorld_[pair.b],
+                               worldChildRadius_[pair.b], reach, out.touch)) {
       pairActive_[p] = 0;
       continue;
     }
-    PairResult& out = pairResults_[p];
-    const double dist = std::sqrt(dist2);
     const int ga = pair.a / k, gb = pair.b / k;
-    out.overlap = ra + rb - dist;
-    out.normal = d / dist;
-    out.point = childWorld_[pair.b] + out.normal * (rb - 0.5 * out.overlap);
-    const Vec3 va = predictedVelocity_[ga] + predictedAngularVelocity_[ga].cross(out.point - position_[ga]);
-    const Vec3 vb = predictedVelocity_[gb] + predictedAngularVelocity_[gb].cross(out.point - position_[gb]);
+    const Vec3& point = out.touch.point;
+    const Vec3 va = predictedVelocity_[ga] + predictedAngularVelocity_[ga].cross(point - position_[ga]);
+    const Vec3 vb = predictedVelocity_[gb] + predictedAngularVelocity_[gb].cross(point - position_[gb]);
     const double contacts = std::max(contactCount_[ga], 1) + std::max(contactCount_[gb], 1);
-    const bool active = applyLaw(laws_.grain(), va - vb, contacts, wasActive, dt, out, normalCalls, tangentialCalls);
+    const bool active = applyLaw(laws_.grain(), va - vb, contacts, wasActive, dt, out);
     pairActive_[p] = active ? 1 : 0;
+    pairCalls += active ? 1 : 0;
     ThreadDeepest& mine = deepestPair[static_cast<std::size_t>(omp_get_thread_num())];
-    if (active && out.overlap > mine.overlap) mine = {out.overlap, p};
+    if (active && out.touch.overlap > mine.overlap) mine = {out.touch.overlap, p};
   }
   profile_.narrowphase += secondsSince(start);
   start = Clock::now();
@@ -460,12 +454,17 @@ void DemEngine::computeForces(double dt) {
   // Pass 2: each grain sums its pair slots in a fixed order, then meets the walls.
   const long grains = static_cast<long>(position_.size());
   const bool walls = container_.has_value();
-  const double cylinderRadius = walls ? container_->radius : 0.0;
-  const double floorZ = walls ? container_->floorZ + pose_.offset : 0.0;
-  const bool lid = walls && container_->lidZ.has_value();
-  const double lidZ = lid ? *container_->lidZ + pose_.offset : 0.0;
+  contact::Walls wallsNow;  // at the container's current pose
+  if (walls) {
+    wallsNow.radius = container_->radius;
+    wallsNow.floorZ = container_->floorZ + pose_.offset;
+    wallsNow.lid = container_->lidZ.has_value();
+    wallsNow.lidZ = wallsNow.lid ? *container_->lidZ + pose_.offset : 0.0;
+  }
+  const double cylinderRadius = wallsNow.radius, floorZ = wallsNow.floorZ, lidZ = wallsNow.lidZ;
+  const bool lid = wallsNow.lid;
   const Vec3 wallVelocity(0.0, 0.0, pose_.velocity);
-#pragma omp parallel for schedule(static) num_threads(threads_) reduction(+ : normalCalls, tangentialCalls)
+#pragma omp parallel for schedule(static) num_threads(threads_) reduction(+ : wallCalls)
   for (long g = 0; g < grains; ++g) {
     Vec3 f = Vec3::Zero(), t = Vec3::Zero();
     int contacts = 0;
@@ -475,7 +474,7 @@ void DemEngine::computeForces(double dt) {
       const PairResult& r = pairResults_[entry >> 1];
       const Vec3 fg = (entry & 1) ? Vec3(-r.force) : r.force;
       f += fg;
-      t += (r.point - position_[g]).cross(fg);
+      t += (r.touch.point - position_[g]).cross(fg);
       ++contacts;
     }
     // A grain whose bounding sphere clears every wall by the window's reach has no wall
@@ -498,31 +497,24 @@ void DemEngine::computeForces(double dt) {
         const double radius = childRadius_[c];
         std::array<PairResult, 3>& out = wallResults_[child];
         // Overlap and inward normal for each wall, exactly (no faceting).
-        const double rho = std::sqrt(p.x() * p.x() + p.y() * p.y());
-        const double overlaps[3] = {rho + radius - cylinderRadius, floorZ - (p.z() - radius),
-                                    lid ? p.z() + radius - lidZ : -reach - 1.0};
+        const contact::WallOverlaps overlaps = contact::wallOverlaps(p, radius, wallsNow);
         for (int w = 0; w < 3; ++w) {
           PairResult& r = out[w];
           const bool wasActive = r.active;
-          if (!(overlaps[w] > -reach)) {
+          if (!(overlaps.overlap[static_cast<std::size_t>(w)] > -reach)) {
             r.active = false;
             continue;
           }
-          r.overlap = overlaps[w];
-          if (w == 0) {
-            r.normal = rho > 0.0 ? Vec3(-p.x() / rho, -p.y() / rho, 0.0) : Vec3::UnitX();
-          } else {
-            r.normal = Vec3(0.0, 0.0, w == 1 ? 1.0 : -1.0);
-          }
-          r.point = p - r.normal * (radius - 0.5 * r.overlap);
+          r.touch = contact::wallTouch(p, radius, overlaps, w);
           const Vec3 relative =
-              predictedVelocity_[g] + predictedAngularVelocity_[g].cross(r.point - position_[g]) - wallVelocity;
-          r.active = applyLaw(laws_.wall(), relative, wallContacts, wasActive, dt, r, normalCalls, tangentialCalls);
+              predictedVelocity_[g] + predictedAngularVelocity_[g].cross(r.touch.point - position_[g]) - wallVelocity;
+          r.active = applyLaw(laws_.wall(), relative, wallContacts, wasActive, dt, r);
           if (!r.active) continue;
+          ++wallCalls;
           ThreadDeepest& mine = deepestWall[static_cast<std::size_t>(omp_get_thread_num())];
-          if (r.overlap > mine.overlap) mine = {r.overlap, static_cast<long>(child) * 3 + w};
+          if (r.touch.overlap > mine.overlap) mine = {r.touch.overlap, static_cast<long>(child) * 3 + w};
           f += r.force;
-          t += (r.point - position_[g]).cross(r.force);
+          t += (r.touch.point - position_[g]).cross(r.force);
           ++contacts;
         }
       }
@@ -544,8 +536,9 @@ void DemEngine::computeForces(double dt) {
     const int child = static_cast<int>(d.index / 3);
     deepest_ = {d.overlap, child / k, kWall[d.index % 3], child % k, -1};
   }
-  counters_.normalKernelCalls += normalCalls;
-  counters_.tangentialKernelCalls += tangentialCalls;
+  counters_.normalKernelCalls += pairCalls + wallCalls;
+  counters_.tangentialKernelCalls +=
+      (laws_.grain().tangential.none() ? 0 : pairCalls) + (laws_.wall().tangential.none() ? 0 : wallCalls);
   profile_.forces += secondsSince(start);
 }
 
@@ -555,9 +548,9 @@ ContactRecord DemEngine::toRecord(const PairResult& r, int grainA, int childA, i
   c.childA = childA;
   c.grainB = grainB;
   c.childB = childB;
-  c.overlap = r.overlap;
-  c.normal = r.normal;
-  c.point = r.point;
+  c.overlap = r.touch.overlap;
+  c.normal = r.touch.normal;
+  c.point = r.touch.point;
   c.normalForce = r.normalForce;
   c.tangentialForce = r.tangential;
   return c;
@@ -567,7 +560,7 @@ void DemEngine::forEachContact(const std::function<void(const ContactRecord&)>& 
   const int k = childrenPerGrain_;
   for (std::size_t p = 0; p < pairs_.size(); ++p) {
     // A pair the window reached before the spheres meet has a force but no overlap: not a contact.
-    if (!pairActive_[p] || !(pairResults_[p].overlap > 0.0)) continue;
+    if (!pairActive_[p] || !(pairResults_[p].touch.overlap > 0.0)) continue;
     const PairResult& r = pairResults_[p];
     visit(toRecord(r, pairs_[p].a / k, pairs_[p].a % k, pairs_[p].b / k, pairs_[p].b % k));
   }
@@ -577,7 +570,7 @@ void DemEngine::forEachContact(const std::function<void(const ContactRecord&)>& 
     if (!nearWall_[child / static_cast<std::size_t>(k)]) continue;
     for (int w = 0; w < 3; ++w) {
       const PairResult& r = wallResults_[child][w];
-      if (!r.active || !(r.overlap > 0.0)) continue;
+      if (!r.active || !(r.touch.overlap > 0.0)) continue;
       visit(toRecord(r, static_cast<int>(child) / k, static_cast<int>(child) % k, kWall[w], -1));
     }
   }

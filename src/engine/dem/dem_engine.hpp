@@ -27,6 +27,7 @@
 #include <array>
 #include <vector>
 
+#include "contact/collision.hpp"
 #include "engine/engine.hpp"
 
 namespace interlock::engine {
@@ -59,11 +60,9 @@ class DemEngine final : public Engine {
     int a = 0, b = 0;  // global child indices, a < b, different grains
   };
   struct PairResult {
+    contact::Touch touch;       // overlap, normal (from b or the wall to a), point
     Vec3 force = Vec3::Zero();  // on the grain of child a
-    Vec3 point = Vec3::Zero();
-    Vec3 normal = Vec3::UnitZ();
     Vec3 tangential = Vec3::Zero();
-    double overlap = 0.0;
     double normalForce = 0.0;
     double damping = 0.0;  // the dashpot part of normalForce (history of the implicit dashpot)
     bool active = false;  // wall results only; pairs keep theirs in pairActive_
@@ -74,10 +73,10 @@ class DemEngine final : public Engine {
   void placeChildren(std::size_t grain);
   void rebuildNeighbourList();
   void computeForces(double dt);
-  // The shared law on one contact (overlap, normal and point set); `contacts` the summed
+  // The shared law (contact::evaluate) on one contact whose touch is set; `contacts` the summed
   // contact counts of its bodies. False if the impulse window does not reach it (no force).
   bool applyLaw(const contact::PairLaw& law, const Vec3& relative, double contacts, bool wasActive, double dt,
-                PairResult& r, long& normalCalls, long& tangentialCalls) const;
+                PairResult& r) const;
   void rotateFreely(std::size_t grain, double dt);
   void refreshAngularVelocity(std::size_t grain);
   void kick(std::size_t grain, double halfDt);
@@ -97,7 +96,6 @@ class DemEngine final : public Engine {
   double boundingRadius_ = 0.0;           // max |c| + r over the children
 
   contact::StepLaws laws_;  // grain-grain and grain-wall, for the step being taken
-  bool friction_ = true;
   std::optional<ContainerSpec> container_;
   Vec3 gravity_ = Vec3::Zero();
   ContainerDrive drive_;
