@@ -148,6 +148,7 @@ TEST_P(Effects, TapMovesTheContainerAsTheSineAndTheGrainLeavesTheFloorAt1OverGam
       offsetAtQuarter = en.containerPose().offset;
     }
     bool onFloor = false;
+    e->refreshContacts();  // `en` is this engine
     en.forEachContact([&](const engine::ContactRecord& c) { onFloor = onFloor || c.grainB == engine::kFloor; });
     if (wasOnFloor && !onFloor && phase > 0.0 && phase < period / 2) liftOff = phase;
     wasOnFloor = onFloor;

@@ -56,9 +56,10 @@ inline Vec3 linearMomentum(const engine::Engine& e, const WorldSpec& w) {
   return total;
 }
 
-/// Sum of overlaps of all contacts of the last force evaluation (unit: m).
-inline double totalOverlap(const engine::Engine& e) {
+/// Sum of overlaps of all contacts at the current positions (unit: m).
+inline double totalOverlap(engine::Engine& e) {
   double sum = 0.0;
+  e.refreshContacts();
   e.forEachContact([&](const engine::ContactRecord& c) { sum += c.overlap; });
   return sum;
 }
@@ -91,6 +92,7 @@ inline CollisionResult collide(engine::Engine& e, double dt, int grain,
       tStart = t0 + dt * (-previous) / (overlap - previous);
     }
     if (started && !ended) {
+      e.refreshContacts();
       e.forEachContact([&](const engine::ContactRecord& c) { result.normalImpulseIntegral += std::abs(c.normalForce) * dt; });
       if (overlap <= 0.0) {
         ended = true;

@@ -118,6 +118,7 @@ TEST_P(EnginePacking, ContactsEqualABruteForceRecount) {
   EXPECT_GT(fromEngine.meanC, fromEngine.meanZ) << "interlocked grains touch at several child pairs";
   if (auto* b = dynamic_cast<engine::bullet::BulletEngine*>(e.get())) {
     // Z and C straight from Bullet's manifolds: one manifold per child pair.
+    b->refreshContacts();
     const engine::bullet::ManifoldCounts m = b->manifoldCounts();
     EXPECT_EQ(m.contactManifolds, fromBrute.contactCount);
     EXPECT_EQ(m.neighbourPairs, fromBrute.neighbourPairs);

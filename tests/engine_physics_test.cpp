@@ -213,6 +213,7 @@ TEST_P(EnginePhysics, ElasticFrictionlessCollisionConservesKineticEnergy) {
   for (int s = 0; s < 20000; ++s) {
     e->step(dt);
     int contacts = 0;
+    e->refreshContacts();
     e->forEachContact([&](const engine::ContactRecord&) { ++contacts; });
     if (contacts > 0) ++touched;
     if (touched > 0 && contacts == 0) break;
@@ -289,6 +290,7 @@ TEST_P(EnginePhysics, OffCentreClumpCollisionConservesMomenta) {
   long contactSteps = 0;
   for (int s = 0; s < 6000; ++s) {
     e->step(dt);
+    e->refreshContacts();
     e->forEachContact([&](const engine::ContactRecord&) { ++contactSteps; });
   }
   ASSERT_GT(contactSteps, 20) << "the grains never collided";

@@ -31,7 +31,8 @@ struct Case {
 
 // Total energy: kinetic + gravitational + elastic (½ k δ² of every contact) (unit: J).
 double totalEnergy(const Case& c) {
-  const engine::Engine& e = *c.engine;
+  engine::Engine& e = *c.engine;
+  e.refreshContacts();
   const protocol::KineticState k = protocol::kineticState(e, c.world.shape);
   double energy = k.energyPerGrain * static_cast<double>(e.grainCount());
   const double g = c.scene.gravity ? c.scene.gravity->acceleration : 0.0;
@@ -55,6 +56,7 @@ std::unique_ptr<Case> makeCase(const std::string& engineName, const std::string&
   raw->energy0 = totalEnergy(*raw);
   raw->kinetic0 = protocol::kineticState(*raw->engine, raw->world.shape).energyPerGrain *
                   static_cast<double>(raw->engine->grainCount());
+  raw->engine->refreshContacts();
   raw->engine->forEachContact(
       [&](const engine::ContactRecord& r) { raw->kinetic0 += 0.5 * raw->world.law.normalStiffness * r.overlap * r.overlap; });
   raw->protocol->setStepObserver([raw](const engine::Engine& e, long) {
@@ -63,6 +65,7 @@ std::unique_ptr<Case> makeCase(const std::string& engineName, const std::string&
     const double vWall = e.containerPose().velocity;
     double power = 0.0;
     if (vWall != 0.0) {
+      raw->engine->refreshContacts();  // the observer's `e` is this engine
       e.forEachContact([&](const engine::ContactRecord& r) {
         if (r.grainB < 0) power += (r.normalForce * r.normal + r.tangentialForce).z() * vWall;
       });

@@ -72,7 +72,8 @@ std::vector<engine::ContactRecord> bruteForceContacts(const geometry::GrainShape
   return out;
 }
 
-std::vector<engine::ContactRecord> contactsOf(const engine::Engine& engine) {
+std::vector<engine::ContactRecord> contactsOf(engine::Engine& engine) {
+  engine.refreshContacts();
   std::vector<engine::ContactRecord> out;
   engine.forEachContact([&](const engine::ContactRecord& c) { out.push_back(c); });
   return out;

@@ -29,7 +29,7 @@ Coordination coordination(std::size_t grainCount, const std::vector<engine::Cont
 std::vector<engine::ContactRecord> bruteForceContacts(const geometry::GrainShape& shape,
                                                       const std::vector<engine::GrainState>& grains);
 
-/// All contact records an engine holds now.
-std::vector<engine::ContactRecord> contactsOf(const engine::Engine& engine);
+/// All contacts of the engine's current positions (it refreshes them first: Engine::refreshContacts).
+std::vector<engine::ContactRecord> contactsOf(engine::Engine& engine);
 
 }  // namespace interlock::analysis

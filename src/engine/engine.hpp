@@ -89,10 +89,16 @@ class Engine {
   virtual void setContainerDrive(ContainerDrive drive) = 0;
   virtual ContainerPose containerPose() const = 0;
 
-  /// Visit every contact with real overlap of the last force evaluation, in a deterministic order.
+  /// Make forEachContact and deepestContact describe the current positions. After a step the
+  /// DEM's already do (its forces are evaluated at the new positions); Bullet's manifolds are
+  /// those of the positions before the step, and it runs collision detection once more.
+  virtual void refreshContacts() {}
+
+  /// Visit every contact with real overlap of the last force evaluation, in a deterministic
+  /// order. Precondition: refreshContacts() since the last step (Bullet throws std::logic_error otherwise).
   virtual void forEachContact(const std::function<void(const ContactRecord&)>& visit) const = 0;
 
-  /// Cheap to call every step: both engines track it during the force evaluation.
+  /// The deepest contact of the last force evaluation (the step's, or the refresh's).
   virtual DeepestContact deepestContact() const = 0;
 
   virtual EngineCounters counters() const = 0;

@@ -62,7 +62,7 @@ long Protocol::resolveInitialOverlaps() {
   // speeds of a few mm/s at most.
   const double smallest = settings_.smallestChildRadius;
   if (!(engine_.deepestContact().overlap > 0.05 * smallest)) {
-    engine_.forEachContact([](const engine::ContactRecord&) {});
+    engine_.refreshContacts();
     if (!(engine_.deepestContact().overlap > 0.05 * smallest)) return 0;
   }
   const double target = 1e-4 * smallest;
@@ -77,7 +77,7 @@ long Protocol::resolveInitialOverlaps() {
       grains[i].angularVelocity.setZero();
     }
     engine_.setGrains(grains);
-    engine_.forEachContact([](const engine::ContactRecord&) {});
+    engine_.refreshContacts();
   }
   return quenched;
 }

@@ -46,7 +46,7 @@ std::vector<engine::GrainState> statesOf(const engine::Engine& e) {
 }
 
 /// Everything measured at one rest state; only what the scene lists is computed.
-std::map<std::string, double> measure(const protocol::RunPlan& plan, const engine::Engine& e,
+std::map<std::string, double> measure(const protocol::RunPlan& plan, engine::Engine& e,
                                       const std::vector<engine::GrainState>& states,
                                       const std::vector<engine::GrainState>* previous, io::Snapshot* snapshot) {
   std::map<std::string, double> v;
@@ -219,6 +219,131 @@ bool isSnapshotTap(const scene::Scene& s, long tap, long lastTap) {
   return s.output.snapshotEvery > 0 && tap % s.output.snapshotEvery == 0;
 }
 
+enum class OutputCheck { kOk, kFresh, kBadInput, kIo };
+
+// The output's directory must exist and be writable (else I/O error, 4); an existing file is
+// never replaced silently (bad input, 2); a resume of a file that does not exist starts it
+// (kFresh) if there is a scene to start from.
+OutputCheck checkOutput(const RunOptions& options, const std::string& outputPath, bool recordedScene, std::ostream& out,
+                        std::ostream& err) {
+  namespace fs = std::filesystem;
+  const fs::path parent = fs::path(outputPath).parent_path().empty() ? fs::path(".") : fs::path(outputPath).parent_path();
+  std::error_code ec;
+  if (!fs::is_directory(parent, ec)) {
+    err << "interlock run: cannot write " << outputPath << ": the directory " << parent.string() << " does not exist\n";
+    return OutputCheck::kIo;
+  }
+  if (access(parent.c_str(), W_OK) != 0) {
+    err << "interlock run: cannot write " << outputPath << ": the directory " << parent.string() << " is not writable\n";
+    return OutputCheck::kIo;
+  }
+  const bool exists = fs::exists(outputPath, ec);
+  if (options.resume && !exists && recordedScene) {
+    err << "interlock run: " << outputPath << " does not exist, and without a scene file there is nothing to start\n";
+    return OutputCheck::kBadInput;
+  }
+  if (options.resume && !exists) {
+    out << "interlock run: " << outputPath << " does not exist: starting the run\n";
+    return OutputCheck::kFresh;
+  }
+  if (!options.resume && exists && !options.force) {
+    err << "interlock run: " << outputPath << " exists: --resume continues it, --force replaces it\n";
+    return OutputCheck::kBadInput;
+  }
+  return OutputCheck::kOk;
+}
+
+// `--resume`: the run file's record, and the scene it continues with. What the command asks for
+// must be what the file records (scene, --set, --seed, --engine), but for the number of taps,
+// which may grow (the run is then extended; the record then describes the longer run).
+// `complete`: the file is finished and nothing is to be run. Throws on a mismatch or a damaged file.
+scene::Scene sceneToResume(const RunOptions& options, const std::string& outputPath, bool recordedScene,
+                           const std::vector<std::string>& overrides, io::RunRecord& record, std::ostream& out,
+                           bool& complete) {
+  record = io::readRun(outputPath);
+  if (!record.checkpointDamage.empty())
+    throw std::runtime_error(record.checkpointDamage + "; the run cannot be resumed from it. `interlock analyze` "
+                             "still reads its rest states");
+  if (!record.checkpoint) throw std::runtime_error(outputPath + " has no checkpoint to resume from");
+  // Strict: what this command asks for must be what the file records (scene, --set, --seed,
+  // --engine), but for the number of taps, which may grow (the run is then extended).
+  std::vector<std::string> recorded;
+  for (std::istringstream lines(record.overrides); std::getline(lines, recorded.emplace_back());) {
+  }
+  recorded.pop_back();
+  auto withoutTaps = [](std::vector<std::string> v) {
+    v.erase(std::remove_if(v.begin(), v.end(), [](const std::string& o) { return o.rfind("tapping.taps=", 0) == 0; }),
+            v.end());
+    return v;
+  };
+  // Without a scene file the command names no overrides of its own unless it gives some.
+  if (!(recordedScene && withoutTaps(overrides).empty()) && withoutTaps(recorded) != withoutTaps(overrides))
+    throw scene::SceneError("--resume: this command's overrides (" + join(withoutTaps(overrides), ", ") +
+                            ") differ from those " + outputPath + " was made with (" +
+                            join(withoutTaps(recorded), ", ") + "); the run is left as it is");
+  if (!recordedScene && scene::loadScene(options.scenePath, recorded).text != record.sceneText)
+    throw scene::SceneError("--resume: " + options.scenePath + " is not the scene " + outputPath +
+                            " was made from (its recorded scene differs); the run is left as it is");
+  const scene::Scene before = scene::parseScene(record.sceneText, outputPath + ":/scene");
+  const long recordedTaps = before.tapping ? before.tapping->taps : 0;
+  if (options.taps && *options.taps < recordedTaps)
+    throw scene::SceneError("--resume: --taps " + std::to_string(*options.taps) + " is fewer than the " +
+                            std::to_string(recordedTaps) + " taps " + outputPath +
+                            " was made for; a resume may only extend a run");
+  const bool extend = options.taps && *options.taps != recordedTaps;
+  if (record.complete && !extend) {
+    out << "interlock run: " << outputPath << " is already complete; nothing to resume\n";
+    complete = true;
+    return before;
+  }
+  scene::Scene scene = extend ? scene::parseScene(record.sceneText, outputPath + ":/scene",
+                                     {"tapping.taps=" + std::to_string(*options.taps)})
+                 : before;
+  if (extend) {
+    // The file describes what is run: the new number of taps and overrides. The old last
+    // tap's snapshot goes unless it is a regular one (as an uninterrupted run would have it).
+    std::vector<std::string> kept = withoutTaps(recorded);
+    kept.push_back("tapping.taps=" + std::to_string(*options.taps));
+    record.overrides = join(kept, "\n");
+    record.sceneText = scene.text;
+    record.complete = false;
+    const long every = scene.output.snapshotEvery;
+    record.snapshots.erase(std::remove_if(record.snapshots.begin(), record.snapshots.end(),
+                                          [&](const io::Snapshot& snap) {
+                                            return snap.tap == recordedTaps && snap.tap != 0 &&
+                                                   !(every > 0 && snap.tap % every == 0);
+                                          }),
+                           record.snapshots.end());
+    out << "interlock run: extending " << outputPath << " from " << recordedTaps << " to " << *options.taps
+        << " taps\n";
+  }
+  return scene;
+}
+
+// What a new run file records about the run: the scene, its overrides, the engine and the
+// build, the seed, dt, threads, the grain (exact union mass and inertia) and the container.
+void identify(io::RunRecord& record, const scene::Scene& scene, const protocol::RunPlan& plan, const RunOptions& options,
+              const engine::Engine& eng, const std::string& startedFrom) {
+  const engine::WorldSpec& world = plan.world;
+  record.sceneText = scene.text;
+  record.sceneFile = scene.fileName;
+  record.overrides = recordedOverrides(options);
+  record.engine = plan.engine;
+  record.version = options.version;
+  record.effects = join(plan.effects, " ");
+  record.startedFrom = startedFrom;
+  record.seed = scene.run.seed;
+  record.dt = plan.dt;
+  record.threads = scene.integration.threads;
+  record.childCenters = world.shape.childCenters;
+  record.childRadii = world.shape.childRadii;
+  record.mass = eng.grainMass();
+  record.inertia = world.shape.inertiaOverMass * eng.grainMass();
+  record.sphericity = world.shape.sphericity;
+  record.diameter = world.shape.diameter;
+  record.container = world.container;
+}
+
 }  // namespace
 
 std::vector<std::string> runOverrides(const RunOptions& options) {
@@ -242,35 +367,19 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   }
   if (outputPath.empty()) outputPath = std::filesystem::path(options.scenePath).stem().string() + ".h5";
 
-  // The output, checked before any work: its directory must exist and be writable (else I/O
-  // error, 4); an existing file is never replaced silently (bad input, 2).
-  {
-    namespace fs = std::filesystem;
-    const fs::path parent = fs::path(outputPath).parent_path().empty() ? fs::path(".") : fs::path(outputPath).parent_path();
-    std::error_code ec;
-    if (!fs::is_directory(parent, ec)) {
-      err << "interlock run: cannot write " << outputPath << ": the directory " << parent.string() << " does not exist\n";
-      return kExitIo;
-    }
-    if (access(parent.c_str(), W_OK) != 0) {
-      err << "interlock run: cannot write " << outputPath << ": the directory " << parent.string() << " is not writable\n";
-      return kExitIo;
-    }
-    const bool exists = fs::exists(outputPath, ec);
-    if (options.resume && !exists && recordedScene) {
-      err << "interlock run: " << outputPath << " does not exist, and without a scene file there is nothing to start\n";
-      return kExitBadInput;
-    }
-    if (options.resume && !exists) {
-      out << "interlock run: " << outputPath << " does not exist: starting the run\n";
+  // The output, checked before any work.
+  switch (checkOutput(options, outputPath, recordedScene, out, err)) {
+    case OutputCheck::kFresh: {
       RunOptions fresh = options;
       fresh.resume = false;
       return runScene(fresh, out, err);
     }
-    if (!options.resume && exists && !options.force) {
-      err << "interlock run: " << outputPath << " exists: --resume continues it, --force replaces it\n";
+    case OutputCheck::kBadInput:
       return kExitBadInput;
-    }
+    case OutputCheck::kIo:
+      return kExitIo;
+    case OutputCheck::kOk:
+      break;
   }
 
   // One writer per output: a second run on it is refused while this one holds the lock.
@@ -287,62 +396,9 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   const std::vector<std::string> overrides = runOverrides(options);
   try {
     if (options.resume) {
-      record = io::readRun(outputPath);
-      if (!record.checkpointDamage.empty())
-        throw std::runtime_error(record.checkpointDamage + "; the run cannot be resumed from it. `interlock analyze` "
-                                 "still reads its rest states");
-      if (!record.checkpoint) throw std::runtime_error(outputPath + " has no checkpoint to resume from");
-      // Strict: what this command asks for must be what the file records (scene, --set, --seed,
-      // --engine), but for the number of taps, which may grow (the run is then extended).
-      std::vector<std::string> recorded;
-      for (std::istringstream lines(record.overrides); std::getline(lines, recorded.emplace_back());) {
-      }
-      recorded.pop_back();
-      auto withoutTaps = [](std::vector<std::string> v) {
-        v.erase(std::remove_if(v.begin(), v.end(), [](const std::string& o) { return o.rfind("tapping.taps=", 0) == 0; }),
-                v.end());
-        return v;
-      };
-      // Without a scene file the command names no overrides of its own unless it gives some.
-      if (!(recordedScene && withoutTaps(overrides).empty()) && withoutTaps(recorded) != withoutTaps(overrides))
-        throw scene::SceneError("--resume: this command's overrides (" + join(withoutTaps(overrides), ", ") +
-                                ") differ from those " + outputPath + " was made with (" +
-                                join(withoutTaps(recorded), ", ") + "); the run is left as it is");
-      if (!recordedScene && scene::loadScene(options.scenePath, recorded).text != record.sceneText)
-        throw scene::SceneError("--resume: " + options.scenePath + " is not the scene " + outputPath +
-                                " was made from (its recorded scene differs); the run is left as it is");
-      const scene::Scene before = scene::parseScene(record.sceneText, outputPath + ":/scene");
-      const long recordedTaps = before.tapping ? before.tapping->taps : 0;
-      if (options.taps && *options.taps < recordedTaps)
-        throw scene::SceneError("--resume: --taps " + std::to_string(*options.taps) + " is fewer than the " +
-                                std::to_string(recordedTaps) + " taps " + outputPath +
-                                " was made for; a resume may only extend a run");
-      const bool extend = options.taps && *options.taps != recordedTaps;
-      if (record.complete && !extend) {
-        out << "interlock run: " << outputPath << " is already complete; nothing to resume\n";
-        return 0;
-      }
-      scene = extend ? scene::parseScene(record.sceneText, outputPath + ":/scene",
-                                         {"tapping.taps=" + std::to_string(*options.taps)})
-                     : before;
-      if (extend) {
-        // The file describes what is run: the new number of taps and overrides. The old last
-        // tap's snapshot goes unless it is a regular one (as an uninterrupted run would have it).
-        std::vector<std::string> kept = withoutTaps(recorded);
-        kept.push_back("tapping.taps=" + std::to_string(*options.taps));
-        record.overrides = join(kept, "\n");
-        record.sceneText = scene.text;
-        record.complete = false;
-        const long every = scene.output.snapshotEvery;
-        record.snapshots.erase(std::remove_if(record.snapshots.begin(), record.snapshots.end(),
-                                              [&](const io::Snapshot& snap) {
-                                                return snap.tap == recordedTaps && snap.tap != 0 &&
-                                                       !(every > 0 && snap.tap % every == 0);
-                                              }),
-                               record.snapshots.end());
-        out << "interlock run: extending " << outputPath << " from " << recordedTaps << " to " << *options.taps
-            << " taps\n";
-      }
+      bool complete = false;
+      scene = sceneToResume(options, outputPath, recordedScene, overrides, record, out, complete);
+      if (complete) return 0;
     } else {
       scene = scene::loadScene(options.scenePath, overrides);
     }
@@ -388,25 +444,7 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
       << "; observables: " << (scene.output.observables.empty() ? "none" : join(scene.output.observables, ", ")) << "\n"
       << "  output: " << outputPath << "\n" << std::flush;
 
-  if (!options.resume) {
-    record.sceneText = scene.text;
-    record.sceneFile = scene.fileName;
-    record.overrides = recordedOverrides(options);
-    record.engine = plan.engine;
-    record.version = options.version;
-    record.effects = join(effects, " ");
-    record.startedFrom = startedFrom;
-    record.seed = scene.run.seed;
-    record.dt = dt;
-    record.threads = scene.integration.threads;
-    record.childCenters = world.shape.childCenters;
-    record.childRadii = world.shape.childRadii;
-    record.mass = eng->grainMass();
-    record.inertia = world.shape.inertiaOverMass * eng->grainMass();
-    record.sphericity = world.shape.sphericity;
-    record.diameter = world.shape.diameter;
-    record.container = world.container;
-  }
+  if (!options.resume) identify(record, scene, plan, options, *eng, startedFrom);
   record.childSpheres = scene.output.childSpheres;
   const double wallBefore = record.tapCount() > 0 && record.taps.count("wall_seconds") ? record.taps["wall_seconds"].back()
                             : record.checkpoint && record.checkpoint->inFill       ? record.checkpoint->wallSeconds

@@ -369,36 +369,54 @@ double BulletEngine::closingReach(double dt) const {
   return contact::windowReach(2.0 * fastest + std::abs(pose_.velocity), dt);
 }
 
+// A force evaluation in four named phases: the kinematics the law sees, the manifold points
+// as records in canonical order, the law on every point, and (for a step) committing the
+// forces, the history and the counts. A refresh (the contacts of the current positions, for
+// the analysis) runs the first three without extrapolating the velocities and commits nothing.
 void BulletEngine::applyContactForces(double dt) {
-  evaluateContacts(dt, /*apply=*/true);
+  contactKinematics(dt, /*extrapolate=*/true);
+  collectPoints();
+  evaluatePoints(dt);
+  commitForces();
 }
 
-void BulletEngine::evaluateContacts(double dt, bool apply) const {
+void BulletEngine::refreshContacts() {
+  if (recordsFresh_) return;
+  // After a step the manifolds describe the positions before the integration; the analysis
+  // wants contacts of the current positions, so run collision detection once more here.
+  infra_->world->performDiscreteCollisionDetection();
+  contactKinematics(lastDt_, /*extrapolate=*/false);
+  collectPoints();
+  evaluatePoints(lastDt_);
+}
+
+// Positions, and the velocities at the time of the positions: Bullet's v is half a step behind
+// the positions in the x-sequence of symplectic Euler, so a step extrapolates it with the
+// previous step's forces (the same second-order correction as the DEM's).
+void BulletEngine::contactKinematics(double dt, bool extrapolate) {
   laws_.prepare(dt);
   const std::size_t n = bodies_.size();
-  // Velocities at the time of the positions: Bullet's v is half a step behind the positions
-  // in the x-sequence of symplectic Euler, so extrapolate with the previous step's forces
-  // (the same second-order correction as the DEM's).
-  std::vector<Vec3>& velocity = scratchVelocity_;
-  std::vector<Vec3>& angularVelocity = scratchAngularVelocity_;
-  std::vector<Vec3>& position = scratchPosition_;
-  velocity.resize(n);
-  angularVelocity.resize(n);
-  position.resize(n);
+  scratchVelocity_.resize(n);
+  scratchAngularVelocity_.resize(n);
+  scratchPosition_.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
     const btRigidBody& b = *bodies_[i];
-    position[i] = fromBt(b.getWorldTransform().getOrigin());
-    velocity[i] = fromBt(b.getLinearVelocity());
-    angularVelocity[i] = fromBt(b.getAngularVelocity());
-    if (apply) {
-      velocity[i] += (force_[i] / mass_ + gravity_) * (0.5 * dt);
-      angularVelocity[i] += fromBt(b.getInvInertiaTensorWorld() * toBt(torque_[i])) * (0.5 * dt);
+    scratchPosition_[i] = fromBt(b.getWorldTransform().getOrigin());
+    scratchVelocity_[i] = fromBt(b.getLinearVelocity());
+    scratchAngularVelocity_[i] = fromBt(b.getAngularVelocity());
+    if (extrapolate) {
+      scratchVelocity_[i] += (force_[i] / mass_ + gravity_) * (0.5 * dt);
+      scratchAngularVelocity_[i] += fromBt(b.getInvInertiaTensorWorld() * toBt(torque_[i])) * (0.5 * dt);
     }
   }
-  std::vector<Vec3>& force = scratchForce_;
-  std::vector<Vec3>& torque = scratchTorque_;
-  force.assign(n, Vec3::Zero());
-  torque.assign(n, Vec3::Zero());
+}
+
+// Every manifold point as a contact record (A a grain, the lower grain index first), with the
+// relative velocity at its point and its law; order_ sorts them canonically.
+void BulletEngine::collectPoints() {
+  const std::vector<Vec3>& velocity = scratchVelocity_;
+  const std::vector<Vec3>& angularVelocity = scratchAngularVelocity_;
+  const std::vector<Vec3>& position = scratchPosition_;
   records_.clear();
   scratchRelative_.clear();
   scratchLaw_.clear();
@@ -464,12 +482,35 @@ void BulletEngine::evaluateContacts(double dt, bool apply) const {
   order_.resize(records_.size());
   for (std::size_t r = 0; r < records_.size(); ++r) order_[r] = {canonicalKey(records_[r]), static_cast<std::uint32_t>(r)};
   std::sort(order_.begin(), order_.end());
+  // Evaluate and sum in a canonical order, not in the dispatcher's manifold order (which
+  // depends on the broadphase's history): a run restored from a checkpoint then adds the same
+  // forces in the same order as the uninterrupted run, bit for bit, and the tangential history
+  // (sorted by the same key) is found by one merge. Sorting packed integer keys is much cheaper
+  // than sorting the records themselves; the records stay where they are and are read through
+  // order_ (here and in forEachContact).
+  order_.resize(records_.size());
+  for (std::size_t r = 0; r < records_.size(); ++r) order_[r] = {canonicalKey(records_[r]), static_cast<std::uint32_t>(r)};
+  std::sort(order_.begin(), order_.end());
+}
+
+// The shared law on every point, in canonical order: the records the window reached keep their
+// forces (order_ shrinks to them), summed per grain into the scratch force and torque, with the
+// new history and contact counts beside them.
+void BulletEngine::evaluatePoints(double dt) {
+  const std::size_t n = bodies_.size();
+  const std::vector<Vec3>& position = scratchPosition_;
+  std::vector<Vec3>& force = scratchForce_;
+  std::vector<Vec3>& torque = scratchTorque_;
+  force.assign(n, Vec3::Zero());
+  torque.assign(n, Vec3::Zero());
   deepest_ = {};
   std::size_t kept = 0;
   std::size_t previous = 0;
-  std::vector<ContactHistory> history;
-  if (apply) history.reserve(order_.size());
-  std::vector<int> counts(apply ? n : 0, 0);
+  std::vector<ContactHistory>& history = scratchHistory_;
+  history.clear();
+  std::vector<int>& counts = scratchCounts_;
+  counts.assign(n, 0);
+  normalCalls_ = tangentialCalls_ = 0;
   for (const auto& entry : order_) {
     ContactRecord& c = records_[entry.second];
     const Vec3& relative = scratchRelative_[entry.second];
@@ -491,55 +532,52 @@ void BulletEngine::evaluateContacts(double dt, bool apply) const {
     in.tangentialMobility = contacts * mobility_.tangential;
     const contact::ContactForce law = contact::evaluate(*scratchLaw_[entry.second], in, dt);
     if (!(law.fraction > 0.0)) continue;  // the window does not reach this near point: not counted
-    if (apply) {
-      ++counters_.normalKernelCalls;
-      if (!scratchLaw_[entry.second]->tangential.none()) ++counters_.tangentialKernelCalls;
-    }
+    ++normalCalls_;
+    if (!scratchLaw_[entry.second]->tangential.none()) ++tangentialCalls_;
     c.normalForce = law.normalForce;
     c.tangentialForce = law.tangential;
-    if (apply) history.push_back({entry.first, c.tangentialForce, law.damping});
+    history.push_back({entry.first, c.tangentialForce, law.damping});
     order_[kept++] = entry;
     if (c.overlap > deepest_.overlap) deepest_ = {c.overlap, c.grainA, c.grainB, c.childA, c.childB};
     const Vec3 f = c.normalForce * c.normal + c.tangentialForce;
     force[a] += f;
     torque[a] += (c.point - position[a]).cross(f);
-    if (apply) ++counts[a];
+    ++counts[a];
     if (c.grainB >= 0) {
       const std::size_t b = static_cast<std::size_t>(c.grainB);
       force[b] -= f;
       torque[b] -= (c.point - position[b]).cross(f);
-      if (apply) ++counts[b];
+      ++counts[b];
     }
   }
   order_.resize(kept);
   recordsFresh_ = true;
-  if (!apply) return;
-  for (std::size_t i = 0; i < n; ++i) {
-    bodies_[i]->applyCentralForce(toBt(force[i]));
-    bodies_[i]->applyTorque(toBt(torque[i]));
-  }
-  force_.swap(force);
-  torque_.swap(torque);
-  history_.swap(history);
-  contactCount_.swap(counts);
 }
 
-void BulletEngine::refreshContacts() const {
-  // After a step the manifolds describe the positions before the integration; the analysis
-  // wants contacts of the current positions, so run collision detection once more here.
-  infra_->world->performDiscreteCollisionDetection();
-  evaluateContacts(lastDt_, /*apply=*/false);
+// A step's forces go to the bodies and become the previous forces of the next step's
+// extrapolation; the evaluation's history and counts become the dashpots' state.
+void BulletEngine::commitForces() {
+  for (std::size_t i = 0; i < bodies_.size(); ++i) {
+    bodies_[i]->applyCentralForce(toBt(scratchForce_[i]));
+    bodies_[i]->applyTorque(toBt(scratchTorque_[i]));
+  }
+  force_.swap(scratchForce_);
+  torque_.swap(scratchTorque_);
+  history_.swap(scratchHistory_);
+  contactCount_.swap(scratchCounts_);
+  counters_.normalKernelCalls += normalCalls_;
+  counters_.tangentialKernelCalls += tangentialCalls_;
 }
 
 void BulletEngine::forEachContact(const std::function<void(const ContactRecord&)>& visit) const {
-  if (!recordsFresh_) refreshContacts();
+  if (!recordsFresh_) throw std::logic_error("bullet: the contacts are those before the last step; call refreshContacts()");
   // A point the window reached before the spheres meet has a force but no overlap: not a contact.
   for (const auto& entry : order_)
     if (records_[entry.second].overlap > 0.0) visit(records_[entry.second]);
 }
 
 ManifoldCounts BulletEngine::manifoldCounts() const {
-  if (!recordsFresh_) refreshContacts();
+  if (!recordsFresh_) throw std::logic_error("bullet: the manifolds are those before the last step; call refreshContacts()");
   ManifoldCounts counts;
   std::vector<std::pair<int, int>> pairs;
   btDispatcher* dispatcher = infra_->world->getDispatcher();

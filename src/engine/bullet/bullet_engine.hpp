@@ -51,12 +51,13 @@ class BulletEngine final : public Engine {
   void restoreState(const std::vector<double>& state) override;
   void setContainerDrive(ContainerDrive drive) override;
   ContainerPose containerPose() const override { return pose_; }
+  void refreshContacts() override;
   void forEachContact(const std::function<void(const ContactRecord&)>& visit) const override;
   DeepestContact deepestContact() const override { return deepest_; }
   EngineCounters counters() const override { return counters_; }
   StepProfile profile() const override { return profile_; }
 
-  /// Z and C counted from Bullet's manifolds at the current positions.
+  /// Z and C counted from Bullet's manifolds at the current positions (after refreshContacts).
   ManifoldCounts manifoldCounts() const;
 
   /// Called from the world's solveConstraints: the contact law on every manifold point.
@@ -64,8 +65,11 @@ class BulletEngine final : public Engine {
 
  private:
   void placeContainer();
-  void refreshContacts() const;  // collision detection at the current positions
-  void evaluateContacts(double dt, bool apply) const;
+  // The phases of a force evaluation (applyContactForces, refreshContacts).
+  void contactKinematics(double dt, bool extrapolate);
+  void collectPoints();
+  void evaluatePoints(double dt);
+  void commitForces();
   double closingReach(double dt) const;  // contact::windowReach for the fastest pair this step
 
   std::unique_ptr<Infrastructure> infra_;
@@ -79,7 +83,7 @@ class BulletEngine final : public Engine {
   Quat principalToBody_ = Quat::Identity();
   Vec3 principalInertia_ = Vec3::Ones();
   std::vector<double> childRadius_;
-  mutable contact::StepLaws laws_;  // grain-grain and grain-wall, for the step being taken
+  contact::StepLaws laws_;  // grain-grain and grain-wall, for the step being taken
   Vec3 gravity_ = Vec3::Zero();
   ContainerDrive drive_;
   ContainerPose pose_;
@@ -87,15 +91,15 @@ class BulletEngine final : public Engine {
 
   // Forces of the previous step (for the velocity extrapolation of the dashpots) and the
   // contact records of the last evaluation.
-  mutable std::vector<Vec3> force_, torque_;
-  mutable std::vector<ContactRecord> records_;
-  mutable bool recordsFresh_ = false;
-  mutable DeepestContact deepest_;
+  std::vector<Vec3> force_, torque_;
+  std::vector<ContactRecord> records_;
+  bool recordsFresh_ = false;  // records_ describe the current positions
+  DeepestContact deepest_;
   // Per-step scratch buffers, kept to avoid allocations.
-  mutable std::vector<Vec3> scratchVelocity_, scratchAngularVelocity_, scratchPosition_, scratchForce_, scratchTorque_;
-  mutable std::vector<std::pair<std::uint64_t, std::uint32_t>> order_;
-  mutable std::vector<Vec3> scratchRelative_;                 // per record: relative velocity at its point
-  mutable std::vector<const contact::PairLaw*> scratchLaw_;   // per record: grain or wall law
+  std::vector<Vec3> scratchVelocity_, scratchAngularVelocity_, scratchPosition_, scratchForce_, scratchTorque_;
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> order_;
+  std::vector<Vec3> scratchRelative_;                 // per record: relative velocity at its point
+  std::vector<const contact::PairLaw*> scratchLaw_;   // per record: grain or wall law
   // The implicit dashpots' history (contact::normalForce, contact::tangentialForce): every
   // contact of the last applied evaluation, by canonical key; and each grain's number of
   // contacts there (the network mobility).
@@ -104,10 +108,11 @@ class BulletEngine final : public Engine {
     Vec3 tangential;  // F_t on A (unit: N)
     double damping;   // the normal dashpot's part of F_n (unit: N)
   };
-  mutable std::vector<ContactHistory> history_;
-  mutable std::vector<int> contactCount_;
+  std::vector<ContactHistory> history_, scratchHistory_;
+  std::vector<int> contactCount_, scratchCounts_;
+  long normalCalls_ = 0, tangentialCalls_ = 0;  // of the last evaluation
   contact::BodyMobility mobility_;  // of one grain, for the implicit dashpots
-  mutable EngineCounters counters_;
+  EngineCounters counters_;
   StepProfile profile_;
   double lastDt_ = 0.0;
 };

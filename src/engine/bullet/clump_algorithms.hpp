@@ -3,10 +3,10 @@
 // the dispatcher in place of Bullet's generic compound algorithms.
 //
 // Why: Bullet's btCompoundCompoundCollisionAlgorithm keeps a hash map of child-pair algorithms
-// and, every step, walks it to drop pairs whose AABBs separated (45% of a step in a profile of
-// a 200-grain fill, before this change); grain-container pairs go through
-// btCompoundCollisionAlgorithm's child tree. For compounds of spheres the exact test is cheaper
-// than the culling: both algorithms below test child spheres directly.
+// and walks it every step to drop pairs whose AABBs separated, and grain-container pairs go
+// through btCompoundCollisionAlgorithm's child tree; for compounds of spheres the exact test is
+// cheaper than that culling (docs/performance.md). Both algorithms below test child spheres
+// directly, with the shared kernels of contact/collision.hpp.
 //
 // The Bullet design is kept: every touching child pair gets its own btPersistentManifold
 // between the two bodies (created with getNewManifold, released when the pair separates),

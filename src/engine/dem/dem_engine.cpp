@@ -409,23 +409,36 @@ bool DemEngine::applyLaw(const contact::PairLaw& law, const Vec3& relative, doub
   return true;
 }
 
+// A force evaluation in three named passes (each pass's profile phase in brackets):
+//   pairPass   [narrowphase]  each candidate child pair: the contact kernel and the law, into its slot;
+//   grainPass  [forces]       each grain: its pair slots summed in a fixed order, then its walls;
+//   findDeepest               the deepest contact of both, for the run's overlap guard.
 void DemEngine::computeForces(double dt) {
   auto start = Clock::now();
   laws_.prepare(dt);
-  const int k = childrenPerGrain_;
-  const long pairCount = static_cast<long>(pairs_.size());
-  long pairCalls = 0, wallCalls = 0;  // contacts the window reached, per law
-  const double reach = closingReach_;
-
   // The deepest pair and wall contact of each thread's chunk. With schedule(static) the chunks
   // are contiguous and in thread order, so merging them in that order with a strict ">" finds
   // the first deepest contact, as a serial scan would, for any thread count.
-  std::vector<ThreadDeepest>& deepestPair = deepestPair_;
-  std::vector<ThreadDeepest>& deepestWall = deepestWall_;
-  deepestPair.assign(static_cast<std::size_t>(threads_), {});
-  deepestWall.assign(static_cast<std::size_t>(threads_), {});
+  deepestPair_.assign(static_cast<std::size_t>(threads_), {});
+  deepestWall_.assign(static_cast<std::size_t>(threads_), {});
+  const long pairCalls = pairPass(dt);
+  profile_.narrowphase += secondsSince(start);
+  start = Clock::now();
+  const long wallCalls = grainPass(dt);
+  findDeepest();
+  counters_.normalKernelCalls += pairCalls + wallCalls;
+  counters_.tangentialKernelCalls +=
+      (laws_.grain().tangential.none() ? 0 : pairCalls) + (laws_.wall().tangential.none() ? 0 : wallCalls);
+  profile_.forces += secondsSince(start);
+}
 
-  // Pass 1: each child pair, into its own slot.
+// Each child pair, into its own slot; returns the pairs the law gave a force.
+long DemEngine::pairPass(double dt) {
+  const int k = childrenPerGrain_;
+  const long pairCount = static_cast<long>(pairs_.size());
+  const double reach = closingReach_;
+  std::vector<ThreadDeepest>& deepestPair = deepestPair_;
+  long pairCalls = 0;
 #pragma omp parallel for schedule(static) num_threads(threads_) reduction(+ : pairCalls)
   for (long p = 0; p < pairCount; ++p) {
     const ChildPair& pair = pairs_[p];
@@ -448,10 +461,16 @@ void DemEngine::computeForces(double dt) {
     ThreadDeepest& mine = deepestPair[static_cast<std::size_t>(omp_get_thread_num())];
     if (active && out.touch.overlap > mine.overlap) mine = {out.touch.overlap, p};
   }
-  profile_.narrowphase += secondsSince(start);
-  start = Clock::now();
+  return pairCalls;
+}
 
-  // Pass 2: each grain sums its pair slots in a fixed order, then meets the walls.
+// Each grain sums its pair slots in a fixed order, then meets the walls; returns the wall
+// contacts the law gave a force.
+long DemEngine::grainPass(double dt) {
+  const int k = childrenPerGrain_;
+  const double reach = closingReach_;
+  std::vector<ThreadDeepest>& deepestWall = deepestWall_;
+  long wallCalls = 0;
   const long grains = static_cast<long>(position_.size());
   const bool walls = container_.has_value();
   contact::Walls wallsNow;  // at the container's current pose
@@ -523,23 +542,25 @@ void DemEngine::computeForces(double dt) {
     torque_[g] = t;
     contactCount_[g] = contacts;
   }
-  // The deepest contact, for the run's overlap guard: pairs first, then walls (ties keep the first).
+  return wallCalls;
+}
+
+// The deepest contact of the last evaluation, for the run's overlap guard: pairs first, then
+// walls (ties keep the first).
+void DemEngine::findDeepest() {
+  const int k = childrenPerGrain_;
   deepest_ = {};
-  for (const ThreadDeepest& d : deepestPair) {
+  for (const ThreadDeepest& d : deepestPair_) {
     if (d.index < 0 || !(d.overlap > deepest_.overlap)) continue;
     const ChildPair& pair = pairs_[static_cast<std::size_t>(d.index)];
     deepest_ = {d.overlap, pair.a / k, pair.b / k, pair.a % k, pair.b % k};
   }
   static constexpr int kWall[3] = {kCylinderWall, kFloor, kLid};
-  for (const ThreadDeepest& d : deepestWall) {
+  for (const ThreadDeepest& d : deepestWall_) {
     if (d.index < 0 || !(d.overlap > deepest_.overlap)) continue;
     const int child = static_cast<int>(d.index / 3);
     deepest_ = {d.overlap, child / k, kWall[d.index % 3], child % k, -1};
   }
-  counters_.normalKernelCalls += pairCalls + wallCalls;
-  counters_.tangentialKernelCalls +=
-      (laws_.grain().tangential.none() ? 0 : pairCalls) + (laws_.wall().tangential.none() ? 0 : wallCalls);
-  profile_.forces += secondsSince(start);
 }
 
 ContactRecord DemEngine::toRecord(const PairResult& r, int grainA, int childA, int grainB, int childB) {

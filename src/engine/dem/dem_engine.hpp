@@ -72,7 +72,10 @@ class DemEngine final : public Engine {
   void updateChildPositions();
   void placeChildren(std::size_t grain);
   void rebuildNeighbourList();
-  void computeForces(double dt);
+  void computeForces(double dt);  // pairPass, grainPass, findDeepest
+  long pairPass(double dt);
+  long grainPass(double dt);
+  void findDeepest();
   // The shared law (contact::evaluate) on one contact whose touch is set; `contacts` the summed
   // contact counts of its bodies. False if the impulse window does not reach it (no force).
   bool applyLaw(const contact::PairLaw& law, const Vec3& relative, double contacts, bool wasActive, double dt,
