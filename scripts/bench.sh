@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# The benchmark (not a test): ms per step of both engines and of YADE on the stored dense
-# packings, on 1 and 2 threads, measured in the same run, and their ratios.
+# The benchmark (not a test): ms per step of both engines and of the peers YADE and LAMMPS on
+# the stored dense packings, on 1 and 2 threads (LAMMPS: MPI ranks), measured in the same run,
+# and their ratios.
 #   bash scripts/bench.sh [STEPS]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -14,8 +15,12 @@ for packing in data/packings/*.h5; do
   ./build/app/interlock bench "$packing" --steps "$steps" --json | tee -a "$out/results.jsonl"
   for threads in 1 2; do
     yade -n -j "$threads" -x validation/peers/yade_bench.py "$packing" "$steps" 2>/dev/null | grep '^{' | tee -a "$out/results.jsonl"
+    /usr/bin/python3 validation/peers/lammps_bench.py "$packing" "$steps" "$threads" --interlock build/app/interlock | tee -a "$out/results.jsonl"
   done
 done
+# LAMMPS multiplies its damping by the pair's effective mass: the conversion, checked by a
+# head-on collision (its restitution must be the scene's, up to LAMMPS's explicit stepping).
+/usr/bin/python3 validation/peers/lammps_bench.py data/packings/settled-phi0.798-n1000.h5 0 1 --check --interlock build/app/interlock
 /usr/bin/python3 validation/peers/ratios.py "$out/results.jsonl"
 # Under load: the DEM on 1 and 2 threads while one competing process (`yes`) shares the cores.
 # Two threads must never be slower than one (the binary waits passively, app/main.cpp).

@@ -17,7 +17,7 @@ if [[ "${INTERLOCK_VALIDATION_DEPS:-0}" == 1 ]]; then
   packages+=(snakemake)
 fi
 if [[ "${INTERLOCK_BENCH_DEPS:-0}" == 1 ]]; then
-  packages+=(yade)  # the peer of scripts/bench.sh
+  packages+=(yade lammps)  # the peers of scripts/bench.sh (lammps brings its MPI launcher)
 fi
 
 missing=()
