@@ -4,11 +4,13 @@
 #include <string>
 #include <vector>
 
+#include "engine/engine.hpp"
+
 namespace interlock::runner {
 
 struct BenchOptions {
   std::vector<std::string> packings;        ///< run files (HDF5); the last snapshot is the packing
-  std::vector<std::string> engines = {"dem", "bullet"};
+  std::vector<std::string> engines = engine::engineNames();
   std::vector<int> threads = {1, 2};
   long steps = 2000;                        ///< timed steps per configuration (after 200 warm-up steps)
   bool json = false;

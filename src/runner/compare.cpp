@@ -127,7 +127,7 @@ int compare(const CompareOptions& o, std::ostream& out, std::ostream& err) {
       for (const bool lastTap : {false, true}) {
         std::vector<double> values[2];
         int k = 0;
-        for (const std::string engine : {"dem", "bullet"}) {
+        for (const std::string& engine : engine::engineNames()) {
           for (const auto& r : runs[engine]) {
             if (!r.taps.count(name)) continue;
             const auto& column = r.taps.at(name);

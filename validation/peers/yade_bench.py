@@ -18,10 +18,15 @@ import math
 import sys
 import time
 
+import os
+
 import h5py
 import numpy as np
 from yade import geom, utils  # noqa: F401  (yade's namespace provides O, engines, materials)
 from yade.wrapper import *  # noqa: F401,F403
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+import runfile  # noqa: E402
 
 path, steps = sys.argv[1], int(sys.argv[2])
 f = h5py.File(path, "r")
@@ -37,9 +42,10 @@ radius = float(f["container/radius"][0])
 floor_z = float(f["container/floor_z"][0])
 density = mass / float(np.pi * (f["grain"].attrs["diameter"]) ** 3 / 6.0)
 
-kn, restitution, mu, kt = 1e6, 0.25, 0.4, 20.0
-ln_e = math.log(restitution)
-gamma_grain = -2 * ln_e * math.sqrt(0.5 * mass * kn) / math.sqrt(ln_e ** 2 + math.pi ** 2)
+# The law's constants from `interlock plan` of the run's own scene (not derived again here).
+plan = runfile.plan_of_run(path)
+kn, mu, kt = plan["k_n"], plan["friction"] or 0.0, plan["k_t"] or 0.0
+gamma_grain = plan["gamma_n_continuum"]  # a central grain pair, m_eff = m/2
 # Series combination: each material carries twice the pair value.
 material = O.materials.append(ViscElMat(kn=2 * kn, cn=2 * gamma_grain, ks=0.0, cs=2 * kt,
                                         frictionAngle=math.atan(mu), density=density))
@@ -67,7 +73,7 @@ O.engines = [
     InteractionLoop([Ig2_Sphere_Sphere_ScGeom(), Ig2_Facet_Sphere_ScGeom()],
                     [Ip2_ViscElMat_ViscElMat_ViscElPhys()],
                     [Law2_ScGeom_ViscElPhys_Basic()]),
-    NewtonIntegrator(gravity=(0, 0, -9.81), damping=0.0),
+    NewtonIntegrator(gravity=(0, 0, -plan["gravity"]), damping=0.0),
 ]
 O.dt = dt
 O.run(200, True)  # warm-up: collider and interactions settle
@@ -77,5 +83,4 @@ seconds = time.perf_counter() - start
 print(json.dumps({"peer": "yade", "packing": path, "grains": int(len(positions)), "threads": int(O.numThreads),
                   "steps": steps, "ms_per_step": 1e3 * seconds / steps, "dt": dt}))
 sys.stdout.flush()
-import os  # noqa: E402
 os._exit(0)  # yade would otherwise enter its interactive shell
