@@ -439,6 +439,15 @@ long DemEngine::pairPass(double dt) {
   const double reach = closingReach_;
   std::vector<ThreadDeepest>& deepestPair = deepestPair_;
   long pairCalls = 0;
+  // With one thread the pass also sums each grain's pair forces (in pair order, the order in
+  // which grainPass adds a grain's slots, so the sums are the same bits); with more, grainPass
+  // sums the slots, since two pairs of one grain may be on different threads.
+  const bool serial = threads_ == 1;
+  if (serial) {
+    pairForce_.assign(position_.size(), Vec3::Zero());
+    pairTorque_.assign(position_.size(), Vec3::Zero());
+    pairContacts_.assign(position_.size(), 0);
+  }
 #pragma omp parallel for schedule(static) num_threads(threads_) reduction(+ : pairCalls)
   for (long p = 0; p < pairCount; ++p) {
     const ChildPair& pair = pairs_[p];
@@ -460,6 +469,16 @@ long DemEngine::pairPass(double dt) {
     pairCalls += active ? 1 : 0;
     ThreadDeepest& mine = deepestPair[static_cast<std::size_t>(omp_get_thread_num())];
     if (active && out.touch.overlap > mine.overlap) mine = {out.touch.overlap, p};
+    if (serial && active) {
+      // One thread: each grain's sum in pair order, as grainPass would add the slots.
+      const Vec3 fb(-out.force);
+      pairForce_[static_cast<std::size_t>(ga)] += out.force;
+      pairTorque_[static_cast<std::size_t>(ga)] += (point - position_[ga]).cross(out.force);
+      ++pairContacts_[static_cast<std::size_t>(ga)];
+      pairForce_[static_cast<std::size_t>(gb)] += fb;
+      pairTorque_[static_cast<std::size_t>(gb)] += (point - position_[gb]).cross(fb);
+      ++pairContacts_[static_cast<std::size_t>(gb)];
+    }
   }
   return pairCalls;
 }
@@ -468,6 +487,7 @@ long DemEngine::pairPass(double dt) {
 // contacts the law gave a force.
 long DemEngine::grainPass(double dt) {
   const int k = childrenPerGrain_;
+  const bool serial = threads_ == 1;  // pairPass has summed the pairs
   const double reach = closingReach_;
   std::vector<ThreadDeepest>& deepestWall = deepestWall_;
   long wallCalls = 0;
@@ -487,7 +507,12 @@ long DemEngine::grainPass(double dt) {
   for (long g = 0; g < grains; ++g) {
     Vec3 f = Vec3::Zero(), t = Vec3::Zero();
     int contacts = 0;
-    for (int e = grainPairStart_[g]; e < grainPairStart_[g + 1]; ++e) {
+    if (serial) {
+      f = pairForce_[static_cast<std::size_t>(g)];
+      t = pairTorque_[static_cast<std::size_t>(g)];
+      contacts = pairContacts_[static_cast<std::size_t>(g)];
+    }
+    for (int e = serial ? grainPairStart_[g + 1] : grainPairStart_[g]; e < grainPairStart_[g + 1]; ++e) {
       const int entry = grainPairEntries_[e];
       if (!pairActive_[entry >> 1]) continue;
       const PairResult& r = pairResults_[entry >> 1];

@@ -22,7 +22,9 @@
 // (what Bullet and many DEM codes do) is first order for anisotropic bodies.
 //
 // Determinism: the pair pass writes each pair's force into its own slot; a second pass sums
-// the slots of each grain in a fixed order. The result is the same for every thread count.
+// the slots of each grain in a fixed order (pair order). On one thread the pair pass adds each
+// force to its grains' sums as it goes, in the same pair order, and the second pass only adds
+// the walls. The result is the same bits for every thread count (test TwoThreadsGiveTheSameBitsAsOne).
 
 #include <array>
 #include <vector>
@@ -126,6 +128,9 @@ class DemEngine final : public Engine {
   // PairResult::tangential and ::damping of an active pair (and wall entry) are the history the
   // implicit dashpots start from; they survive neighbour-list rebuilds.
   std::vector<int> grainPairStart_, grainPairEntries_;
+  // One thread: the pair forces, torques and contact counts per grain, summed by pairPass.
+  std::vector<Vec3> pairForce_, pairTorque_;
+  std::vector<int> pairContacts_;
   // Wall contacts per child and wall (cylinder, floor, lid); a grain whose bounding sphere
   // clears every wall (nearWall_ = 0) has none and its children's entries are not touched.
   std::vector<std::array<PairResult, 3>> wallResults_;
