@@ -25,7 +25,8 @@ import numpy as np
 from yade import geom, utils  # noqa: F401  (yade's namespace provides O, engines, materials)
 from yade.wrapper import *  # noqa: F401,F403
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+# Under `yade -x` the script is sys.argv[0] (its __file__ is YADE's own).
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(sys.argv[0])), ".."))
 import runfile  # noqa: E402
 
 path, steps = sys.argv[1], int(sys.argv[2])
