@@ -66,6 +66,7 @@ add_library(interlock_runner
   runner/runner.cpp
   runner/analyze.cpp
   runner/bench.cpp
-  runner/compare.cpp)
+  runner/compare.cpp
+  runner/shape.cpp)
 target_link_libraries(interlock_runner PUBLIC interlock_scene
   PRIVATE interlock_engines interlock_protocol interlock_analysis interlock_io interlock_warnings)
