@@ -12,9 +12,10 @@ KineticState kineticState(const engine::Engine& engine, const geometry::GrainSha
   const std::size_t n = engine.grainCount();
   for (std::size_t i = 0; i < n; ++i) {
     const engine::GrainState s = engine.grain(i);
-    const Eigen::Matrix3d r = s.orientation.toRotationMatrix();
-    const Eigen::Matrix3d inertia = r * (shape.inertiaOverMass * m) * r.transpose();
-    const double e = 0.5 * m * s.velocity.squaredNorm() + 0.5 * s.angularVelocity.dot(inertia * s.angularVelocity);
+    // ½ ω·I_world ω as ½ m ω_b·(I/m) ω_b in the body frame (ω_b = q⁻¹ ω): no world tensor per
+    // grain, on every step of a relaxation.
+    const engine::Vec3 wb = s.orientation.conjugate() * s.angularVelocity;
+    const double e = 0.5 * m * s.velocity.squaredNorm() + 0.5 * m * wb.dot(shape.inertiaOverMass * wb);
     if (!std::isfinite(e) || !s.position.allFinite()) {
       std::ostringstream os;
       os << "numerical instability at t = " << engine.time() << " s: grain " << i
