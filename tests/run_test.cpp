@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <stdexcept>
 #include <sstream>
 
 #include "analysis/coordination.hpp"
@@ -87,6 +88,15 @@ TEST_P(Run, ShortTappingRunWritesEveryName) {
     xdmf << std::ifstream(fs::path(part.substr(0, part.size() - 5)).replace_extension(".xdmf")).rdbuf();
     EXPECT_NE(xdmf.str().find("renamed-" + GetParam() + ".h5:/snapshots/"), std::string::npos) << xdmf.str().substr(0, 400);
     EXPECT_EQ(xdmf.str().find(".part"), std::string::npos);
+  }
+  {
+    // The child-sphere view is read back with the snapshots (a resume rewrites them all), and io
+    // refuses to write a view-less snapshot rather than an XDMF pointing at missing data.
+    ASSERT_FALSE(r.snapshots.empty());
+    EXPECT_EQ(r.snapshots.back().childPositions.size(), r.snapshots.back().grains.size() * r.childCenters.size());
+    io::RunRecord viewless = r;
+    viewless.snapshots.back().childPositions.clear();
+    EXPECT_THROW(io::writeRun(tempFile("viewless-" + GetParam() + ".h5"), viewless), std::logic_error);
   }
   ASSERT_EQ(r.tapCount(), 11u);
   EXPECT_TRUE(r.complete);

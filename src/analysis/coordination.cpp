@@ -40,21 +40,30 @@ Coordination coordination(std::size_t grainCount, const std::vector<engine::Cont
   return c;
 }
 
+ChildView childView(const geometry::GrainShape& shape, const std::vector<engine::GrainState>& grains) {
+  ChildView v;
+  v.positions.reserve(grains.size() * shape.childCenters.size());
+  for (auto& a : v.axes) a.reserve(grains.size());
+  for (const engine::GrainState& g : grains) {
+    const Eigen::Matrix3d r = g.orientation.normalized().toRotationMatrix();
+    for (const engine::Vec3& c : shape.childCenters) v.positions.push_back(g.position + r * c);
+    for (int axis = 0; axis < 3; ++axis) v.axes[static_cast<std::size_t>(axis)].push_back(r.col(axis));
+  }
+  return v;
+}
+
 std::vector<engine::ContactRecord> bruteForceContacts(const geometry::GrainShape& shape,
                                                       const std::vector<engine::GrainState>& grains) {
-  std::vector<std::vector<engine::Vec3>> world(grains.size());
-  for (std::size_t i = 0; i < grains.size(); ++i) {
-    const Eigen::Matrix3d r = grains[i].orientation.normalized().toRotationMatrix();
-    for (const engine::Vec3& c : shape.childCenters) world[i].push_back(grains[i].position + r * c);
-  }
-  std::vector<engine::ContactRecord> out;
+  const std::vector<engine::Vec3> children = childView(shape, grains).positions;
   const std::size_t k = shape.childCenters.size();
+  auto world = [&](std::size_t grain, std::size_t child) -> const engine::Vec3& { return children[grain * k + child]; };
+  std::vector<engine::ContactRecord> out;
   for (std::size_t i = 0; i < grains.size(); ++i) {
     for (std::size_t j = i + 1; j < grains.size(); ++j) {
       for (std::size_t a = 0; a < k; ++a) {
         for (std::size_t b = 0; b < k; ++b) {
           contact::Touch touch;
-          if (contact::sphereSphere(world[i][a], shape.childRadii[a], world[j][b], shape.childRadii[b], 0.0, touch)) {
+          if (contact::sphereSphere(world(i, a), shape.childRadii[a], world(j, b), shape.childRadii[b], 0.0, touch)) {
             engine::ContactRecord rec;
             rec.grainA = static_cast<int>(i);
             rec.grainB = static_cast<int>(j);

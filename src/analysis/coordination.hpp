@@ -1,4 +1,5 @@
 #pragma once
+#include <array>
 // Z (neighbours touched) and C (contacts) per grain, paper Sec. III: "Z corresponds to the
 // number of neighbors with which at least one contact exists"; C counts every contact, so
 // two grains touching at k child pairs add 1 to Z and k to C of each.
@@ -28,6 +29,14 @@ Coordination coordination(std::size_t grainCount, const std::vector<engine::Cont
 /// none of their neighbour search: contact when the centres are closer than r_a + r_b.
 std::vector<engine::ContactRecord> bruteForceContacts(const geometry::GrainShape& shape,
                                                       const std::vector<engine::GrainState>& grains);
+
+/// Where the grains' child spheres are: every child's world centre (grain-major, in the shape's
+/// child order) and each grain's body axes in the world frame (the columns of its rotation).
+struct ChildView {
+  std::vector<engine::Vec3> positions;
+  std::array<std::vector<engine::Vec3>, 3> axes;
+};
+ChildView childView(const geometry::GrainShape& shape, const std::vector<engine::GrainState>& grains);
 
 /// All contacts of the engine's current positions (it refreshes them first: Engine::refreshContacts).
 std::vector<engine::ContactRecord> contactsOf(engine::Engine& engine);

@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <stdexcept>
 #include <fstream>
 #include <map>
 #include <sstream>
@@ -408,27 +409,23 @@ std::vector<char> runFileImage(const RunRecord& r) {
         writeIntArray(g, "neighbours", s.neighbours);
       }
       if (r.childSpheres) {
-        // Child sphere centres and radii, for the XDMF view.
+        // The view the runner computed: child sphere centres, radii and grains, and the axes.
+        if (s.childPositions.size() != s.grains.size() * k || s.axes[0].size() != s.grains.size())
+          throw std::logic_error("io: snapshot " + std::to_string(s.tap) + " has no child-sphere view to write");
         std::vector<double> cp, cr, cg;
-        for (std::size_t i = 0; i < s.grains.size(); ++i) {
-          const Eigen::Matrix3d rot = s.grains[i].orientation.toRotationMatrix();
-          for (std::size_t c = 0; c < k; ++c) {
-            const engine::Vec3 p = s.grains[i].position + rot * r.childCenters[c];
-            cp.insert(cp.end(), {p.x(), p.y(), p.z()});
-            cr.push_back(r.childRadii[c]);
-            cg.push_back(static_cast<double>(i));
-          }
+        for (std::size_t i = 0; i < s.childPositions.size(); ++i) {
+          const engine::Vec3& p = s.childPositions[i];
+          cp.insert(cp.end(), {p.x(), p.y(), p.z()});
+          cr.push_back(r.childRadii[i % k]);
+          cg.push_back(static_cast<double>(i / k));
         }
         writeArray(g, "child_position", cp, {s.grains.size() * k, 3});
         writeArray(g, "child_radius", cr, {});
         writeArray(g, "child_grain", cg, {});
-        // The body axes in the world frame (columns of the rotation), for glyphs in the view.
         for (int axis = 0; axis < 3; ++axis) {
           std::vector<double> a;
-          for (const auto& body : s.grains) {
-            const engine::Vec3 column = body.orientation.toRotationMatrix().col(axis);
+          for (const engine::Vec3& column : s.axes[static_cast<std::size_t>(axis)])
             a.insert(a.end(), {column.x(), column.y(), column.z()});
-          }
           writeArray(g, "axis_" + std::to_string(axis + 1), a, {s.grains.size(), 3});
         }
       }
@@ -545,6 +542,16 @@ RunRecord readRun(const std::string& path) {
       if (group.nameExists("contacts")) {
         s.contacts = readIntArray(group, "contacts");
         s.neighbours = readIntArray(group, "neighbours");
+      }
+      if (group.nameExists("child_position") && group.nameExists("axis_3")) {
+        auto vectors = [](const std::vector<double>& flat) {
+          std::vector<engine::Vec3> out(flat.size() / 3);
+          for (std::size_t j = 0; j < out.size(); ++j) out[j] = engine::Vec3(flat[3 * j], flat[3 * j + 1], flat[3 * j + 2]);
+          return out;
+        };
+        s.childPositions = vectors(readArray(group, "child_position"));
+        for (int axis = 0; axis < 3; ++axis)
+          s.axes[static_cast<std::size_t>(axis)] = vectors(readArray(group, "axis_" + std::to_string(axis + 1)));
       }
       const std::string forces = "/forces/" + name;
       if (file.nameExists(forces)) {

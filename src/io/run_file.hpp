@@ -4,6 +4,7 @@
 // a half-written one. The file also holds the checkpoint that `interlock run --resume` reads.
 
 #include <cstdint>
+#include <array>
 #include <map>
 #include <optional>
 #include <stdexcept>
@@ -23,6 +24,11 @@ struct Snapshot {
   std::vector<double> histogramEdges, histogramDensity;
   /// C and Z of each grain at this rest state (if Z or C is observed; empty otherwise).
   std::vector<int> contacts, neighbours;
+  /// With RunRecord::childSpheres, the view of the XDMF file: every child sphere's world centre
+  /// (grain-major, the grain's children in /grain order) and each grain's body axes in the world
+  /// frame, computed by the runner (analysis::childView); io writes and reads them back.
+  std::vector<engine::Vec3> childPositions;
+  std::array<std::vector<engine::Vec3>, 3> axes;
 };
 
 struct Trajectory {
@@ -72,8 +78,9 @@ struct RunRecord {
   Eigen::Matrix3d inertia = Eigen::Matrix3d::Zero();
   double sphericity = 1.0, diameter = 0.0;
   std::optional<engine::ContainerSpec> container;
-  /// Write every snapshot's child spheres (child_position, child_radius, child_grain) for the
-  /// XDMF view; they follow from the grains and /grain, so compact runs leave them out.
+  /// Write every snapshot's child spheres (child_position, child_radius, child_grain) and axes
+  /// for the XDMF view (Snapshot::childPositions, axes: a snapshot without them is a
+  /// std::logic_error); they follow from the grains and /grain, so compact runs leave them out.
   bool childSpheres = true;
   // /taps/<name>: one value per rest state, index 0 = after the fill. Names in insertion order.
   std::vector<std::string> tapNames;

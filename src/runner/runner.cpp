@@ -214,6 +214,13 @@ std::string startingPoint(const std::string& path, protocol::RunPlan& plan) {
   return path + ", tap " + std::to_string(tap);
 }
 
+// The XDMF view of a snapshot (child spheres and axes), written with it.
+void attachView(io::Snapshot& snap, const geometry::GrainShape& shape) {
+  analysis::ChildView view = analysis::childView(shape, snap.grains);
+  snap.childPositions = std::move(view.positions);
+  snap.axes = std::move(view.axes);
+}
+
 bool isSnapshotTap(const scene::Scene& s, long tap, long lastTap) {
   if (tap == 0 || tap == lastTap) return true;
   return s.output.snapshotEvery > 0 && tap % s.output.snapshotEvery == 0;
@@ -516,6 +523,7 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
       record.addTap(values);
       if (snapshotHere) {
         snap.grains = states;
+        if (record.childSpheres) attachView(snap, world.shape);
         record.snapshots.push_back(snap);
       }
       if (!relax.reachedRest)
@@ -606,6 +614,7 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
       io::Snapshot snap;
       snap.tap = 0;
       snap.grains = states;
+      if (record.childSpheres) attachView(snap, world.shape);
       record.snapshots.push_back(snap);
       record.complete = true;
       io::writeRun(outputPath, record);
