@@ -34,9 +34,6 @@ f = h5py.File(path, "r")
 snapshots = sorted(f["snapshots"].keys())
 snap = f["snapshots"][snapshots[-1]]
 positions = snap["position"][:]
-orientations = snap["orientation"][:]  # w x y z
-centers = f["grain/child_centers"][:]
-radii = f["grain/child_radii"][:]
 mass = float(f["grain/mass"][0])
 dt = float(f.attrs["dt"])
 radius = float(f["container/radius"][0])
@@ -52,17 +49,11 @@ material = O.materials.append(ViscElMat(kn=2 * kn, cn=2 * gamma_grain, ks=0.0, c
                                         frictionAngle=math.atan(mu), density=density))
 
 
-def rotate(q, v):
-    w, x, y, z = q
-    r = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                  [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                  [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-    return r @ v
-
-
-for p, q in zip(positions, orientations):
-    spheres = [utils.sphere(tuple(p + rotate(q, c)), float(r), material=material) for c, r in zip(centers, radii)]
-    O.bodies.appendClumped(spheres)
+# Every grain a clump of its child spheres at their world centres (runfile.children).
+child_centres, child_radii, grain_of = runfile.children(snap)
+for g in range(len(positions)):
+    members = np.flatnonzero(grain_of == g)
+    O.bodies.appendClumped([utils.sphere(tuple(child_centres[i]), float(child_radii[i]), material=material) for i in members])
 
 height = float(positions[:, 2].max() + 0.05)
 O.bodies.append(geom.facetCylinder(center=(0, 0, floor_z + height / 2), radius=radius, height=height,

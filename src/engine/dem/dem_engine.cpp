@@ -500,8 +500,6 @@ long DemEngine::grainPass(double dt) {
     wallsNow.lid = container_->lidZ.has_value();
     wallsNow.lidZ = wallsNow.lid ? *container_->lidZ + pose_.offset : 0.0;
   }
-  const double cylinderRadius = wallsNow.radius, floorZ = wallsNow.floorZ, lidZ = wallsNow.lidZ;
-  const bool lid = wallsNow.lid;
   const Vec3 wallVelocity(0.0, 0.0, pose_.velocity);
 #pragma omp parallel for schedule(static) num_threads(threads_) reduction(+ : wallCalls)
   for (long g = 0; g < grains; ++g) {
@@ -525,8 +523,8 @@ long DemEngine::grainPass(double dt) {
     // contact (most of a pile); its entries are cleared once when it leaves the walls.
     const double rhoGrain = std::hypot(position_[g].x(), position_[g].y());
     const double bound = boundingRadius_ + reach;
-    const bool near = walls && (rhoGrain + bound > cylinderRadius || position_[g].z() - bound < floorZ ||
-                                (lid && position_[g].z() + bound > lidZ));
+    const bool near = walls && (rhoGrain + bound > wallsNow.radius || position_[g].z() - bound < wallsNow.floorZ ||
+                                (wallsNow.lid && position_[g].z() + bound > wallsNow.lidZ));
     if (!near && nearWall_[g]) {
       for (int c = 0; c < k; ++c)
         for (PairResult& r : wallResults_[static_cast<std::size_t>(g * k + c)]) r.active = false;
