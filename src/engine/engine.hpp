@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <array>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -55,12 +56,24 @@ struct EngineCounters {
   long neighbourRebuilds = 0;
 };
 
-/// Wall-clock seconds spent per phase since construction.
+/// Wall-clock seconds spent per phase since construction. The three phases (broadphase,
+/// contacts, integration) mean the same in every engine; `contactParts` splits contacts in the
+/// engine's own terms.
 struct StepProfile {
+  /// Finding candidate pairs: the DEM's neighbour-list rebuilds; Bullet's AABB update and pair cache.
   double broadphase = 0.0;
-  double narrowphase = 0.0;
-  double forces = 0.0;
+  /// Moving the grains with those forces: kicks, drifts, rotations, child placement (and
+  /// Bullet's solver, which applies the velocity update).
   double integration = 0.0;
+  struct Part {
+    const char* name = "";
+    double seconds = 0.0;
+  };
+  /// The contacts phase in the engine's own two passes (names given by the engine).
+  std::array<Part, 2> contactParts{};
+  /// From the candidate pairs to every grain's force and torque: contact detection, the law on
+  /// pairs and walls, the sums onto the grains.
+  double contacts() const { return contactParts[0].seconds + contactParts[1].seconds; }
 };
 
 class Engine {

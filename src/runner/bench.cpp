@@ -16,9 +16,11 @@ namespace interlock::runner {
 int bench(const BenchOptions& o, std::ostream& out, std::ostream& err) {
   char line[512];
   if (!o.json) {
-    out << "# ms per step on a settled packing (wall clock); phases as each engine times them\n";
-    std::snprintf(line, sizeof line, "%-34s %-7s %3s %9s %9s %9s %9s %9s %9s\n", "packing", "engine", "thr", "ms/step",
-                  "broad", "narrow", "forces", "integr", "other");
+    out << "# ms per step on a settled packing (wall clock). broad: candidate pairs; contacts: from them to each\n"
+           "# grain's force and torque (detection, law, walls, sums), split into the engine's two passes; integr:\n"
+           "# moving the grains; other: the rest of the step\n";
+    std::snprintf(line, sizeof line, "%-34s %-7s %3s %9s %9s %9s %9s %9s  %s\n", "packing", "engine", "thr", "ms/step",
+                  "broad", "contacts", "integr", "other", "contacts in the engine's passes");
     out << line;
   }
   for (const std::string& path : o.packings) {
@@ -48,19 +50,23 @@ int bench(const BenchOptions& o, std::ostream& out, std::ostream& err) {
         const engine::StepProfile p1 = e->profile();
         const double n = static_cast<double>(o.steps);
         const double ms = 1e3 * seconds / n;
-        const double broad = 1e3 * (p1.broadphase - p0.broadphase) / n, narrow = 1e3 * (p1.narrowphase - p0.narrowphase) / n,
-                     forces = 1e3 * (p1.forces - p0.forces) / n, integration = 1e3 * (p1.integration - p0.integration) / n;
-        const double other = ms - broad - narrow - forces - integration;
+        const double broad = 1e3 * (p1.broadphase - p0.broadphase) / n, contacts = 1e3 * (p1.contacts() - p0.contacts()) / n,
+                     integration = 1e3 * (p1.integration - p0.integration) / n;
+        const double other = ms - broad - contacts - integration;
+        double part[2];
+        for (int i = 0; i < 2; ++i) part[i] = 1e3 * (p1.contactParts[i].seconds - p0.contactParts[i].seconds) / n;
+        const char* partName[2] = {p1.contactParts[0].name, p1.contactParts[1].name};
         if (o.json) {
           std::snprintf(line, sizeof line,
                         "{\"packing\": \"%s\", \"grains\": %zu, \"sphericity\": %.4f, \"engine\": \"%s\", \"threads\": %d, "
-                        "\"ms_per_step\": %.5f, \"broadphase\": %.5f, \"narrowphase\": %.5f, \"forces\": %.5f, "
-                        "\"integration\": %.5f, \"other\": %.5f, \"dt\": %.6g}\n",
+                        "\"ms_per_step\": %.5f, \"broadphase\": %.5f, \"contacts\": %.5f, \"integration\": %.5f, "
+                        "\"other\": %.5f, \"contact_parts\": {\"%s\": %.5f, \"%s\": %.5f}, \"dt\": %.6g}\n",
                         path.c_str(), world.grains.size(), record.sphericity, engineName.c_str(), threads, ms, broad,
-                        narrow, forces, integration, other, dt);
+                        contacts, integration, other, partName[0], part[0], partName[1], part[1], dt);
         } else {
-          std::snprintf(line, sizeof line, "%-34s %-7s %3d %9.4f %9.4f %9.4f %9.4f %9.4f %9.4f\n", path.c_str(),
-                        engineName.c_str(), threads, ms, broad, narrow, forces, integration, other);
+          std::snprintf(line, sizeof line, "%-34s %-7s %3d %9.4f %9.4f %9.4f %9.4f %9.4f  %s %.4f, %s %.4f\n",
+                        path.c_str(), engineName.c_str(), threads, ms, broad, contacts, integration, other, partName[0],
+                        part[0], partName[1], part[1]);
         }
         out << line << std::flush;
       }

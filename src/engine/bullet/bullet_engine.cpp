@@ -56,7 +56,7 @@ class World final : public btDiscreteDynamicsWorld {
     fillChildCache();
     getDispatcher()->dispatchAllCollisionPairs(getBroadphase()->getOverlappingPairCache(), getDispatchInfo(),
                                                getDispatcher());
-    profile_.narrowphase += secondsSince(start);
+    profile_.contactParts[0].seconds += secondsSince(start);
   }
 
  protected:
@@ -65,7 +65,7 @@ class World final : public btDiscreteDynamicsWorld {
     // contact law, then let the solver integrate the velocities with those forces.
     auto start = Clock::now();
     owner_.applyContactForces(info.m_timeStep);
-    profile_.forces += secondsSince(start);
+    profile_.contactParts[1].seconds += secondsSince(start);
     start = Clock::now();
     btDiscreteDynamicsWorld::solveConstraints(info);
     profile_.integration += secondsSince(start);

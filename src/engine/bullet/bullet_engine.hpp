@@ -113,7 +113,7 @@ class BulletEngine final : public Engine {
   long normalCalls_ = 0, tangentialCalls_ = 0;  // of the last evaluation
   contact::BodyMobility mobility_;  // of one grain, for the implicit dashpots
   EngineCounters counters_;
-  StepProfile profile_;
+  StepProfile profile_{0.0, 0.0, {{{"manifolds", 0.0}, {"law", 0.0}}}};
   double lastDt_ = 0.0;
 };
 

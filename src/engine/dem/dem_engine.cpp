@@ -409,10 +409,12 @@ bool DemEngine::applyLaw(const contact::PairLaw& law, const Vec3& relative, doub
   return true;
 }
 
-// A force evaluation in three named passes (each pass's profile phase in brackets):
-//   pairPass   [narrowphase]  each candidate child pair: the contact kernel and the law, into its slot;
-//   grainPass  [forces]       each grain: its pair slots summed in a fixed order, then its walls;
-//   findDeepest               the deepest contact of both, for the run's overlap guard.
+// A force evaluation in three named passes, all in the profile's `contacts` phase (the first two
+// are its two parts):
+//   pairPass     each candidate child pair: the contact kernel and the law, into its slot (on one
+//                thread also summed onto its two grains);
+//   grainPass    each grain: its pair slots summed in a fixed order, then its walls;
+//   findDeepest  the deepest contact of both, for the run's overlap guard.
 void DemEngine::computeForces(double dt) {
   auto start = Clock::now();
   laws_.prepare(dt);
@@ -422,14 +424,14 @@ void DemEngine::computeForces(double dt) {
   deepestPair_.assign(static_cast<std::size_t>(threads_), {});
   deepestWall_.assign(static_cast<std::size_t>(threads_), {});
   const long pairCalls = pairPass(dt);
-  profile_.narrowphase += secondsSince(start);
+  profile_.contactParts[0].seconds += secondsSince(start);
   start = Clock::now();
   const long wallCalls = grainPass(dt);
   findDeepest();
   counters_.normalKernelCalls += pairCalls + wallCalls;
   counters_.tangentialKernelCalls +=
       (laws_.grain().tangential.none() ? 0 : pairCalls) + (laws_.wall().tangential.none() ? 0 : wallCalls);
-  profile_.forces += secondsSince(start);
+  profile_.contactParts[1].seconds += secondsSince(start);
 }
 
 // Each child pair, into its own slot; returns the pairs the law gave a force.

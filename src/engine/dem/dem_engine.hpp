@@ -146,7 +146,7 @@ class DemEngine final : public Engine {
   double time_ = 0.0;
   DeepestContact deepest_;
   EngineCounters counters_;
-  StepProfile profile_;
+  StepProfile profile_{0.0, 0.0, {{{"pair pass", 0.0}, {"grain pass", 0.0}}}};
 };
 
 }  // namespace interlock::engine
