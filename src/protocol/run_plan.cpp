@@ -54,12 +54,12 @@ RunPlan plan(const scene::Scene& scene) {
 
   ObservableSet& o = p.observables;
   o.names = scene.output.observables;
-  o.eta = scene.observes("eta");
-  o.etaBulk = scene.observes("eta_bulk");
-  o.Z = scene.observes("Z");
-  o.C = scene.observes("C");
-  o.muR = scene.observes("mu_r");
-  o.forces = scene.observes("forces");
+  o.eta = scene.observes(scene::observable::kEta);
+  o.etaBulk = scene.observes(scene::observable::kEtaBulk);
+  o.Z = scene.observes(scene::observable::kZ);
+  o.C = scene.observes(scene::observable::kC);
+  o.muR = scene.observes(scene::observable::kMuR);
+  o.forces = scene.observes(scene::observable::kForces);
   return p;
 }
 

@@ -56,12 +56,12 @@ std::map<std::string, double> measure(const protocol::RunPlan& plan, engine::Eng
   if (world.container && (observe.eta || observe.etaBulk)) {
     const analysis::PackingFraction p = analysis::packingFraction(world.shape, states, *world.container);
     if (observe.eta) {
-      v["eta"] = p.eta;
+      v[scene::observable::kEta] = p.eta;
       v["surface_height"] = p.surfaceHeight;
     }
     if (observe.etaBulk) {
       const auto b = analysis::bulkPackingFraction(world.shape, states, *world.container, p.surfaceHeight);
-      v["eta_bulk"] = b.eta;
+      v[scene::observable::kEtaBulk] = b.eta;
       v["eta_bulk_error"] = b.standardError;
     }
   }
@@ -69,8 +69,8 @@ std::map<std::string, double> measure(const protocol::RunPlan& plan, engine::Eng
     const auto contacts = analysis::contactsOf(e);
     const analysis::Coordination c = analysis::coordination(states.size(), contacts);
     if (observe.Z || observe.C) {
-      v["Z"] = c.meanZ;
-      v["C"] = c.meanC;
+      v[scene::observable::kZ] = c.meanZ;
+      v[scene::observable::kC] = c.meanC;
       v["rattler_fraction"] = c.rattlerFraction;
       v["wall_contacts"] = c.meanWallContacts;
       if (snapshot) {
@@ -92,7 +92,7 @@ std::map<std::string, double> measure(const protocol::RunPlan& plan, engine::Eng
       }
     }
   }
-  if (observe.muR) v["mu_r"] = previous ? analysis::rotationalMobility(*previous, states) : nan;
+  if (observe.muR) v[scene::observable::kMuR] = previous ? analysis::rotationalMobility(*previous, states) : nan;
   return v;
 }
 
@@ -363,6 +363,291 @@ std::vector<std::string> runOverrides(const RunOptions& options) {
 
 std::string recordedOverrides(const RunOptions& options) { return join(runOverrides(options), "\n"); }
 
+namespace {
+
+// The engine a run starts from: the plan's world, a stored packing (--from) or a slab pour.
+struct Start {
+  protocol::RunPlan plan;
+  std::unique_ptr<engine::Engine> engine;
+  std::optional<protocol::PourResult> pour;
+  std::string startedFrom;  ///< "RUN.h5, tap k" for --from, else empty
+};
+
+Start startRun(const scene::Scene& scene, const RunOptions& options, std::ostream& out) {
+  Start s;
+  s.plan = protocol::plan(scene);
+  if (!options.from.empty() && !options.resume) {
+    s.startedFrom = startingPoint(options.from, s.plan);
+    out << "interlock run: starting from " << s.startedFrom << " (velocities zeroed)\n";
+  } else if (s.plan.protocol.fill && s.plan.protocol.fill->batchHeight > 0.0 && !options.resume) {
+    // The fill poured slab by slab (not checkpointed until its last relaxation: a kill before
+    // then starts the pour again).
+    out << "interlock run: pouring the fill in slabs " << s.plan.protocol.fill->batchHeight << " m tall\n" << std::flush;
+    const protocol::RunPlan& plan = s.plan;
+    s.pour = protocol::pourInBatches(
+        plan, [&](const engine::WorldSpec& w) { return engine::makeEngine(plan.engine, w); }, {});
+    s.plan.world.grains = s.pour->grains;
+    out << "  " << s.pour->batches << " slabs poured (" << s.pour->batchesAtRest << " came to rest), t = " << s.pour->time
+        << " s, " << s.pour->steps << " steps\n";
+  }
+  s.engine = engine::makeEngine(s.plan.engine, s.plan.world);
+  if (s.pour) s.engine->setTime(s.pour->time);
+  return s;
+}
+
+// A run after its setup. Its phases: the step observer (trajectory samples, progress), each rest
+// state measured, recorded and checkpointed, the fill's checkpoints, the resume, and the reports
+// of a failure and of the end.
+class RunLoop {
+ public:
+  RunLoop(const RunOptions& options, const scene::Scene& scene, Start& start, io::RunRecord& record,
+          std::string outputPath, Clock::time_point wallStart, std::ostream& out, std::ostream& err)
+      : options_(options),
+        scene_(scene),
+        plan_(start.plan),
+        engine_(*start.engine),
+        pour_(start.pour),
+        startedFrom_(start.startedFrom),
+        record_(record),
+        outputPath_(std::move(outputPath)),
+        wallStart_(wallStart),
+        out_(out),
+        err_(err),
+        proto_(*start.engine, start.plan.protocol, start.plan.world.shape, start.plan.dt),
+        terminal_(isatty(STDERR_FILENO) != 0),
+        totalTaps_(start.plan.protocol.tapping ? start.plan.protocol.tapping->taps : 0) {
+    if (pour_) proto_.setSteps(pour_->steps);
+    record_.childSpheres = scene_.output.childSpheres;
+    wallBefore_ = record_.tapCount() > 0 && record_.taps.count("wall_seconds") ? record_.taps["wall_seconds"].back()
+                  : record_.checkpoint && record_.checkpoint->inFill        ? record_.checkpoint->wallSeconds
+                                                                            : 0.0;
+  }
+
+  /// The fill (or a stored packing's rest state), then the taps; or the [run] duration. Throws
+  /// what the protocol throws.
+  void run() {
+    observeSteps();
+    long firstTap = 1;
+    if (!options_.resume && startedFrom_.empty()) {
+      const long quenched = proto_.resolveInitialOverlaps();
+      if (quenched > 0)
+        out_ << "  initial overlaps resolved by " << quenched << " overdamped steps (velocities zeroed each step)\n";
+    }
+    if (options_.resume) firstTap = resume();
+    if (!startedFrom_.empty()) {
+      // The packing as it is: rest state 0 is measured before any step.
+      restState(0, protocol::RelaxResult{0.0, true, 0.0});
+      firstTap = 1;
+    } else if (plan_.protocol.fill && (!options_.resume || record_.checkpoint->inFill)) {
+      gInterruptedTap = 0;
+      gFillCheckpointed = options_.resume ? 1 : 0;
+      const io::Checkpoint* c = options_.resume ? &*record_.checkpoint : nullptr;
+      const protocol::RelaxCursor cursor = c ? protocol::RelaxCursor{c->relaxStart, c->restSince, c->maxSpeed}
+                                             : protocol::RelaxCursor{engine_.time(), -1.0, 0.0};
+      restState(0, proto_.relaxFrom(cursor, [this](const protocol::RelaxCursor& at) { fillCheckpoint(at); }));
+      firstTap = 1;
+    }
+    if (!plan_.protocol.fill) return runDuration();
+    for (long tap = firstTap; tap <= totalTaps_; ++tap) {
+      tapInProgress_ = tap;
+      gInterruptedTap = tap;
+      restState(tap, proto_.tap());
+    }
+  }
+
+  /// An instability: the completed rest states and checkpoint stay, with the last state that
+  /// passed the guard (at most 1000 steps before the failure) as /last_good. Returns the exit code.
+  int fail(const protocol::InstabilityError& e) {
+    record_.lastGood = io::Snapshot{};
+    record_.lastGood->tap = -1;
+    record_.lastGood->grains = proto_.lastGoodState();
+    record_.lastGoodTime = proto_.lastGoodTime();
+    record_.failure = e.what();
+    try {
+      io::writeRun(outputPath_, record_);
+    } catch (const std::exception& w) {
+      err_ << "\ninterlock run: could not write " << outputPath_ << ": " << w.what() << "\n";
+    }
+    err_ << "\ninterlock run: " << e.what() << "\n  completed rest states and the last good state (t = "
+         << proto_.lastGoodTime() << " s, /last_good) are in " << outputPath_ << "\n";
+    return exitCodeFor(e);
+  }
+
+  void summary() const {
+    if (options_.progress && terminal_) err_ << "\n";
+    out_ << "done: " << record_.tapCount() << " rest states, " << proto_.steps() << " steps, " << std::setprecision(4)
+         << engine_.time() << " s simulated in " << wallSeconds() << " s wall\n";
+    for (const char* name : {"eta", "eta_bulk", "Z", "C", "mu_r", "lambda", "C_over_lambda"}) {
+      if (!record_.taps.count(name)) continue;
+      const auto& column = record_.taps.at(name);
+      out_ << "  " << std::left << std::setw(14) << name << " first " << std::setw(10) << column.front() << " last "
+           << column.back() << "\n";
+    }
+  }
+
+ private:
+  double wallSeconds() const { return wallBefore_ + std::chrono::duration<double>(Clock::now() - wallStart_).count(); }
+
+  // Trajectory samples and progress, per step.
+  void observeSteps() {
+    std::snprintf(gResumeHint, sizeof gResumeHint, " (-o %s)", outputPath_.c_str());
+    std::signal(SIGINT, onInterrupt);
+    std::signal(SIGTERM, onInterrupt);
+    lastPrint_ = Clock::now();
+    proto_.setStepObserver([this](const engine::Engine& e, long step) {
+      const long every = scene_.output.trajectoryEvery;
+      if (every > 0 && step % every == 0) {
+        record_.trajectory.time.push_back(e.time());
+        record_.trajectory.samples.push_back(statesOf(e));
+      }
+      if (options_.progress && (step & 1023) == 0) progress(e, step);
+    });
+  }
+
+  // On a terminal the progress line is redrawn in place every second; in a log (stderr not a
+  // terminal) it is one line per rest state (restState), and the fill, often the longest
+  // relaxation of a run, reports once a minute.
+  void progress(const engine::Engine& e, long step) {
+    const auto now = Clock::now();
+    const double since = std::chrono::duration<double>(now - lastPrint_).count();
+    if (!terminal_) {
+      if (tapInProgress_ != 0 || since < 60.0) return;
+      lastPrint_ = now;
+      err_ << "  fill: t = " << std::fixed << std::setprecision(3) << e.time() << " s  steps " << step << "  wall "
+           << std::setprecision(0) << wallSeconds() << " s\n" << std::flush;
+      err_.unsetf(std::ios::floatfield);
+      return;
+    }
+    if (since < 1.0) return;
+    const double rate = static_cast<double>(step - lastProgress_) / since;
+    lastProgress_ = step;
+    lastPrint_ = now;
+    err_ << "\r  tap " << tapInProgress_ << "/" << totalTaps_ << "  t = " << std::fixed << std::setprecision(3) << e.time()
+         << " s  " << std::setprecision(0) << rate << " steps/s";
+    if (record_.taps.count("eta")) err_ << "  eta = " << std::setprecision(4) << record_.taps["eta"].back();
+    if (totalTaps_ > 0 && record_.taps.count("wall_seconds") && record_.tapCount() > 1) {
+      const double perTap = record_.taps["wall_seconds"].back() / static_cast<double>(record_.tapCount());
+      err_ << "  ETA " << std::setprecision(0) << perTap * static_cast<double>(totalTaps_ - tapInProgress_ + 1) << " s";
+    }
+    err_ << "      " << std::flush;
+    err_.unsetf(std::ios::floatfield);
+  }
+
+  // Rest state `tap` (0: after the fill): measured, recorded, written with the checkpoint.
+  void restState(long tap, const protocol::RelaxResult& relax) {
+    const std::vector<engine::GrainState> states = statesOf(engine_);
+    io::Snapshot snap;
+    snap.tap = tap;
+    const bool snapshotHere = isSnapshotTap(scene_, tap, totalTaps_);
+    auto values = measure(plan_, engine_, states, tap > 0 ? &lastRest_ : nullptr, snapshotHere ? &snap : nullptr);
+    values["relax_time"] = relax.duration;
+    values["relax_reached_rest"] = relax.reachedRest ? 1.0 : 0.0;
+    // After the fill: the landing speed (the pour's slabs included).
+    values["relax_max_speed"] = tap == 0 && pour_ ? std::max(pour_->maxSpeed, relax.maxSpeed) : relax.maxSpeed;
+    values["time"] = engine_.time();
+    values["steps"] = static_cast<double>(proto_.steps());
+    values["wall_seconds"] = wallSeconds();
+    record_.addTap(values);
+    if (snapshotHere) {
+      snap.grains = states;
+      if (record_.childSpheres) attachView(snap, plan_.world.shape);
+      record_.snapshots.push_back(snap);
+    }
+    if (!relax.reachedRest)
+      err_ << "\ninterlock run: warning: tap " << tap << " reached [relax] max_time = " << plan_.protocol.relax.maxTime
+           << " s before rest; recorded with relax_reached_rest = 0\n";
+    lastRest_ = states;
+    record_.checkpoint = io::Checkpoint{engine_.saveState(), tap, proto_.steps(), lastRest_};
+    record_.complete = tap >= totalTaps_;
+    io::writeRun(outputPath_, record_);
+    if (options_.progress && !terminal_) logRestState(tap, values, relax);
+  }
+
+  void logRestState(long tap, std::map<std::string, double>& values, const protocol::RelaxResult& relax) {
+    const double wall = values["wall_seconds"];
+    err_ << "  tap " << tap << "/" << totalTaps_ << "  t = " << std::fixed << std::setprecision(3) << engine_.time()
+         << " s  steps " << proto_.steps() << "  wall " << std::setprecision(0) << wall << " s";
+    if (values.count("eta")) err_ << "  eta = " << std::setprecision(4) << values["eta"];
+    if (!relax.reachedRest) err_ << "  (not at rest)";
+    if (tap > 0 && totalTaps_ > tap)
+      err_ << "  ETA " << std::setprecision(0) << wall / static_cast<double>(tap + 1) * static_cast<double>(totalTaps_ - tap)
+           << " s";
+    err_ << "\n" << std::flush;
+    err_.unsetf(std::ios::floatfield);
+  }
+
+  // During the fill, a checkpoint every fillCheckpointSeconds of wall time: a kill then loses at
+  // most that much (saving does not touch the engine, so the run's bits do not change).
+  void fillCheckpoint(const protocol::RelaxCursor& cursor) {
+    if (std::chrono::duration<double>(Clock::now() - lastSave_).count() < options_.fillCheckpointSeconds) return;
+    io::Checkpoint c;
+    c.engineState = engine_.saveState();
+    c.steps = proto_.steps();
+    c.inFill = true;
+    c.relaxStart = cursor.start;
+    c.restSince = cursor.restSince;
+    c.wallSeconds = wallSeconds();
+    c.maxSpeed = cursor.maxSpeed;
+    record_.checkpoint = c;
+    record_.complete = false;
+    io::writeRun(outputPath_, record_);
+    gFillCheckpointed = 1;
+    lastSave_ = Clock::now();
+  }
+
+  // The engine, step count and last rest state from the checkpoint; returns the first tap to run.
+  long resume() {
+    const io::Checkpoint& c = *record_.checkpoint;
+    record_.resumes += (record_.resumes.empty() ? "" : "\n") + std::string("tap ") +
+                       (c.inFill ? "0 (during the fill)" : std::to_string(c.tapsDone)) + ": " + options_.version;
+    engine_.restoreState(c.engineState);
+    proto_.setSteps(c.steps);
+    lastRest_ = c.lastRest;
+    return c.tapsDone + 1;
+  }
+
+  // A scene without [fill]: one rest state after [run] duration.
+  void runDuration() {
+    proto_.runFor(*plan_.protocol.duration);
+    const std::vector<engine::GrainState> states = statesOf(engine_);
+    auto values = measure(plan_, engine_, states, nullptr, nullptr);
+    values["time"] = engine_.time();
+    values["steps"] = static_cast<double>(proto_.steps());
+    values["wall_seconds"] = wallSeconds();
+    record_.addTap(values);
+    io::Snapshot snap;
+    snap.tap = 0;
+    snap.grains = states;
+    if (record_.childSpheres) attachView(snap, plan_.world.shape);
+    record_.snapshots.push_back(snap);
+    record_.complete = true;
+    io::writeRun(outputPath_, record_);
+  }
+
+  const RunOptions& options_;
+  const scene::Scene& scene_;
+  const protocol::RunPlan& plan_;
+  engine::Engine& engine_;
+  const std::optional<protocol::PourResult>& pour_;
+  const std::string startedFrom_;
+  io::RunRecord& record_;
+  const std::string outputPath_;
+  const Clock::time_point wallStart_;
+  std::ostream& out_;
+  std::ostream& err_;
+  protocol::Protocol proto_;
+  const bool terminal_;
+  const long totalTaps_;
+  double wallBefore_ = 0.0;
+  long tapInProgress_ = 0;
+  long lastProgress_ = 0;
+  Clock::time_point lastPrint_ = Clock::now();
+  Clock::time_point lastSave_ = Clock::now();
+  std::vector<engine::GrainState> lastRest_;
+};
+
+}  // namespace
+
 int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   const auto wallStart = Clock::now();
   std::string outputPath = options.output;
@@ -397,259 +682,45 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
     return kExitBadInput;
   }
 
-  // The scene: from the file (with overrides), or, on resume, exactly as the run recorded it.
+  // The scene (from the file with overrides, or on resume exactly as the run recorded it), the
+  // plan and the engine.
   io::RunRecord record;
   scene::Scene scene;
-  const std::vector<std::string> overrides = runOverrides(options);
+  Start start;
   try {
     if (options.resume) {
       bool complete = false;
-      scene = sceneToResume(options, outputPath, recordedScene, overrides, record, out, complete);
+      scene = sceneToResume(options, outputPath, recordedScene, runOverrides(options), record, out, complete);
       if (complete) return 0;
     } else {
-      scene = scene::loadScene(options.scenePath, overrides);
+      scene = scene::loadScene(options.scenePath, runOverrides(options));
     }
+    start = startRun(scene, options, out);
   } catch (const std::exception& e) {
     err << "interlock run: " << e.what() << "\n";
     return exitCodeFor(e);
   }
 
-  protocol::RunPlan plan;
-  std::unique_ptr<engine::Engine> eng;
-  std::optional<protocol::PourResult> pour;
-  std::string startedFrom;
-  try {
-    plan = protocol::plan(scene);
-    if (!options.from.empty() && !options.resume) {
-      startedFrom = startingPoint(options.from, plan);
-      out << "interlock run: starting from " << startedFrom << " (velocities zeroed)\n";
-    } else if (plan.protocol.fill && plan.protocol.fill->batchHeight > 0.0 && !options.resume) {
-      // The fill poured slab by slab (not checkpointed until its last relaxation: a kill before
-      // then starts the pour again).
-      out << "interlock run: pouring the fill in slabs " << plan.protocol.fill->batchHeight << " m tall\n" << std::flush;
-      pour = protocol::pourInBatches(
-          plan, [&](const engine::WorldSpec& w) { return engine::makeEngine(plan.engine, w); }, {});
-      plan.world.grains = pour->grains;
-      out << "  " << pour->batches << " slabs poured (" << pour->batchesAtRest << " came to rest), t = " << pour->time
-          << " s, " << pour->steps << " steps\n";
-    }
-    eng = engine::makeEngine(plan.engine, plan.world);
-    if (pour) eng->setTime(pour->time);
-  } catch (const std::exception& e) {
-    err << "interlock run: " << e.what() << "\n";
-    return exitCodeFor(e);
-  }
-  const engine::WorldSpec& world = plan.world;
-  const double dt = plan.dt;
-  protocol::Protocol proto(*eng, plan.protocol, world.shape, dt);
-  if (pour) proto.setSteps(pour->steps);
-
+  const protocol::RunPlan& plan = start.plan;
   const std::vector<std::string>& effects = plan.effects;
   out << "interlock run: " << (options.resume ? "resuming " : "") << scene.fileName << " with engine " << plan.engine
-      << ", " << world.grains.size() << " grains (phi = " << world.shape.sphericity << "), dt = " << dt << " s\n"
+      << ", " << plan.world.grains.size() << " grains (phi = " << plan.world.shape.sphericity << "), dt = " << plan.dt
+      << " s\n"
       << "  effects: " << (effects.empty() ? "none" : join(effects, ", "))
       << "; observables: " << (scene.output.observables.empty() ? "none" : join(scene.output.observables, ", ")) << "\n"
       << "  output: " << outputPath << "\n" << std::flush;
+  if (!options.resume) identify(record, scene, plan, options, *start.engine, start.startedFrom);
 
-  if (!options.resume) identify(record, scene, plan, options, *eng, startedFrom);
-  record.childSpheres = scene.output.childSpheres;
-  const double wallBefore = record.tapCount() > 0 && record.taps.count("wall_seconds") ? record.taps["wall_seconds"].back()
-                            : record.checkpoint && record.checkpoint->inFill       ? record.checkpoint->wallSeconds
-                                                                                    : 0.0;
-  auto wallSeconds = [&] { return wallBefore + std::chrono::duration<double>(Clock::now() - wallStart).count(); };
-
-  // Trajectory and progress, per step.
-  long lastProgress = 0;
-  auto lastPrint = Clock::now();
-  const long totalTaps = plan.protocol.tapping ? plan.protocol.tapping->taps : 0;
-  long tapInProgress = 0;
-  std::snprintf(gResumeHint, sizeof gResumeHint, " (-o %s)", outputPath.c_str());
-  std::signal(SIGINT, onInterrupt);
-  std::signal(SIGTERM, onInterrupt);
-  // On a terminal the progress line is redrawn in place every second; in a log (stderr not a
-  // terminal) it is one line per rest state, so the log stays readable.
-  const bool terminal = isatty(STDERR_FILENO) != 0;
-  proto.setStepObserver([&](const engine::Engine& e, long step) {
-    if (scene.output.trajectoryEvery > 0 && step % scene.output.trajectoryEvery == 0) {
-      record.trajectory.time.push_back(e.time());
-      record.trajectory.samples.push_back(statesOf(e));
-    }
-    // In a log, the fill (often the longest relaxation of a run) reports once a minute.
-    if (options.progress && !terminal && tapInProgress == 0 && (step & 1023) == 0) {
-      const auto now = Clock::now();
-      if (std::chrono::duration<double>(now - lastPrint).count() >= 60.0) {
-        lastPrint = now;
-        err << "  fill: t = " << std::fixed << std::setprecision(3) << e.time() << " s  steps " << step << "  wall "
-            << std::setprecision(0) << wallSeconds() << " s\n" << std::flush;
-        err.unsetf(std::ios::floatfield);
-      }
-    }
-    if (options.progress && terminal && (step & 1023) == 0) {
-      const auto now = Clock::now();
-      const double since = std::chrono::duration<double>(now - lastPrint).count();
-      if (since >= 1.0) {
-        const double rate = static_cast<double>(step - lastProgress) / since;
-        lastProgress = step;
-        lastPrint = now;
-        err << "\r  tap " << tapInProgress << "/" << totalTaps << "  t = " << std::fixed << std::setprecision(3)
-            << e.time() << " s  " << std::setprecision(0) << rate << " steps/s";
-        if (record.taps.count("eta")) err << "  eta = " << std::setprecision(4) << record.taps["eta"].back();
-        if (totalTaps > 0 && record.taps.count("wall_seconds") && record.tapCount() > 1) {
-          const double perTap = record.taps["wall_seconds"].back() / static_cast<double>(record.tapCount());
-          err << "  ETA " << std::setprecision(0) << perTap * static_cast<double>(totalTaps - tapInProgress + 1) << " s";
-        }
-        err << "      " << std::flush;
-        err.unsetf(std::ios::floatfield);
-      }
-    }
-  });
-
-  std::vector<engine::GrainState> lastRest;
-  long firstTap = 1;
+  RunLoop loop(options, scene, start, record, outputPath, wallStart, out, err);
   try {
-    auto restState = [&](long tap, const protocol::RelaxResult& relax) {
-      const std::vector<engine::GrainState> states = statesOf(*eng);
-      io::Snapshot snap;
-      snap.tap = tap;
-      const bool snapshotHere = isSnapshotTap(scene, tap, totalTaps);
-      auto values = measure(plan, *eng, states, tap > 0 ? &lastRest : nullptr, snapshotHere ? &snap : nullptr);
-      values["relax_time"] = relax.duration;
-      values["relax_reached_rest"] = relax.reachedRest ? 1.0 : 0.0;
-      // After the fill: the landing speed (the pour's slabs included).
-      values["relax_max_speed"] = tap == 0 && pour ? std::max(pour->maxSpeed, relax.maxSpeed) : relax.maxSpeed;
-      values["time"] = eng->time();
-      values["steps"] = static_cast<double>(proto.steps());
-      values["wall_seconds"] = wallSeconds();
-      record.addTap(values);
-      if (snapshotHere) {
-        snap.grains = states;
-        if (record.childSpheres) attachView(snap, world.shape);
-        record.snapshots.push_back(snap);
-      }
-      if (!relax.reachedRest)
-        err << "\ninterlock run: warning: tap " << tap << " reached [relax] max_time = " << plan.protocol.relax.maxTime
-            << " s before rest; recorded with relax_reached_rest = 0\n";
-      lastRest = states;
-      record.checkpoint = io::Checkpoint{eng->saveState(), tap, proto.steps(), lastRest};
-      record.complete = tap >= totalTaps;
-      io::writeRun(outputPath, record);
-      if (options.progress && !terminal) {
-        const double wall = values["wall_seconds"];
-        err << "  tap " << tap << "/" << totalTaps << "  t = " << std::fixed << std::setprecision(3) << eng->time()
-            << " s  steps " << proto.steps() << "  wall " << std::setprecision(0) << wall << " s";
-        if (values.count("eta")) err << "  eta = " << std::setprecision(4) << values["eta"];
-        if (!relax.reachedRest) err << "  (not at rest)";
-        if (tap > 0 && totalTaps > tap)
-          err << "  ETA " << std::setprecision(0) << wall / static_cast<double>(tap + 1) * static_cast<double>(totalTaps - tap)
-              << " s";
-        err << "\n" << std::flush;
-        err.unsetf(std::ios::floatfield);
-      }
-    };
-
-    // During the fill, a checkpoint every fillCheckpointSeconds of wall time: a kill then loses
-    // at most that much (saving does not touch the engine, so the run's bits do not change).
-    auto lastSave = Clock::now();
-    auto fillCheckpoint = [&](const protocol::RelaxCursor& cursor) {
-      if (std::chrono::duration<double>(Clock::now() - lastSave).count() < options.fillCheckpointSeconds) return;
-      io::Checkpoint c;
-      c.engineState = eng->saveState();
-      c.steps = proto.steps();
-      c.inFill = true;
-      c.relaxStart = cursor.start;
-      c.restSince = cursor.restSince;
-      c.wallSeconds = wallSeconds();
-      c.maxSpeed = cursor.maxSpeed;
-      record.checkpoint = c;
-      record.complete = false;
-      io::writeRun(outputPath, record);
-      gFillCheckpointed = 1;
-      lastSave = Clock::now();
-    };
-
-    if (!options.resume && startedFrom.empty()) {
-      const long quenched = proto.resolveInitialOverlaps();
-      if (quenched > 0)
-        out << "  initial overlaps resolved by " << quenched << " overdamped steps (velocities zeroed each step)\n";
-    }
-    if (options.resume) {
-      record.resumes += (record.resumes.empty() ? "" : "\n") + std::string("tap ") +
-                        (record.checkpoint->inFill ? "0 (during the fill)" : std::to_string(record.checkpoint->tapsDone)) +
-                        ": " + options.version;
-      eng->restoreState(record.checkpoint->engineState);
-      proto.setSteps(record.checkpoint->steps);
-      lastRest = record.checkpoint->lastRest;
-      firstTap = record.checkpoint->tapsDone + 1;
-    }
-    if (!startedFrom.empty()) {
-      // The packing as it is: rest state 0 is measured before any step.
-      tapInProgress = 0;
-      restState(0, protocol::RelaxResult{0.0, true, 0.0});
-      firstTap = 1;
-    } else if (plan.protocol.fill && (!options.resume || record.checkpoint->inFill)) {
-      tapInProgress = 0;
-      gInterruptedTap = 0;
-      gFillCheckpointed = options.resume ? 1 : 0;
-      const protocol::RelaxCursor cursor = options.resume
-                                               ? protocol::RelaxCursor{record.checkpoint->relaxStart, record.checkpoint->restSince,
-                                                                        record.checkpoint->maxSpeed}
-                                               : protocol::RelaxCursor{eng->time(), -1.0, 0.0};
-      restState(0, proto.relaxFrom(cursor, fillCheckpoint));
-      firstTap = 1;
-    }
-    if (plan.protocol.fill) {
-      for (long tap = firstTap; tap <= totalTaps; ++tap) {
-        tapInProgress = tap;
-        gInterruptedTap = tap;
-        restState(tap, proto.tap());
-      }
-    } else {
-      proto.runFor(*plan.protocol.duration);
-      const std::vector<engine::GrainState> states = statesOf(*eng);
-      auto values = measure(plan, *eng, states, nullptr, nullptr);
-      values["time"] = eng->time();
-      values["steps"] = static_cast<double>(proto.steps());
-      values["wall_seconds"] = wallSeconds();
-      record.addTap(values);
-      io::Snapshot snap;
-      snap.tap = 0;
-      snap.grains = states;
-      if (record.childSpheres) attachView(snap, world.shape);
-      record.snapshots.push_back(snap);
-      record.complete = true;
-      io::writeRun(outputPath, record);
-    }
+    loop.run();
   } catch (const protocol::InstabilityError& e) {
-    // Keep what is good: the completed rest states and checkpoint, and the last state that
-    // passed the guard (at most 1000 steps before the failure), as /last_good.
-    record.lastGood = io::Snapshot{};
-    record.lastGood->tap = -1;
-    record.lastGood->grains = proto.lastGoodState();
-    record.lastGoodTime = proto.lastGoodTime();
-    record.failure = e.what();
-    try {
-      io::writeRun(outputPath, record);
-    } catch (const std::exception& w) {
-      err << "\ninterlock run: could not write " << outputPath << ": " << w.what() << "\n";
-    }
-    err << "\ninterlock run: " << e.what() << "\n  completed rest states and the last good state (t = "
-        << proto.lastGoodTime() << " s, /last_good) are in " << outputPath << "\n";
-    return exitCodeFor(e);
+    return loop.fail(e);
   } catch (const std::exception& e) {
     err << "\ninterlock run: " << e.what() << "\n";
     return exitCodeFor(e);
   }
-  if (options.progress && terminal) err << "\n";
-
-  // Summary.
-  out << "done: " << record.tapCount() << " rest states, " << proto.steps() << " steps, " << std::setprecision(4)
-      << eng->time() << " s simulated in " << wallSeconds() << " s wall\n";
-  for (const char* name : {"eta", "eta_bulk", "Z", "C", "mu_r", "lambda", "C_over_lambda"}) {
-    if (!record.taps.count(name)) continue;
-    const auto& column = record.taps[name];
-    out << "  " << std::left << std::setw(14) << name << " first " << std::setw(10) << column.front() << " last "
-        << column.back() << "\n";
-  }
+  loop.summary();
   return 0;
 }
 

@@ -386,7 +386,8 @@ Scene readScene(Value data, const std::string& name, const std::string& original
 }  // namespace
 
 const std::vector<std::string>& knownObservables() {
-  static const std::vector<std::string> names = {"eta", "eta_bulk", "Z", "C", "mu_r", "forces"};
+  static const std::vector<std::string> names = {observable::kEta, observable::kEtaBulk, observable::kZ,
+                                                 observable::kC,   observable::kMuR,     observable::kForces};
   return names;
 }
 

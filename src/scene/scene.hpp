@@ -103,18 +103,29 @@ struct ExplicitGrain {
   std::array<double, 3> angularVelocity{};  ///< (unit: rad/s)
 };
 
+/// The observables [output] observables may list: their one spelling (an observable's scalar
+/// is also its /taps column).
+namespace observable {
+inline constexpr char kEta[] = "eta";
+inline constexpr char kEtaBulk[] = "eta_bulk";
+inline constexpr char kZ[] = "Z";
+inline constexpr char kC[] = "C";
+inline constexpr char kMuR[] = "mu_r";
+inline constexpr char kForces[] = "forces";
+}  // namespace observable
+
+/// Every observable name [output] observables accepts, in the order above.
+const std::vector<std::string>& knownObservables();
+
 /// [output]
 struct OutputSection {
   std::int64_t snapshotEvery = 0;    ///< snapshot every k taps (0: only after the fill and the last tap)
   std::int64_t trajectoryEvery = 0;  ///< trajectory sample every k steps (0: none)
   /// Store the snapshots' child spheres (for the ParaView view); false keeps run files small.
   bool childSpheres = true;
-  /// Observables computed at each rest state; only these are computed.
-  std::vector<std::string> observables = {"eta", "eta_bulk", "Z", "C", "mu_r", "forces"};
+  /// Observables computed at each rest state; only these are computed (default: all).
+  std::vector<std::string> observables = knownObservables();
 };
-
-/// Every observable name [output] observables accepts.
-const std::vector<std::string>& knownObservables();
 
 struct Scene {
   std::string fileName;
