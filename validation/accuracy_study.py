@@ -25,11 +25,9 @@ import os
 import subprocess
 import sys
 import tempfile
-import tomllib
-
-import h5py
 import numpy as np
 
+import runfile
 from runfile import BIN, ROOT  # noqa: E402
 FRACTIONS = [5, 10, 20, 50, 100, 200]
 PHASES = 8  # onset phases within a step per n (a): worst and mean
@@ -66,19 +64,20 @@ def run(scene, engine, out, sets):
     for s in sets:
         cmd += ["--set", s]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
-    return h5py.File(out, "r")
+    return runfile.open_run(out)
 
 
 def collision(engine, n, k, restitution, tmp):
     scene = os.path.join(ROOT, "data/scenes/collision-head-on.toml")
     # Softer contacts last longer: run for 12 contact times of the softest case.
     duration = 12 * 8.8e-5 * math.sqrt(1e6 / k)
-    f = run(scene, engine, os.path.join(tmp, "c.h5"), [f"integration.dt_fraction={n}", f"contact.normal_stiffness={k}",
+    r = run(scene, engine, os.path.join(tmp, "c.h5"), [f"integration.dt_fraction={n}", f"contact.normal_stiffness={k}",
                                                        f"contact.restitution={restitution}", f"run.duration={duration}",
                                                        "output.trajectory_every=1000000"])
-    v = f["snapshots"]["00000"]["velocity"][:]
+    with r["file"] as f:
+        v = f["snapshots"]["00000"]["velocity"][:]
     ratio = -v[0, 0] / 1.0
-    dt = float(f.attrs["dt"])
+    dt = r["dt"]
     return ratio, dt
 
 
@@ -146,17 +145,17 @@ def packing_study(jobs, run=True):
         for seed in seeds_of(setting):
             if not os.path.exists(packing_path(setting, seed)):
                 continue
-            with h5py.File(packing_path(setting, seed), "r") as f:
-                t = f["taps"]
-                recorded = tomllib.loads(f.attrs["scene"])  # the scene as run, overrides applied
-                # data/scenes/paper.toml sets both keys, so the recorded scene has them.
-                per_seed.append({"restitution": recorded["contact"]["restitution"],
-                                 "tangential_damping": recorded["friction"]["tangential_damping"],
-                                 "eta0": t["eta"][0], "Z0": t["Z"][0], "C0": t["C"][0], "eta": t["eta"][-1],
-                                 "Z": t["Z"][-1], "C": t["C"][-1], "mu_r": float(np.nanmean(t["mu_r"][1:])),
-                                 "wall": t["wall_seconds"][-1],
-                                 "dt": float(f.attrs["dt"]), "steps": t["steps"][-1],
-                                 "rest": float(np.mean(t["relax_reached_rest"][:]))})
+            r = runfile.read_run(packing_path(setting, seed))
+            t = r["taps"]
+            recorded = r["scene"]  # the scene as run, overrides applied
+            # data/scenes/paper.toml sets both keys, so the recorded scene has them.
+            per_seed.append({"restitution": recorded["contact"]["restitution"],
+                             "tangential_damping": recorded["friction"]["tangential_damping"],
+                             "eta0": t["eta"][0], "Z0": t["Z"][0], "C0": t["C"][0], "eta": t["eta"][-1],
+                             "Z": t["Z"][-1], "C": t["C"][-1], "mu_r": float(np.nanmean(t["mu_r"][1:])),
+                             "wall": t["wall_seconds"][-1],
+                             "dt": r["dt"], "steps": t["steps"][-1],
+                             "rest": float(np.mean(t["relax_reached_rest"][:]))})
         if len(per_seed) >= 2:
             values[setting] = per_seed
     rows = []
@@ -167,8 +166,8 @@ def packing_study(jobs, run=True):
             for seed in seeds_of(setting):
                 for path in (packing_path(setting, seed), packing_path(setting, seed) + ".part"):
                     if os.path.exists(path):
-                        with h5py.File(path, "r") as f:
-                            partial.append((len(f["taps"]["eta"]) - 1, f["taps"]["relax_reached_rest"][:]))
+                        t = runfile.read_run(path)["taps"]
+                        partial.append((len(t["eta"]) - 1, t["relax_reached_rest"]))
                         break
             rows.append({"engine": setting[0], "k_n": setting[1], "n": setting[2], "label": setting[4],
                          "missing": True, "partial": partial})
@@ -328,8 +327,9 @@ def scan_run(n):
 
 def rest_summary(path):
     """Rest states, mean |F_n|/mg and the median angular speed after the fill of one run file."""
-    with h5py.File(path, "r") as f:
-        t = f["taps"]
+    run = runfile.open_run(path)
+    with run["file"] as f:
+        t = run["taps"]
         w = np.linalg.norm(f["snapshots"]["00000"]["angular_velocity"][:], axis=1)
         return {"rest": t["relax_reached_rest"][:].astype(int).tolist(), "force0": float(t["mean_force_over_mg"][0]),
                 "omega0": float(np.median(w))}
@@ -423,9 +423,8 @@ def skin_section(run=True):
             subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
             os.replace(out + ".part", out)
         if os.path.exists(out):
-            with h5py.File(out, "r") as f:
-                t = f["taps"]
-                rows.append((skin, float(t["wall_seconds"][-1]), int(t["steps"][-1]), float(t["eta"][-1]), float(t["Z"][-1])))
+            t = runfile.read_run(out)["taps"]
+            rows.append((skin, float(t["wall_seconds"][-1]), int(t["steps"][-1]), float(t["eta"][-1]), float(t["Z"][-1])))
     if not rows:
         return []
     out = ["## (d') The DEM's Verlet skin", "",

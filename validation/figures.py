@@ -17,7 +17,6 @@ import json
 import os
 import subprocess
 
-import h5py
 import matplotlib
 
 matplotlib.use("Agg")
@@ -26,26 +25,15 @@ import numpy as np  # noqa: E402
 
 from snapshot_contacts import child_contacts, children  # noqa: E402
 
+import runfile  # noqa: E402
 from runfile import BIN, ROOT, TABLE_I as PAPER, mean_se  # noqa: E402,F401  (re-exported for reproduction.py)
 
 
 def load(path):
-    f = h5py.File(path, "r")
-    taps = {k: f["taps"][k][:] for k in f["taps"]}
-    analysis = json.loads(subprocess.run([BIN, "analyze", path, "--json"], check=True, capture_output=True,
-                                         text=True).stdout)
-    forces = {}
-    for name in f.get("forces", {}):
-        g = f["forces"][name]
-        if "histogram_edges" in g:
-            forces[int(name)] = (g["histogram_edges"][:], g["histogram_density"][:])
-        else:  # files written before the histogram was stored: bin the raw forces the same way
-            x = g["normal_over_mg"][:]
-            edges = np.arange(0.0, max(x.max(), 0.0) + 0.5, 0.25)
-            counts, _ = np.histogram(x[x >= 0], bins=edges)
-            forces[int(name)] = (edges, counts / (len(x) * 0.25))
-    return dict(path=path, engine=f.attrs["engine"], phi=round(float(f["grain"].attrs["sphericity"]), 3), taps=taps,
-                analysis=analysis, forces=forces, file=f)
+    run = runfile.open_run(path)
+    run["analysis"] = runfile.analyze(path)
+    run["forces"] = runfile.force_histograms(run)
+    return run
 
 
 def figure1(run, path):

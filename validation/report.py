@@ -14,25 +14,16 @@ import os
 import re
 import shutil
 
-import h5py
 import numpy as np
 
+import runfile
 from runfile import ROOT, SHAPES, TABLE_I, mean_se  # one seed: no standard error (nan)
 
 PAPER_ETA0 = {phi: row["eta0"] for phi, row in TABLE_I.items()}
 
 
 def runs_in(directory):
-    out = []
-    for path in sorted(glob.glob(os.path.join(directory, "**", "*.h5"), recursive=True)):
-        with h5py.File(path, "r") as f:
-            taps = {k: f["taps"][k][:] for k in f["taps"]}
-            out.append(dict(path=path, engine=f.attrs["engine"], seed=int(f.attrs["seed"]),
-                            phi=round(float(f["grain"].attrs["sphericity"]), 3), taps=taps,
-                            grains=int(f["snapshots"][sorted(f["snapshots"])[-1]]["position"].shape[0]),
-                            version=f.attrs["version"], overrides=f.attrs.get("overrides", ""),
-                            dt=float(f.attrs["dt"])))
-    return out
+    return [runfile.read_run(path) for path in sorted(glob.glob(os.path.join(directory, "**", "*.h5"), recursive=True))]
 
 
 def fmt(m, e, digits=3):

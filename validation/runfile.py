@@ -3,6 +3,8 @@
     import runfile                                  # from validation/ (scripts add it to sys.path)
     run = runfile.open_run("data/runs/phi0.494-dem-seed1.h5")
     run["taps"]["eta"], run["phi"], run["scene"]["contact"]["restitution"]
+    runfile.read_run(path)     # the same without the open file (taps and attributes only)
+    runfile.force_histograms(run)                   # {tap: (edges, density)} of |F_n|/mg
     runfile.children(run["file"]["snapshots"]["00100"])   # child sphere centres, radii, grain
     runfile.analyze(path)      # `interlock analyze --json`: the summary and the eq. (4) fit
     runfile.plan_of_run(path)  # `interlock plan --json` of the run's recorded scene: dt, t_c, ...
@@ -84,6 +86,29 @@ def open_run(path):
                 grains=int(snaps[sorted(snaps)[-1]]["position"].shape[0]) if len(snaps) else 0,
                 version=f.attrs["version"], overrides=f.attrs.get("overrides", ""), dt=float(f.attrs["dt"]),
                 scene=tomllib.loads(f.attrs["scene"]), complete=bool(f.attrs["complete"]))
+
+
+def read_run(path):
+    """open_run's dict without the open file: for scripts that need only the taps and attributes."""
+    run = open_run(path)
+    run.pop("file").close()
+    return run
+
+
+def force_histograms(run):
+    """The contact-force distributions of an open run: {tap: (edges, density)} of |F_n|/mg, as
+    stored (bins of 0.25), or binned the same way from the raw forces in files written before the
+    histogram was stored."""
+    out = {}
+    for name, g in run["file"].get("forces", {}).items():
+        if "histogram_edges" in g:
+            out[int(name)] = (g["histogram_edges"][:], g["histogram_density"][:])
+        else:
+            x = g["normal_over_mg"][:]
+            edges = np.arange(0.0, max(x.max(), 0.0) + 0.5, 0.25)
+            counts, _ = np.histogram(x[x >= 0], bins=edges)
+            out[int(name)] = (edges, counts / (len(x) * 0.25))
+    return out
 
 
 def analyze(path, binary=None):
