@@ -19,6 +19,7 @@ void registerCompare(CLI::App& app) {
   cmd->add_option("--output-dir", options->outputDir, "Where the run files go")->capture_default_str();
   cmd->add_flag("--reuse", options->reuse,
                 "Use complete run files already in the output directory made from the same scene, overrides and seed");
+  cmd->add_flag("--json", options->json, "One JSON object (rows with mean, se, n per engine; the verdict) on stdout");
   cmd->callback([options]() { setExitCode(runner::compare(*options, std::cout, std::cerr)); });
 }
 

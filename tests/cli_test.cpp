@@ -177,3 +177,35 @@ TEST(Cli, CompareReusesOnlyMatchingRunFiles) {
   fs::remove_all(dir);
   fs::remove(log);
 }
+
+// compare --json: stdout holds one JSON object (progress goes to stderr) whose verdict is the
+// exit code's; a threshold below zero puts every row beyond it, so the verdict must turn.
+TEST(Cli, CompareJsonHoldsTheRowsAndTheVerdict) {
+  const std::string scene = (kSource / "data/scenes/fill500.toml").string();
+  const fs::path dir = fs::temp_directory_path() / ("interlock-cli-json-" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  const fs::path json = dir.string() + ".json";
+  auto compare = [&](const std::string& extra) {
+    const std::string command = kBinary + " compare " + scene + " --set fill.count=20 --seeds 2 --reuse --json --output-dir " +
+                                dir.string() + extra + " > " + json.string() + " 2>/dev/null";
+    const int status = std::system(command.c_str());
+    std::stringstream s;
+    s << std::ifstream(json).rdbuf();
+    return std::make_pair(WIFEXITED(status) ? WEXITSTATUS(status) : -1, s.str());
+  };
+  auto [code, text] = compare("");
+  EXPECT_EQ(code, 0) << text;
+  ASSERT_FALSE(text.empty());
+  EXPECT_EQ(text.front(), '{') << text;
+  EXPECT_EQ(text.find('\n'), text.size() - 1) << "one line: " << text;
+  EXPECT_EQ(text.find("ran "), std::string::npos) << text;
+  EXPECT_NE(text.find("{\"observable\": \"eta\", \"tap\": \"0\", \"dem\": {\"mean\": "), std::string::npos) << text;
+  EXPECT_NE(text.find("\"n\": 2}"), std::string::npos) << text;
+  EXPECT_NE(text.find("\"verdict\": \"AGREE\""), std::string::npos) << text;
+  std::tie(code, text) = compare(" --threshold -1");
+  EXPECT_EQ(code, 1) << text;
+  EXPECT_NE(text.find("\"beyond\": true"), std::string::npos) << text;
+  EXPECT_NE(text.find("\"verdict\": \"DISAGREE\""), std::string::npos) << text;
+  fs::remove_all(dir);
+  fs::remove(json);
+}

@@ -155,6 +155,7 @@ def packing_study(jobs, run=True):
                              "Z": t["Z"][-1], "C": t["C"][-1], "mu_r": float(np.nanmean(t["mu_r"][1:])),
                              "wall": t["wall_seconds"][-1],
                              "dt": r["dt"], "steps": t["steps"][-1],
+                             "m_min": runfile.plan_of_run(packing_path(setting, seed))["smallest_effective_mass"],
                              "rest": float(np.mean(t["relax_reached_rest"][:]))})
         if len(per_seed) >= 2:
             values[setting] = per_seed
@@ -178,7 +179,7 @@ def packing_study(jobs, run=True):
             continue
         row = {"engine": setting[0], "k_n": setting[1], "n": setting[2], "label": setting[4],
                "seeds": len(values[setting]), "dt": values[setting][0]["dt"],
-               "restitution": values[setting][0]["restitution"],
+               "restitution": values[setting][0]["restitution"], "m_min": values[setting][0]["m_min"],
                "tangential_damping": values[setting][0]["tangential_damping"], "wall": float(np.mean([v["wall"] for v in values[setting]])),
                "steps": float(np.mean([v["steps"] for v in values[setting]])),
                "rest": float(np.mean([v["rest"] for v in values[setting]]))}
@@ -194,11 +195,9 @@ def packing_study(jobs, run=True):
 
 
 def tangential_number(r):
-    """k_t dt / m_min of a row: the viscous tangential law is unstable at 1 or more (docs/physics.md).
-    m_min from t_c = n dt = sqrt(m_min/k_n) sqrt(ln²ε + π²); ε and k_t as the runs recorded them."""
-    ln = math.log(r["restitution"])
-    m_min = (r["n"] * r["dt"]) ** 2 * r["k_n"] / (ln * ln + math.pi ** 2)
-    return r["tangential_damping"] * r["dt"] / m_min
+    """k_t dt / m_min of a row: the explicit viscous tangential law was unstable at 1 or more
+    (docs/physics.md); m_min as `interlock plan` gives it for the run's recorded scene."""
+    return r["tangential_damping"] * r["dt"] / r["m_min"]
 
 
 def guard_summary(message):

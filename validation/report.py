@@ -10,8 +10,8 @@ the results is validation/notes.md, included verbatim.
 """
 import argparse
 import glob
+import json
 import os
-import re
 import shutil
 
 import numpy as np
@@ -67,17 +67,20 @@ def main():
           "(mean ± standard error over seeds, difference in combined standard errors; |diff/err| > 3 fails).", ""]
     L += ["| φ | observable | DEM | Bullet | diff/err | DEM wall s/run | Bullet wall s/run |", "| --- " * 7 + "|"]
     for phi in SHAPES:
-        txt = os.path.join(a.fill, f"phi{phi}.txt")
-        if not os.path.exists(txt):
+        path = os.path.join(a.fill, f"phi{phi}.json")
+        if not os.path.exists(path):
             continue
         group = {e: [r for r in fills if r["phi"] == phi and r["engine"] == e] for e in ("dem", "bullet")}
-        for line in open(txt):
-            m = re.match(r"(\w+)\s+0\s+([-\d.]+) \+- ([\d.]+)\s+([-\d.]+) \+- ([\d.]+)\s+([-\d.inf]+)", line)
-            if m and m.group(1) in ("eta", "eta_bulk", "Z", "C"):
-                L.append(f"| {phi} | {m.group(1)} | {m.group(2)} ± {m.group(3)} | {m.group(4)} ± {m.group(5)} | "
-                         f"{m.group(6)} | {wall(group['dem']):.0f} | {wall(group['bullet']):.0f} |")
-        verdict = [ln.strip() for ln in open(txt) if ln.strip() in ("AGREE", "DISAGREE")]
-        L.append(f"| {phi} | verdict | | | {verdict[0] if verdict else '?'} | | |")
+        comparison = json.load(open(path))  # `interlock compare --json`
+        for row in comparison["rows"]:
+            if row["tap"] == "0" and row["observable"] in ("eta", "eta_bulk", "Z", "C"):
+                d, b = row["dem"], row["bullet"]
+                z = row["diff_over_err"]  # a number, or "inf" when the seeds have no spread
+                z = f"{z:.2f}" if isinstance(z, (int, float)) else z
+                L.append(f"| {phi} | {row['observable']} | {d['mean']:.5f} ± {d['se']:.5f} | {b['mean']:.5f} ± "
+                         f"{b['se']:.5f} | {z} | {wall(group['dem']):.0f} | "
+                         f"{wall(group['bullet']):.0f} |")
+        L.append(f"| {phi} | verdict | | | {comparison['verdict']} | | |")
     L.append("")
     L += ["η0 of these fills (the paper's geometry: 10 D cylinder) against Table I:", "",
           "| φ | paper η0 | DEM η0 | Bullet η0 |", "| --- | --- | --- | --- |"]

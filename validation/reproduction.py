@@ -21,8 +21,7 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from figures import BIN, PAPER, load, mean_se  # noqa: E402
-
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+from runfile import ROOT  # noqa: E402
 MU_R_WINDOW = 50  # μr: the mean over the last 50 taps (the paper's "nearly a steady state")
 
 

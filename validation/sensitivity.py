@@ -25,14 +25,13 @@ import shutil
 import subprocess
 import sys
 
-import h5py
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from snapshot_contacts import child_contacts, children  # noqa: E402
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-from runfile import BIN, mean_se  # noqa: E402
+import runfile  # noqa: E402
+from runfile import BIN, ROOT, mean_se  # noqa: E402
 SCENE = os.path.join(ROOT, "data", "scenes", "paper.toml")
 SHAPES = ["0.798", "0.494"]
 # (factor, level label, --set overrides, shapes). The baseline is the shipped scene.
@@ -156,7 +155,7 @@ def definitions(f, index):
 def summarise(path, factor, level, sets, phi, seed):
     analysis = json.loads(subprocess.run([BIN, "analyze", path, "--json"], check=True, capture_output=True,
                                          text=True).stdout)
-    f = h5py.File(path, "r")
+    f = runfile.open_run(path)["file"]
     taps = {k: [float(x) for x in f["taps"][k][:]] for k in
             ["eta", "eta_bulk", "Z", "C", "steps", "wall_seconds", "relax_reached_rest", "wall_contacts"]
             if k in f["taps"]}

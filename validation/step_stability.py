@@ -35,11 +35,11 @@ import json
 import math
 import sys
 
-import h5py
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+import runfile
 from runfile import plan_of_run, rotation_matrices
 from snapshot_contacts import child_contacts, children
 
@@ -153,7 +153,7 @@ def self_test():
 
 def analyse(run, snapshot=None, ns=(10, 14, 20, 40), tangential_damping=None, iterations=4000):
     """The linearised step about one snapshot of a run file, for each n of dt = t_c/n."""
-    f = h5py.File(run, "r")
+    f = runfile.open_run(run)["file"]
     key = snapshot or sorted(f["snapshots"].keys())[-1]
     snap = f["snapshots"][key]
     mass = float(f["grain/mass"][0])

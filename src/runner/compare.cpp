@@ -12,6 +12,7 @@
 #include "engine/engine.hpp"
 #include "io/run_file.hpp"
 #include "runner/exit_codes.hpp"
+#include "runner/json.hpp"
 #include "runner/runner.hpp"
 #include "scene/scene.hpp"
 
@@ -74,6 +75,7 @@ int compare(const CompareOptions& o, std::ostream& out, std::ostream& err) {
   const bool collision = !scene.fill;
   const long seeds = collision ? 1 : o.seeds;
   std::map<std::string, std::vector<io::RunRecord>> runs;
+  std::ostream& progress = o.json ? err : out;  // with --json, stdout holds only the JSON
   for (const std::string& engine : engine::engineNames()) {
     for (long seed = 1; seed <= seeds; ++seed) {
       RunOptions r;
@@ -86,10 +88,10 @@ int compare(const CompareOptions& o, std::ostream& out, std::ostream& err) {
       if (o.reuse && std::filesystem::exists(r.output)) {
         if (const auto reason = unusable(r); reason.empty()) {
           runs[engine].push_back(io::readRun(r.output));
-          out << "  reused " << engine << " seed " << seed << " <- " << r.output << "\n" << std::flush;
+          progress << "  reused " << engine << " seed " << seed << " <- " << r.output << "\n" << std::flush;
           continue;
         } else {
-          out << "  not reusing " << r.output << ": " << reason << "\n";
+          progress << "  not reusing " << r.output << ": " << reason << "\n";
         }
       }
       std::ostringstream quiet;
@@ -100,11 +102,13 @@ int compare(const CompareOptions& o, std::ostream& out, std::ostream& err) {
         return code;
       }
       runs[engine].push_back(io::readRun(r.output));
-      out << "  ran " << engine << " seed " << seed << " -> " << r.output << "\n" << std::flush;
+      progress << "  ran " << engine << " seed " << seed << " -> " << r.output << "\n" << std::flush;
     }
   }
   char line[256];
   bool failed = false;
+  std::ostringstream json;  // --json: one object, written at the end
+  json << "{\"scene\": \"" << o.scenePath << "\", \"threshold\": " << jsonNumber(o.threshold);
   if (collision) {
     // Deterministic single collisions: the final velocities must agree to integration error.
     const auto& a = runs["dem"].front().snapshots.back().grains;
@@ -117,12 +121,15 @@ int compare(const CompareOptions& o, std::ostream& out, std::ostream& err) {
     const double relative = scale > 0.0 ? worst / scale : worst;
     std::snprintf(line, sizeof line, "final velocities: max |v_dem - v_bullet| / |v| = %.3e (tolerance %.1e)\n", relative,
                   o.collisionTolerance);
-    out << line;
+    if (!o.json) out << line;
     failed = !(relative <= o.collisionTolerance);
+    json << ", \"velocity_difference\": " << jsonNumber(relative) << ", \"tolerance\": " << jsonNumber(o.collisionTolerance);
   } else {
     std::snprintf(line, sizeof line, "%-16s %-6s %22s %22s %10s\n", "observable", "tap", "dem (mean +- se)",
                   "bullet (mean +- se)", "diff/err");
-    out << line;
+    if (!o.json) out << line;
+    json << ", \"seeds\": " << seeds << ", \"rows\": [";
+    bool firstRow = true;
     for (const char* name : {"eta", "eta_bulk", "Z", "C", "mu_r", "lambda", "C_over_lambda"}) {
       for (const bool lastTap : {false, true}) {
         std::vector<double> values[2];
@@ -140,16 +147,27 @@ int compare(const CompareOptions& o, std::ostream& out, std::ostream& err) {
         const Statistic a = statistic(values[0]), b = statistic(values[1]);
         const double combined = std::sqrt(a.standardError * a.standardError + b.standardError * b.standardError);
         const double z = combined > 0.0 ? (a.mean - b.mean) / combined : (a.mean == b.mean ? 0.0 : INFINITY);
+        const bool beyond = std::abs(z) > o.threshold;
         std::snprintf(line, sizeof line, "%-16s %-6s %12.5f +- %7.5f %12.5f +- %7.5f %10.2f%s\n", name,
                       lastTap ? "last" : "0", a.mean, a.standardError, b.mean, b.standardError, z,
-                      std::abs(z) > o.threshold ? "  <-- beyond threshold" : "");
-        out << line;
-        failed = failed || std::abs(z) > o.threshold;
+                      beyond ? "  <-- beyond threshold" : "");
+        if (!o.json) out << line;
+        json << (firstRow ? "" : ", ") << "{\"observable\": \"" << name << "\", \"tap\": \"" << (lastTap ? "last" : "0")
+             << "\", \"dem\": {\"mean\": " << jsonNumber(a.mean) << ", \"se\": " << jsonNumber(a.standardError)
+             << ", \"n\": " << a.n << "}, \"bullet\": {\"mean\": " << jsonNumber(b.mean)
+             << ", \"se\": " << jsonNumber(b.standardError) << ", \"n\": " << b.n << "}, \"diff_over_err\": "
+             << (std::isfinite(z) ? jsonNumber(z) : std::string(z > 0 ? "\"inf\"" : "\"-inf\"")) << ", \"beyond\": "
+             << (beyond ? "true" : "false") << "}";
+        firstRow = false;
+        failed = failed || beyond;
       }
     }
-    out << "threshold: |difference| <= " << o.threshold << " combined standard errors; " << seeds << " seeds per engine\n";
+    json << "]";
+    if (!o.json)
+      out << "threshold: |difference| <= " << o.threshold << " combined standard errors; " << seeds << " seeds per engine\n";
   }
-  out << (failed ? "DISAGREE\n" : "AGREE\n");
+  json << ", \"verdict\": \"" << (failed ? "DISAGREE" : "AGREE") << "\"}\n";
+  out << (o.json ? json.str() : std::string(failed ? "DISAGREE\n" : "AGREE\n"));
   return failed ? 1 : 0;
 }
 

@@ -18,6 +18,8 @@ struct CompareOptions {
   /// Use a run file already in outputDir when it is complete and was made from the same scene
   /// text, overrides, engine and seed (so a workflow can run the seeds in parallel first).
   bool reuse = false;
+  /// Print one JSON object (the rows, the verdict) on stdout instead of the table; progress on stderr.
+  bool json = false;
 };
 
 int compare(const CompareOptions& options, std::ostream& out, std::ostream& err);

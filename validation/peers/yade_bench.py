@@ -20,7 +20,6 @@ import time
 
 import os
 
-import h5py
 import numpy as np
 from yade import geom, utils  # noqa: F401  (yade's namespace provides O, engines, materials)
 from yade.wrapper import *  # noqa: F401,F403
@@ -30,7 +29,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(sys.argv[0])), "
 import runfile  # noqa: E402
 
 path, steps = sys.argv[1], int(sys.argv[2])
-f = h5py.File(path, "r")
+f = runfile.open_run(path)["file"]
 snapshots = sorted(f["snapshots"].keys())
 snap = f["snapshots"][snapshots[-1]]
 positions = snap["position"][:]
