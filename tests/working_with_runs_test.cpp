@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <sstream>
 #include <string>
@@ -14,6 +15,8 @@
 #include "runner/analyze.hpp"
 #include "runner/plan.hpp"
 #include "runner/runner.hpp"
+#include "protocol/run_plan.hpp"
+#include "scene/scene.hpp"
 
 using namespace interlock;
 namespace fs = std::filesystem;
@@ -171,7 +174,7 @@ TEST(WorkingWithRuns, PlanGivesTheRunsStepAndEffects) {
   o.scenePath = kScene;
   o.taps = 3;
   std::ostringstream out, err;
-  ASSERT_EQ(runner::printPlan(o, true, out, err), 0) << err.str();
+  ASSERT_EQ(runner::printPlan(o, true, false, out, err), 0) << err.str();
   const std::string json = out.str();
   auto value = [&](const std::string& key) {
     const std::size_t at = json.find("\"" + key + "\": ");
@@ -185,4 +188,43 @@ TEST(WorkingWithRuns, PlanGivesTheRunsStepAndEffects) {
   EXPECT_NE(json.find("\"effects\": [\"container(cylinder, floor)\", \"gravity\", \"friction\", \"tapping\", \"fill\"]"),
             std::string::npos)
       << json << " against the run's " << r.effects;
+}
+
+// `plan --json --placement` gives another code the run's start exactly: the grains the run's
+// engine is built from (protocol::plan's world, which runScene uses for a fill), every number
+// to 17 digits so that it reads back bit for bit; another seed places the grains elsewhere.
+TEST(WorkingWithRuns, PlanPlacementIsTheRunsStartToTheBit) {
+  auto placement = [](std::uint64_t seed) {
+    runner::RunOptions o;
+    o.scenePath = kScene;
+    o.seed = seed;
+    std::ostringstream out, err;
+    EXPECT_EQ(runner::printPlan(o, true, true, out, err), 0) << err.str();
+    const std::string json = out.str();
+    std::vector<double> numbers;
+    const std::size_t at = json.find("\"placement\": {\"position\": [");
+    EXPECT_NE(at, std::string::npos) << json;
+    for (const char* p = json.c_str() + at + 26; *p && *p != '}'; ++p) {
+      if (*p == '-' || (*p >= '0' && *p <= '9')) {
+        char* end = nullptr;
+        numbers.push_back(std::strtod(p, &end));
+        p = end - 1;
+      }
+    }
+    return numbers;
+  };
+  runner::RunOptions o;
+  o.scenePath = kScene;
+  o.seed = 1;
+  const protocol::RunPlan plan = protocol::plan(scene::loadScene(kScene, runner::runOverrides(o)));
+  const std::vector<double> numbers = placement(1);
+  const std::size_t n = plan.world.grains.size();
+  ASSERT_EQ(numbers.size(), 7 * n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const engine::GrainState& g = plan.world.grains[i];
+    for (int d = 0; d < 3; ++d) EXPECT_EQ(numbers[3 * i + d], g.position[d]) << "grain " << i;
+    const double q[4] = {g.orientation.w(), g.orientation.x(), g.orientation.y(), g.orientation.z()};
+    for (int d = 0; d < 4; ++d) EXPECT_EQ(numbers[3 * n + 4 * i + d], q[d]) << "grain " << i;
+  }
+  EXPECT_NE(placement(2), numbers) << "another seed, another placement";
 }

@@ -24,6 +24,7 @@ RunPlan plan(const scene::Scene& scene) {
   p.contactTime = engine::criticalContactTime(w);
   p.contactTimeCentral = contact::contactTime(0.5 * p.mass, w.law);
   p.gammaContinuum = contact::normalDamping(0.5 * p.mass, w.law);
+  p.gammaWallContinuum = contact::normalDamping(p.mass, w.law);
   const double smallestMoment =
       Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(w.shape.inertiaOverMass * p.mass).eigenvalues().minCoeff();
   const contact::BodyMobility mobility =

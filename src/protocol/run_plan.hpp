@@ -55,6 +55,7 @@ struct RunPlan {
   double contactTime = 0.0;             ///< t_c at m_min (unit: s): dt = t_c / dt_fraction
   double contactTimeCentral = 0.0;      ///< t_c of a central grain pair, m/2 (unit: s)
   double gammaContinuum = 0.0;          ///< γ_n of a central pair, continuum formula (unit: N s/m)
+  double gammaWallContinuum = 0.0;      ///< γ_n of a grain on a wall (m_eff = m), continuum formula (unit: N s/m)
   double gammaStep = 0.0;               ///< γ_n of a central pair for this dt (unit: N s/m)
   std::vector<std::string> effects;     ///< what the scene simulates
 };

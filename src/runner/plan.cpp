@@ -21,9 +21,46 @@ std::string list(const std::vector<std::string>& items) {
   return out + "]";
 }
 
+std::string exact(double v) { return jsonNumber(v, 17); }
+
+std::string vector3(const engine::Vec3& v) { return "[" + exact(v.x()) + ", " + exact(v.y()) + ", " + exact(v.z()) + "]"; }
+
+// The start of the run for another code, to 17 digits (doubles round-trip exactly).
+void printPlacement(const protocol::RunPlan& plan, std::ostream& out) {
+  const engine::WorldSpec& world = plan.world;
+  const geometry::GrainShape& shape = world.shape;
+  out << ", \"gamma_n_wall_continuum\": " << exact(plan.gammaWallContinuum);
+  out << ", \"clamp_attractive\": " << (world.law.clampAttractiveNormalForce ? "true" : "false");
+  out << ", \"frictional_walls\": " << (world.law.frictionalWalls ? "true" : "false");
+  if (plan.protocol.tapping)
+    out << ", \"tap_omega\": " << exact(plan.protocol.tapping->omega) << ", \"tap_gamma\": " << exact(plan.protocol.tapping->gamma);
+  out << ", \"child_centers\": [";
+  for (std::size_t c = 0; c < shape.childCenters.size(); ++c) out << (c ? ", " : "") << vector3(shape.childCenters[c]);
+  out << "], \"child_radii\": [";
+  for (std::size_t c = 0; c < shape.childRadii.size(); ++c) out << (c ? ", " : "") << exact(shape.childRadii[c]);
+  const Eigen::Matrix3d inertia = shape.inertiaOverMass * plan.mass;
+  out << "], \"inertia\": [";
+  for (int r = 0; r < 3; ++r) out << (r ? ", " : "") << vector3(inertia.row(r).transpose());
+  out << "], \"container\": ";
+  if (world.container) {
+    out << "{\"radius\": " << exact(world.container->radius) << ", \"floor_z\": " << exact(world.container->floorZ)
+        << ", \"lid_z\": " << (world.container->lidZ ? exact(*world.container->lidZ) : "null") << "}";
+  } else {
+    out << "null";
+  }
+  out << ", \"placement\": {\"position\": [";
+  for (std::size_t i = 0; i < world.grains.size(); ++i) out << (i ? ", " : "") << vector3(world.grains[i].position);
+  out << "], \"orientation\": [";
+  for (std::size_t i = 0; i < world.grains.size(); ++i) {
+    const engine::Quat& q = world.grains[i].orientation;
+    out << (i ? ", " : "") << "[" << exact(q.w()) << ", " << exact(q.x()) << ", " << exact(q.y()) << ", " << exact(q.z()) << "]";
+  }
+  out << "]}";
+}
+
 }  // namespace
 
-int printPlan(const RunOptions& options, bool json, std::ostream& out, std::ostream& err) {
+int printPlan(const RunOptions& options, bool json, bool placement, std::ostream& out, std::ostream& err) {
   try {
     const scene::Scene scene = scene::loadScene(options.scenePath, runOverrides(options));
     const protocol::RunPlan plan = protocol::plan(scene);
@@ -55,7 +92,9 @@ int printPlan(const RunOptions& options, bool json, std::ostream& out, std::ostr
           << number(plan.protocol.relax.maxTime) << "}" << ", \"effects\": " << list(effects)
           << ", \"observables\": " << list(plan.observables.names) << ", \"units\": {\"diameter\": \"m\", \"mass\": \"kg\", "
           << "\"dt\": \"s\", \"contact_time\": \"s\", \"gamma_n\": \"N s/m\", \"k_n\": \"N/m\", \"k_t\": \"N s/m\", "
-          << "\"tap_amplitude\": \"m\", \"gravity\": \"m/s^2\", \"max_overlap\": \"m\", \"relax\": \"J per grain, m/s, s, s\"}}\n";
+          << "\"tap_amplitude\": \"m\", \"gravity\": \"m/s^2\", \"max_overlap\": \"m\", \"relax\": \"J per grain, m/s, s, s\"}";
+      if (placement) printPlacement(plan, out);
+      out << "}\n";
       return kExitOk;
     }
     char line[256];

@@ -10,6 +10,9 @@
 namespace interlock::runner {
 
 /// Uses the scene, --set, --engine, --taps and --seed of `options`. Exit codes as runScene.
-int printPlan(const RunOptions& options, bool json, std::ostream& out, std::ostream& err);
+/// `placement` (JSON only) adds what another code needs to start the same run
+/// (validation/peers/yade_run.py): the grain's child spheres and exact inertia, the container,
+/// the tap's frequency and the fill's initial placement, to 17 digits.
+int printPlan(const RunOptions& options, bool json, bool placement, std::ostream& out, std::ostream& err);
 
 }  // namespace interlock::runner
