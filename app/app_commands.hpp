@@ -14,5 +14,6 @@ void registerAnalyze(CLI::App& app);
 void registerBench(CLI::App& app);
 void registerCompare(CLI::App& app);
 void registerPlan(CLI::App& app);
+void registerMeasure(CLI::App& app);
 
 }  // namespace interlock::app

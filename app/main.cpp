@@ -35,6 +35,7 @@ int main(int argc, char** argv) {
   interlock::app::registerBench(app);
   interlock::app::registerCompare(app);
   interlock::app::registerPlan(app);
+  interlock::app::registerMeasure(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -63,6 +63,7 @@ target_link_libraries(interlock_io PUBLIC interlock_types PRIVATE ${HDF5_CXX_LIB
 add_library(interlock_runner
   runner/exit_codes.cpp
   runner/plan.cpp
+  runner/measure.cpp
   runner/runner.cpp
   runner/analyze.cpp
   runner/bench.cpp

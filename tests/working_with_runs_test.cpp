@@ -13,6 +13,7 @@
 
 #include "io/run_file.hpp"
 #include "runner/analyze.hpp"
+#include "runner/measure.hpp"
 #include "runner/plan.hpp"
 #include "runner/runner.hpp"
 #include "protocol/run_plan.hpp"
@@ -227,4 +228,48 @@ TEST(WorkingWithRuns, PlanPlacementIsTheRunsStartToTheBit) {
     for (int d = 0; d < 4; ++d) EXPECT_EQ(numbers[3 * n + 4 * i + d], q[d]) << "grain " << i;
   }
   EXPECT_NE(placement(2), numbers) << "another seed, another placement";
+}
+
+// `interlock measure` applies interlock's own observables to a file another code wrote: given a
+// run whose measured columns were blanked (NaN) and whose engine is a peer's, it gives back the
+// run's own η, surface height, μr, λ, mean force and C/λ exactly, and the force histograms.
+TEST(WorkingWithRuns, MeasureRecomputesTheObservablesOfAPeersFile) {
+  const std::string original = tempFile("measure-original-" + std::to_string(getpid()) + ".h5");
+  ASSERT_EQ(run(original, {"tapping.taps=2", "output.snapshot_every=1"}), 0);
+  const io::RunRecord truth = io::readRun(original);
+  const std::vector<std::string> measured = {"eta", "surface_height", "mu_r", "lambda", "mean_force_over_mg",
+                                             "C_over_lambda"};
+  io::RunRecord peer = truth;
+  peer.engine = "peer";
+  for (const std::string& name : measured) {
+    ASSERT_TRUE(peer.taps.count(name)) << name;
+    for (double& v : peer.taps[name]) v = std::nan("");
+  }
+  for (io::Snapshot& s : peer.snapshots) s.histogramEdges.clear(), s.histogramDensity.clear();
+  const std::string copy = tempFile("measure-peer-" + std::to_string(getpid()) + ".h5");
+  io::writeRun(copy, peer);
+  runner::MeasureOptions o;
+  o.file = copy;
+  std::ostringstream out, err;
+  ASSERT_EQ(runner::measureRun(o, out, err), 0) << err.str();
+  EXPECT_NE(out.str().find("3 of 3 rest states"), std::string::npos) << out.str();
+  const io::RunRecord back = io::readRun(copy);
+  for (const std::string& name : measured) {
+    const std::vector<double>& a = truth.taps.at(name);
+    const std::vector<double>& b = back.taps.at(name);
+    ASSERT_EQ(a.size(), b.size()) << name;
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      if (std::isnan(a[i])) {
+        EXPECT_TRUE(std::isnan(b[i])) << name << " at rest state " << i;
+      } else {
+        EXPECT_EQ(a[i], b[i]) << name << " at rest state " << i;
+      }
+    }
+  }
+  ASSERT_EQ(back.snapshots.size(), truth.snapshots.size());
+  for (std::size_t s = 0; s < truth.snapshots.size(); ++s)
+    EXPECT_EQ(back.snapshots[s].histogramDensity, truth.snapshots[s].histogramDensity) << "snapshot " << s;
+  EXPECT_EQ(back.engine, "peer");
+  fs::remove(original);
+  fs::remove(copy);
 }

@@ -1,0 +1,82 @@
+#include "runner/measure.hpp"
+
+#include <limits>
+#include <map>
+#include <ostream>
+#include <stdexcept>
+#include <vector>
+
+#include "analysis/coordination.hpp"
+#include "analysis/observables.hpp"
+#include "io/run_file.hpp"
+#include "protocol/run_plan.hpp"
+#include "runner/exit_codes.hpp"
+#include "scene/scene.hpp"
+
+namespace interlock::runner {
+
+int measureRun(const MeasureOptions& o, std::ostream& out, std::ostream& err) {
+  try {
+    io::RunRecord record = io::readRun(o.file);
+    // The shape, container and observables of the run's own scene, as interlock would run it.
+    const protocol::RunPlan plan = protocol::plan(scene::parseScene(record.sceneText, o.file + ":/scene", {}));
+    const protocol::ObservableSet& observe = plan.observables;
+    const std::optional<engine::ContainerSpec>& container = plan.world.container;
+    if (!container) throw scene::SceneError(o.file + ": the recorded scene has no [container]: no packing fraction");
+    const geometry::GrainShape& shape = plan.world.shape;
+    const long n = static_cast<long>(record.tapCount());
+    auto column = [&](const std::string& name) -> std::vector<double>& {
+      if (!record.taps.count(name)) {
+        record.tapNames.push_back(name);
+        record.taps[name] = std::vector<double>(static_cast<std::size_t>(n), std::numeric_limits<double>::quiet_NaN());
+      }
+      return record.taps[name];
+    };
+    std::map<long, const io::Snapshot*> byTap;
+    for (const io::Snapshot& s : record.snapshots) byTap[s.tap] = &s;
+    long measured = 0;
+    for (io::Snapshot& snap : record.snapshots) {
+      const long t = snap.tap;
+      if (t < 0 || t >= n) throw std::runtime_error(o.file + ": snapshot of rest state " + std::to_string(t) +
+                                                    " beyond the " + std::to_string(n) + " rest states of /taps");
+      const auto i = static_cast<std::size_t>(t);
+      if (observe.eta || observe.etaBulk) {
+        const analysis::PackingFraction p = analysis::packingFraction(shape, snap.grains, *container);
+        if (observe.eta) {
+          column(scene::observable::kEta)[i] = p.eta;
+          column("surface_height")[i] = p.surfaceHeight;
+        }
+        if (observe.etaBulk) {
+          const analysis::BulkPackingFraction b =
+              analysis::bulkPackingFraction(shape, snap.grains, *container, p.surfaceHeight);
+          column(scene::observable::kEtaBulk)[i] = b.eta;
+          column("eta_bulk_error")[i] = b.standardError;
+        }
+      }
+      if (observe.muR && t > 0 && byTap.count(t - 1))
+        column(scene::observable::kMuR)[i] = analysis::rotationalMobility(byTap.at(t - 1)->grains, snap.grains);
+      if (observe.forces && snap.forcesObserved) {
+        const double lambda = analysis::exponentialRate(snap.normalForcesOverWeight);
+        column("lambda")[i] = lambda;
+        column("mean_force_over_mg")[i] = 1.0 / lambda;
+        if (record.taps.count(scene::observable::kC)) column("C_over_lambda")[i] = record.taps.at(scene::observable::kC)[i] / lambda;
+        std::tie(snap.histogramEdges, snap.histogramDensity) = analysis::histogram(snap.normalForcesOverWeight, 0.25);
+      }
+      if (record.childSpheres) {
+        analysis::ChildView view = analysis::childView(shape, snap.grains);
+        snap.childPositions = std::move(view.positions);
+        snap.axes = std::move(view.axes);
+      }
+      ++measured;
+    }
+    io::writeRun(o.file, record);
+    out << "interlock measure: " << o.file << ": " << measured << " of " << n
+        << " rest states have a snapshot and were measured (engine " << record.engine << ")\n";
+    return kExitOk;
+  } catch (const std::exception& e) {
+    err << "interlock measure: " << e.what() << "\n";
+    return exitCodeFor(e);
+  }
+}
+
+}  // namespace interlock::runner
