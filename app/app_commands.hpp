@@ -1,6 +1,9 @@
 #pragma once
 // Each subcommand registers its options and a callback; the callback sets the exit code.
 #include <CLI/CLI.hpp>
+#include <memory>
+
+#include "runner/runner.hpp"
 
 namespace interlock::app {
 
@@ -15,5 +18,8 @@ void registerBench(CLI::App& app);
 void registerCompare(CLI::App& app);
 void registerPlan(CLI::App& app);
 void registerMeasure(CLI::App& app);
+
+/// `--seed` (shared by run and plan): a whole number 0 .. 2^63 - 1 into options->seed.
+void addSeedOption(CLI::App* cmd, const std::shared_ptr<runner::RunOptions>& options);
 
 }  // namespace interlock::app

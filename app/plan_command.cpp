@@ -16,6 +16,7 @@ void registerPlan(CLI::App& app) {
   cmd->add_option("scene", options->scenePath, "Scene file (TOML)")->required();
   cmd->add_option("--engine", options->engine, "Engine: dem or bullet (overrides [run] engine)");
   cmd->add_option("--taps", options->taps, "Number of taps (overrides [tapping] taps)");
+  addSeedOption(cmd, options);
   cmd->add_option("--set", options->overrides, "Override a scene key: section.key=value (TOML value); repeatable");
   cmd->add_flag("--json", *json, "Print one JSON object (keys include dt, contact_time, effects)");
   cmd->add_flag("--placement", *placement,

@@ -7,16 +7,9 @@
 
 namespace interlock::app {
 
-void registerRun(CLI::App& app) {
-  auto options = std::make_shared<runner::RunOptions>();
-  CLI::App* cmd = app.add_subcommand("run", "Run a scene (fill, taps, relaxations) and record it in HDF5");
-  cmd->add_option("scene", options->scenePath,
-                  "Scene file (TOML), e.g. data/scenes/quick.toml; with --resume it may be left out (the run's "
-                  "recorded scene is used)");
-  cmd->add_option("--engine", options->engine, "Engine: dem or bullet (overrides [run] engine)");
-  cmd->add_option("--taps", options->taps, "Number of taps (overrides [tapping] taps)");
-  // The seed: a whole number 0 .. 2^63 - 1 (the range of a TOML integer, so that the recorded
-  // scene can hold it), digits only: "-1", "1.5" and "1e23" are bad input, not some other seed.
+// The seed: a whole number 0 .. 2^63 - 1 (the range of a TOML integer, so that the recorded
+// scene can hold it), digits only: "-1", "1.5" and "1e23" are bad input, not some other seed.
+void addSeedOption(CLI::App* cmd, const std::shared_ptr<runner::RunOptions>& options) {
   cmd->add_option_function<std::string>(
          "--seed",
          [options](const std::string& text) { options->seed = std::stoull(text); },
@@ -30,6 +23,17 @@ void registerRun(CLI::App& app) {
             return "";
           },
           "SEED"));
+}
+
+void registerRun(CLI::App& app) {
+  auto options = std::make_shared<runner::RunOptions>();
+  CLI::App* cmd = app.add_subcommand("run", "Run a scene (fill, taps, relaxations) and record it in HDF5");
+  cmd->add_option("scene", options->scenePath,
+                  "Scene file (TOML), e.g. data/scenes/quick.toml; with --resume it may be left out (the run's "
+                  "recorded scene is used)");
+  cmd->add_option("--engine", options->engine, "Engine: dem or bullet (overrides [run] engine)");
+  cmd->add_option("--taps", options->taps, "Number of taps (overrides [tapping] taps)");
+  addSeedOption(cmd, options);
   cmd->add_option("--set", options->overrides, "Override a scene key: section.key=value (TOML value); repeatable");
   cmd->add_option("-o,--output", options->output, "Output HDF5 file (default: <scene name>.h5)");
   auto* from = cmd->add_option("--from", options->from,

@@ -117,9 +117,12 @@ def analyze(path, binary=None):
     return json.loads(out.stdout)
 
 
-def plan(scene_path, sets=(), binary=None):
-    """`interlock plan SCENE --json` with --set overrides: dt, contact_time, gamma_n, mass, ..."""
-    cmd = [binary or BIN, "plan", scene_path, "--json"]
+def plan(scene_path, sets=(), binary=None, placement=False, seed=None, taps=None):
+    """`interlock plan SCENE --json` with --set overrides: dt, contact_time, gamma_n, mass, ...;
+    placement=True adds the grain's child spheres and inertia, the container, the effective
+    scene text and the fill's initial placement (`--placement`)."""
+    cmd = [binary or BIN, "plan", scene_path, "--json"] + (["--placement"] if placement else [])
+    cmd += (["--seed", str(seed)] if seed is not None else []) + (["--taps", str(taps)] if taps is not None else [])
     for s in sets:
         cmd += ["--set", s]
     return json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)

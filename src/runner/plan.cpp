@@ -26,9 +26,10 @@ std::string exact(double v) { return jsonNumber(v, 17); }
 std::string vector3(const engine::Vec3& v) { return "[" + exact(v.x()) + ", " + exact(v.y()) + ", " + exact(v.z()) + "]"; }
 
 // The start of the run for another code, to 17 digits (doubles round-trip exactly).
-void printPlacement(const protocol::RunPlan& plan, std::ostream& out) {
+void printPlacement(const scene::Scene& scene, const protocol::RunPlan& plan, std::ostream& out) {
   const engine::WorldSpec& world = plan.world;
   const geometry::GrainShape& shape = world.shape;
+  out << ", \"scene_text\": " << jsonString(scene.text);
   out << ", \"gamma_n_wall_continuum\": " << exact(plan.gammaWallContinuum);
   out << ", \"clamp_attractive\": " << (world.law.clampAttractiveNormalForce ? "true" : "false");
   out << ", \"frictional_walls\": " << (world.law.frictionalWalls ? "true" : "false");
@@ -93,7 +94,7 @@ int printPlan(const RunOptions& options, bool json, bool placement, std::ostream
           << ", \"observables\": " << list(plan.observables.names) << ", \"units\": {\"diameter\": \"m\", \"mass\": \"kg\", "
           << "\"dt\": \"s\", \"contact_time\": \"s\", \"gamma_n\": \"N s/m\", \"k_n\": \"N/m\", \"k_t\": \"N s/m\", "
           << "\"tap_amplitude\": \"m\", \"gravity\": \"m/s^2\", \"max_overlap\": \"m\", \"relax\": \"J per grain, m/s, s, s\"}";
-      if (placement) printPlacement(plan, out);
+      if (placement) printPlacement(scene, plan, out);
       out << "}\n";
       return kExitOk;
     }

@@ -1,0 +1,322 @@
+#!/usr/bin/env python3
+"""YADE runs the same grains from the same start: a third, independent code for the validation.
+
+Run with YADE's interpreter (Debian package `yade`), one thread:
+
+    yade -n -j 1 -x validation/peers/yade_run.py SCENE OUT.h5 [--seed S] [--taps K] [--set KEY=VALUE ...]
+        [--dt-fraction N] [--segments N] [--check-every N]
+
+What it shares with interlock, and what it does not:
+- From interlock (`interlock plan SCENE --json --placement`, the same --set, --seed, --taps): the
+  effective scene, the law's constants, the grain's child spheres with the union's exact mass and
+  inertia, the container, the tap, the rest criterion, and the fill's initial placement (every
+  number to 17 digits, so YADE starts from the very positions and orientations interlock's fill
+  starts from).
+- YADE's own: contact detection (InsertionSortCollider, sphere-sphere, sphere-facet and
+  sphere-wall geometry), the law's evaluation (ViscElMat: a spring and a dashpot in the normal
+  direction, a viscous tangential force bounded by Coulomb, i.e. ks = 0, cs = k_t), the
+  integration of the clumps (NewtonIntegrator), and the moving container.
+- By construction different (docs/validation.md says so):
+  - YADE's ViscEl law never pulls (F_n >= 0), so the scene must set contact.clamp_attractive =
+    true (interlock's engines then clamp the same way); the script refuses a scene without it.
+  - The cylinder is a polygon of `--segments` facets (default 128) whose faces touch the true
+    radius; the floor is an exact plane (a YADE Wall).
+  - YADE's tangential dashpot is explicit: at interlock's default t_c/10 a resting pile is not a
+    stable state of an explicit dashpot (docs/dashpots.md), so YADE steps at t_c/20 (--dt-fraction).
+  - The rest criterion (interlock's, from the plan) is checked every --check-every steps, not
+    every step: a rest state can end up to that many steps later.
+  - The container moves by YADE's HarmonicMotionEngine (velocity set each step, position
+    integrated); after each tap it is put back exactly where it started.
+- Z and C are counted from YADE's interactions (real, with a positive penetration depth); the
+  normal force of each grain-grain contact is YADE's. The file is written in interlock's layout
+  (docs/output.md) with a snapshot at every rest state, then `interlock measure OUT.h5` adds
+  interlock's definitions of η, η_bulk, μr and λ, so that `interlock analyze` and the report read
+  it like any run.
+
+Clumps: YADE sums the member spheres' masses and inertias (overlaps counted more than once);
+here each clump's mass and inertia are then set to the union's exact values from the plan. That
+needs an isotropic inertia and a union whose centroid is the summed spheres' centroid: true for
+every grain of this family (the arms are placed symmetrically); the script checks both.
+"""
+import argparse
+import math
+import os
+import subprocess
+import sys
+import time
+
+import h5py
+import numpy as np
+from yade import geom, utils  # noqa: F401
+from yade.wrapper import *  # noqa: F401,F403
+
+# Under `yade -x` the script is sys.argv[0] (its __file__ is YADE's own).
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(sys.argv[0])), ".."))
+import runfile  # noqa: E402
+
+
+def arguments():
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("scene")
+    p.add_argument("output")
+    p.add_argument("--seed", type=int)
+    p.add_argument("--taps", type=int)
+    p.add_argument("--set", action="append", default=[], dest="sets")
+    p.add_argument("--dt-fraction", type=float, default=20.0, help="dt = t_c / N (t_c of the plan's m_min)")
+    p.add_argument("--segments", type=int, default=128, help="facets around the cylinder")
+    p.add_argument("--check-every", type=int, default=50, help="steps between checks of the rest criterion")
+    p.add_argument("--interlock", default=runfile.BIN)
+    return p.parse_args(sys.argv[1:])
+
+
+def fail(message):
+    sys.stderr.write("yade_run.py: " + message + "\n")
+    sys.stderr.flush()
+    os._exit(2)
+
+
+def quat_matrix(q):
+    return runfile.rotation_matrices(np.array(q))[0]
+
+
+class Run:
+    def __init__(self, a):
+        self.a = a
+        self.plan = plan = runfile.plan(a.scene, a.sets, binary=a.interlock, placement=True, seed=a.seed, taps=a.taps)
+        if not plan["clamp_attractive"]:
+            fail(f"{a.scene}: YADE's ViscEl law never pulls; run with --set contact.clamp_attractive=true "
+                 "(interlock's engines then use the same clamped law)")
+        if plan["container"] is None or plan["container"]["lid_z"] is not None:
+            fail(f"{a.scene}: needs a [container] without a lid")
+        if "fill" not in plan["effects"]:
+            fail(f"{a.scene}: needs a [fill] (the protocol: fill, then taps)")
+        inertia = np.array(plan["inertia"])
+        moments = np.linalg.eigvalsh(inertia)
+        if moments.max() - moments.min() > 1e-9 * moments.max():
+            fail("the grain's inertia is not isotropic; this script sets the clump's moments only for isotropic grains")
+        self.mass, self.moment = plan["mass"], float(moments.mean())
+        self.centres = np.array(plan["child_centers"])
+        self.radii = np.array(plan["child_radii"])
+        summed = (self.centres * self.radii[:, None] ** 3).sum(0) / (self.radii ** 3).sum()
+        if np.linalg.norm(summed) > 1e-9 * plan["diameter"]:
+            fail("the summed spheres' centroid is not the union's: YADE's clump origin would differ")
+        self.dt = plan["contact_time"] / a.dt_fraction
+        self.gravity = plan["gravity"] if "gravity" in plan["effects"] else 0.0
+        self.weight = self.mass * plan["gravity"]
+        self.taps = plan["taps"] if "tapping" in plan["effects"] else 0
+        self.build()
+        self.record = {"taps": {}, "snapshots": [], "forces": []}
+        self.wall_start = time.perf_counter()
+
+    def build(self):
+        plan, a = self.plan, self.a
+        k_n, k_t, mu = plan["k_n"], plan["k_t"] or 0.0, plan["friction"] or 0.0
+        gamma_pair, gamma_wall = plan["gamma_n_continuum"], plan["gamma_n_wall_continuum"]
+        # ViscElMat combines two materials in series (x1 x2 / (x1 + x2), measured: the pair's kn
+        # and cn come out as one half of equal materials'): the grains' material carries twice
+        # the pair values; the walls' is chosen so that a grain-wall pair gets the wall law of
+        # interlock (m_eff = m: gamma_n of the wall, the grains' k_n, and k_t, mu if the walls
+        # are frictional).
+        density = self.mass / (math.pi * plan["diameter"] ** 3 / 6.0)  # members' masses are replaced below
+        grain = O.materials.append(ViscElMat(kn=2 * k_n, cn=2 * gamma_pair, ks=0.0, cs=2 * k_t,
+                                             frictionAngle=math.atan(mu), density=density))
+        frictional = plan["frictional_walls"] and k_t > 0
+        wall_cn = 1.0 / (1.0 / gamma_wall - 1.0 / (2 * gamma_pair))
+        wall = O.materials.append(ViscElMat(kn=2 * k_n, cn=wall_cn, ks=0.0, cs=2 * k_t if frictional else 0.0,
+                                            frictionAngle=math.atan(mu) if frictional else 0.0, density=density))
+        self.grain_of = {}
+        self.clumps = []
+        self.ori0 = []  # YADE's clump orientation at the start (its own principal frame)
+        start = plan["placement"]
+        for g, (x, q) in enumerate(zip(start["position"], start["orientation"])):
+            world = np.array(x) + self.centres @ quat_matrix(q).T
+            spheres = [utils.sphere(tuple(map(float, c)), float(r), material=grain) for c, r in zip(world, self.radii)]
+            cid, members = O.bodies.appendClumped(spheres)
+            state = O.bodies[cid].state
+            if np.linalg.norm(np.array(state.pos) - np.array(x)) > 1e-9 * plan["diameter"]:
+                fail(f"grain {g}: YADE put the clump at {tuple(state.pos)}, not at its centroid {tuple(x)}")
+            state.mass = self.mass
+            state.inertia = Vector3(self.moment, self.moment, self.moment)
+            self.clumps.append(cid)
+            self.ori0.append(state.ori)
+            for m in members:
+                self.grain_of[m] = g
+        self.q0 = [Quaternion(q[0], q[1], q[2], q[3]) for q in start["orientation"]]
+        c = plan["container"]
+        top = max(p[2] for p in start["position"]) + 2 * plan["diameter"]
+        height = top - c["floor_z"]
+        n = a.segments
+        cylinder = geom.facetCylinder(center=(0, 0, c["floor_z"] + height / 2), radius=c["radius"] / math.cos(math.pi / n),
+                                      height=height, segmentsNumber=n, wallMask=4, material=wall)
+        self.container = list(O.bodies.append(cylinder))
+        self.container.append(O.bodies.append(utils.wall(position=c["floor_z"], axis=2, sense=1, material=wall)))
+        self.container_home = [Vector3(O.bodies[i].state.pos) for i in self.container]
+        O.engines = [
+            ForceResetter(),
+            InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Facet_Aabb(), Bo1_Wall_Aabb()]),
+            InteractionLoop([Ig2_Sphere_Sphere_ScGeom(), Ig2_Facet_Sphere_ScGeom(), Ig2_Wall_Sphere_ScGeom()],
+                            [Ip2_ViscElMat_ViscElMat_ViscElPhys()], [Law2_ScGeom_ViscElPhys_Basic()]),
+            HarmonicMotionEngine(ids=self.container, A=Vector3(0, 0, 0), f=Vector3(0, 0, 0), dead=True, label="drive"),
+            NewtonIntegrator(gravity=(0, 0, -self.gravity), damping=0.0, label="newton"),
+        ]
+        O.dt = self.dt
+
+    def kinetic(self):
+        energy, fastest = 0.0, 0.0
+        reach = self.plan["bounding_radius"]
+        for cid in self.clumps:
+            s = O.bodies[cid].state
+            v, w = s.vel.norm(), s.angVel.norm()
+            energy += 0.5 * self.mass * v * v + 0.5 * self.moment * w * w
+            fastest = max(fastest, v + w * reach)
+        return energy / len(self.clumps), fastest
+
+    def relax(self):
+        """interlock's criterion (docs/physics.md), checked every --check-every steps."""
+        r = self.plan["relax"]
+        start, rest_since, fastest = O.time, None, 0.0
+        while O.time - start < r["max_time"]:
+            steps(self.a.check_every)
+            energy, speed = self.kinetic()
+            if not (math.isfinite(energy) and math.isfinite(speed)):
+                fail(f"non-finite state at t = {O.time} s")
+            fastest = max(fastest, speed)
+            if energy < r["kinetic_energy"] and speed < r["max_speed"]:
+                rest_since = O.time if rest_since is None else rest_since
+                if O.time - rest_since >= r["min_duration"]:
+                    return O.time - start, True, fastest
+            else:
+                rest_since = None
+        return O.time - start, False, fastest
+
+    def tap(self):
+        """One period of z = A sin(w (t - t0)): HarmonicMotionEngine sets v = -A w sin(w t + fi)."""
+        omega, amplitude = self.plan["tap_omega"], self.plan["tap_amplitude"]
+        drive = [e for e in O.engines if e.label == "drive"][0]
+        drive.A = Vector3(0, 0, amplitude)
+        drive.f = Vector3(0, 0, omega / (2 * math.pi))
+        drive.fi = Vector3(0, 0, -math.pi / 2 - omega * O.time)
+        drive.dead = False
+        steps(round(2 * math.pi / omega / self.dt))  # one period, a whole number of YADE's steps
+        drive.dead = True
+        for i, home in zip(self.container, self.container_home):
+            O.bodies[i].state.vel = Vector3(0, 0, 0)
+            O.bodies[i].state.pos = home
+        return self.relax()
+
+    def rest_state(self, tap, relax):
+        n = len(self.clumps)
+        contacts, neighbours = np.zeros(n, dtype=np.int32), [set() for _ in range(n)]
+        walls, forces = 0, []
+        for i in O.interactions:
+            if not i.isReal or not i.geom.penetrationDepth > 0.0:
+                continue
+            a, b = self.grain_of.get(i.id1), self.grain_of.get(i.id2)
+            if a is not None and b is not None:
+                contacts[a] += 1
+                contacts[b] += 1
+                neighbours[a].add(b)
+                neighbours[b].add(a)
+                forces.append(i.phys.normalForce.norm() / self.weight)
+            else:
+                walls += 1
+        z = np.array([len(s) for s in neighbours], dtype=np.int32)
+        pos, ori, vel, ang = [], [], [], []
+        for cid, start_yade, start in zip(self.clumps, self.ori0, self.q0):
+            s = O.bodies[cid].state
+            q = s.ori * start_yade.conjugate() * start  # interlock's body frame, body to world
+            pos.append(tuple(s.pos))
+            qw, qx, qy, qz = q[3], q[0], q[1], q[2]  # minieigen: coefficients x, y, z, w; its constructor takes w, x, y, z
+            ori.append((qw, qx, qy, qz) if qw >= 0 else (-qw, -qx, -qy, -qz))
+            vel.append(tuple(s.vel))
+            ang.append(tuple(s.angVel))
+        duration, at_rest, fastest = relax
+        row = {"relax_time": duration, "relax_reached_rest": 1.0 if at_rest else 0.0, "relax_max_speed": fastest,
+               "time": O.time, "steps": float(O.iter), "wall_seconds": time.perf_counter() - self.wall_start,
+               "Z": z.mean(), "C": contacts.mean(), "rattler_fraction": float((contacts == 0).mean()),
+               "wall_contacts": walls / n}
+        for key, value in row.items():
+            self.record["taps"].setdefault(key, []).append(float(value))
+        self.record["snapshots"].append(dict(tap=tap, position=np.array(pos), orientation=np.array(ori),
+                                             velocity=np.array(vel), angular_velocity=np.array(ang),
+                                             contacts=contacts, neighbours=z, forces=np.array(forces)))
+        sys.stderr.write(f"  tap {tap}/{self.taps}  t = {O.time:.3f} s  steps {O.iter}  wall {row['wall_seconds']:.0f} s"
+                         f"  Z {row['Z']:.3f}  C {row['C']:.3f}{'' if at_rest else '  (not at rest)'}\n")
+        sys.stderr.flush()
+
+    def write(self, path, complete):
+        plan = self.plan
+        version = subprocess.run([self.a.interlock, "--version"], capture_output=True, text=True).stdout.strip()
+        tmp = path + ".tmp"
+        with h5py.File(tmp, "w") as f:
+            # Strings as interlock writes them: variable-length, ASCII character set (UTF-8 bytes).
+            text = {"scene": plan["scene_text"], "scene_file": self.a.scene, "engine": "yade",
+                    "version": f"yade {yade_version()}, validation/peers/yade_run.py, constants from {version}",
+                    "effects": " ".join(plan["effects"]),
+                    "overrides": "\n".join(self.a.sets + ([f"run.seed={self.a.seed}"] if self.a.seed is not None else []))}
+            for key, value in text.items():
+                f.attrs.create(key, value.encode("utf-8"), dtype=h5py.string_dtype("ascii"))
+            f.attrs["seed"] = np.uint64(plan["seed"])
+            f.attrs["dt"] = float(self.dt)
+            f.attrs["threads"] = np.uint64(1)
+            f.attrs["complete"] = np.uint64(1 if complete else 0)
+            g = f.create_group("grain")
+            g.attrs["sphericity"] = float(plan["sphericity"])
+            g.attrs["diameter"] = float(plan["diameter"])
+            g["child_centers"] = self.centres
+            g["child_radii"] = self.radii
+            g["mass"] = np.array([self.mass])
+            g["inertia"] = np.array(plan["inertia"])
+            c = f.create_group("container")
+            c["radius"] = np.array([plan["container"]["radius"]])
+            c["floor_z"] = np.array([plan["container"]["floor_z"]])
+            t = f.create_group("taps")
+            for key, values in self.record["taps"].items():
+                t[key] = np.array(values)
+            for s in self.record["snapshots"]:
+                name = f"{s['tap']:05d}"
+                sg = f.create_group(f"snapshots/{name}")
+                for key in ("position", "orientation", "velocity", "angular_velocity"):
+                    sg[key] = s[key]
+                sg["grain_id"] = np.arange(len(s["position"]), dtype=np.int32)
+                sg["contacts"] = s["contacts"]
+                sg["neighbours"] = s["neighbours"]
+                f[f"forces/{name}/normal_over_mg"] = s["forces"]
+        os.replace(tmp, path)
+
+    def run(self):
+        out = self.a.output
+        part = out + ".part"
+        self.rest_state(0, self.relax())
+        self.write(part, False)
+        for tap in range(1, self.taps + 1):
+            self.rest_state(tap, self.tap())
+            self.write(part, False)
+        self.write(part, True)
+        subprocess.run([self.a.interlock, "measure", part], check=True, stdout=sys.stderr)
+        os.replace(part, out)
+
+
+def steps(n):
+    """n steps; O.step() in a loop (O.run(n, True) waits by polling, ~40 ms per call measured)."""
+    for _ in range(n):
+        O.step()
+
+
+def yade_version():
+    try:
+        import yade.config
+        return yade.config.version
+    except Exception:  # noqa: BLE001  (the version string is informative only)
+        return "unknown"
+
+
+if __name__ == "__main__":
+    args = arguments()
+    O.numThreads  # noqa: B018  (one thread: `yade -j 1`)
+    try:
+        Run(args).run()
+    except subprocess.CalledProcessError as e:
+        fail(f"{' '.join(e.cmd)} failed (exit {e.returncode})")
+    sys.stdout.flush()
+    os._exit(0)  # yade would otherwise enter its interactive shell
