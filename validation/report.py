@@ -17,6 +17,7 @@ import shutil
 import numpy as np
 
 import runfile
+import three_codes
 from runfile import ROOT, SHAPES, TABLE_I, mean_se  # one seed: no standard error (nan)
 
 PAPER_ETA0 = {phi: row["eta0"] for phi, row in TABLE_I.items()}
@@ -144,6 +145,9 @@ def main():
                        ("Fig. 6 (top): contact-force PDFs after the fill", "fig6_force_pdf.png")]:
         if os.path.exists(os.path.join(figdir, png)):
             L += [f"### {title}", "", f"![{title}](validation/{png})", ""]
+
+    # 4. The third code (from the committed summaries; validation/three_codes.py).
+    L += three_codes.section() + [""]
 
     notes = os.path.join(ROOT, "validation", "notes.md")
     if os.path.exists(notes):

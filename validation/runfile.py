@@ -138,3 +138,28 @@ def plan_of_run(path, binary=None):
         return plan(tmp.name, binary=binary)
     finally:
         os.remove(tmp.name)
+
+
+SUMMARY_COLUMNS = ["eta", "eta_bulk", "Z", "C", "mu_r", "wall_contacts", "relax_reached_rest", "relax_time", "time",
+                   "steps", "wall_seconds"]
+
+
+def summary(path):
+    """A compact, committable summary of a run: who ran it, its per-rest-state columns that the
+    reports use, and its cost (a few kB, where the run file holds a checkpoint and snapshots)."""
+    run = read_run(path)
+    return dict(code=str(run["engine"]), phi=run["phi"], seed=run["seed"], grains=run["grains"], dt=run["dt"],
+                version=str(run["version"]), overrides=str(run["overrides"]), complete=run["complete"],
+                taps={k: [None if not np.isfinite(x) else float(x) for x in run["taps"][k]]
+                      for k in SUMMARY_COLUMNS if k in run["taps"]})
+
+
+if __name__ == "__main__":
+    # python3 validation/runfile.py summary RUN.h5 OUT.json
+    import sys
+    if len(sys.argv) != 4 or sys.argv[1] != "summary":
+        sys.exit("usage: runfile.py summary RUN.h5 OUT.json")
+    data = summary(sys.argv[2])
+    with open(sys.argv[3] + ".tmp", "w") as fh:
+        json.dump(data, fh, indent=1)
+    os.replace(sys.argv[3] + ".tmp", sys.argv[3])
