@@ -184,28 +184,44 @@ TEST(Cli, CompareJsonHoldsTheRowsAndTheVerdict) {
   const std::string scene = (kSource / "data/scenes/fill500.toml").string();
   const fs::path dir = fs::temp_directory_path() / ("interlock-cli-json-" + std::to_string(getpid()));
   fs::remove_all(dir);
-  const fs::path json = dir.string() + ".json";
-  auto compare = [&](const std::string& extra) {
-    const std::string command = kBinary + " compare " + scene + " --set fill.count=20 --seeds 2 --reuse --json --output-dir " +
-                                dir.string() + extra + " > " + json.string() + " 2>/dev/null";
-    const int status = std::system(command.c_str());
-    std::stringstream s;
-    s << std::ifstream(json).rdbuf();
-    return std::make_pair(WIFEXITED(status) ? WEXITSTATUS(status) : -1, s.str());
-  };
-  auto [code, text] = compare("");
-  EXPECT_EQ(code, 0) << text;
+  const std::string compare = "compare " + scene + " --set fill.count=20 --seeds 2 --reuse --json --output-dir " + dir.string();
+  Result r = runCli(compare);
+  EXPECT_EQ(r.code, 0) << r.err;
+  const std::string& text = r.out;
   ASSERT_FALSE(text.empty());
   EXPECT_EQ(text.front(), '{') << text;
   EXPECT_EQ(text.find('\n'), text.size() - 1) << "one line: " << text;
-  EXPECT_EQ(text.find("ran "), std::string::npos) << text;
+  EXPECT_NE(r.err.find("ran dem seed 1"), std::string::npos) << "progress on stderr: " << r.err;
   EXPECT_NE(text.find("{\"observable\": \"eta\", \"tap\": \"0\", \"dem\": {\"mean\": "), std::string::npos) << text;
   EXPECT_NE(text.find("\"n\": 2}"), std::string::npos) << text;
   EXPECT_NE(text.find("\"verdict\": \"AGREE\""), std::string::npos) << text;
-  std::tie(code, text) = compare(" --threshold -1");
-  EXPECT_EQ(code, 1) << text;
-  EXPECT_NE(text.find("\"beyond\": true"), std::string::npos) << text;
-  EXPECT_NE(text.find("\"verdict\": \"DISAGREE\""), std::string::npos) << text;
+  r = runCli(compare + " --threshold -1");
+  EXPECT_EQ(r.code, 1) << r.out;
+  EXPECT_NE(r.out.find("\"beyond\": true"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("\"verdict\": \"DISAGREE\""), std::string::npos) << r.out;
   fs::remove_all(dir);
-  fs::remove(json);
+}
+
+// plan's --seed is the run's (digits only, 0 .. 2^63-1) and --placement needs --json; measure
+// names a file it cannot read (4) and refuses a file whose scene has no container (2).
+TEST(Cli, PlanAndMeasureRefuseBadInput) {
+  const std::string scene = (kSource / "data/scenes/quick.toml").string();
+  Result r = runCli("plan " + scene + " --seed -1 --json");
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("the seed must be a whole number"), std::string::npos) << r.err;
+  r = runCli("plan " + scene + " --placement");
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("--json"), std::string::npos) << r.err;
+  r = runCli("measure /nonexistent/run.h5");
+  EXPECT_EQ(r.code, 4) << r.err;
+  EXPECT_NE(r.err.find("interlock measure: "), std::string::npos) << r.err;
+  const fs::path out = fs::temp_directory_path() / ("interlock-cli-measure-" + std::to_string(getpid()) + ".h5");
+  r = runCli("run " + (kSource / "data/scenes/collision-head-on.toml").string() + " -o " + out.string() + " --force");
+  ASSERT_EQ(r.code, 0) << r.err;
+  r = runCli("measure " + out.string());
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("no [container]"), std::string::npos) << r.err;
+  fs::remove(out);
+  fs::path xdmf = out;
+  fs::remove(xdmf.replace_extension(".xdmf"));
 }
