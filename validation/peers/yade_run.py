@@ -175,9 +175,15 @@ class Run:
         """interlock's criterion (docs/physics.md), checked every --check-every steps."""
         r = self.plan["relax"]
         start, rest_since, fastest = O.time, None, 0.0
+        printed = time.perf_counter()
         while O.time - start < r["max_time"]:
             steps(self.a.check_every)
             energy, speed = self.kinetic()
+            if time.perf_counter() - printed >= 60.0:  # a long relaxation reports once a minute
+                printed = time.perf_counter()
+                sys.stderr.write(f"  relaxing: t = {O.time:.3f} s  steps {O.iter}  kinetic energy {energy:.2e} J per grain"
+                                 f"  fastest point {speed:.3f} m/s  wall {printed - self.wall_start:.0f} s\n")
+                sys.stderr.flush()
             if not (math.isfinite(energy) and math.isfinite(speed)):
                 fail(f"non-finite state at t = {O.time} s")
             fastest = max(fastest, speed)
