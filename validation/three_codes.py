@@ -106,19 +106,24 @@ def section():
          "depth) and its normal forces are its own; interlock's definitions of η, η_bulk, μr and λ are applied "
          "to YADE's rest states by `interlock measure`.", "",
          "**What differs by construction.**", "",
-         "- The law, in all three codes here: YADE's ViscEl law never pulls (F_n ≥ 0), so these runs use "
-         "`contact.clamp_attractive = true` in every code, not the paper's plain spring-dashpot sum of "
-         "sections 2 and 3 (a head-on collision then rebounds at e ≈ 0.36 instead of 0.25: 0.3607 in interlock "
-         "at t_c/200, 0.3616 in YADE). The pair law's constants are combined in series by YADE's "
-         "`Ip2_ViscElMat_ViscElMat_ViscElPhys`: the grains' material carries twice the pair values and the "
-         "walls' material is chosen so that a grain-wall contact gets interlock's wall law (γ_n of m_eff = m, "
-         "the grains' k_n, k_t and μ); the resulting pair and wall kn, cn, cs and tan φ were read back from "
-         "YADE's interactions and equal interlock's.",
+         "- The law, in all three codes here: what YADE's ViscEl law can share with interlock's. It never pulls "
+         "(F_n ≥ 0), so every code runs `contact.clamp_attractive = true`, not the paper's plain spring-dashpot "
+         "sum of sections 2 and 3 (a head-on collision then rebounds at e ≈ 0.36 instead of 0.25: 0.3607 in "
+         "interlock at t_c/200, 0.3616 in YADE). And with ks = 0 its viscous tangential force c_s v_t is not "
+         "bounded by Coulomb (its bound acts only on the elastic part, which ks = 0 keeps at zero; measured: a "
+         "sphere launched at 1 m/s along the floor rolls without slipping within 0.01 s, where a force bounded by "
+         "μ F_n needs 0.073 s), so the paper's tangential law cannot be run in YADE: every code runs without a "
+         "tangential force (`friction.tangential_damping = 0`). The comparison thus checks the grains, the "
+         "placement, the normal law, detection, integration and the protocol, not friction. YADE combines two "
+         "materials' constants in series (`Ip2_ViscElMat_ViscElMat_ViscElPhys`): the grains' material carries "
+         "twice the pair values and the walls' is chosen so that a grain-wall contact gets interlock's wall law "
+         "(γ_n of m_eff = m and the grains' k_n); the pair and wall kn and cn were read back from YADE's "
+         "interactions and equal interlock's.",
          "- The cylinder: 128 facets whose faces touch the true radius (interlock's cylinder is exact); "
          "the floor is an exact plane in both.",
-         "- The integrator: YADE's leapfrog with an explicit viscous tangential dashpot, at dt = t_c/20 "
-         "(an explicit dashpot cannot keep a pile at rest at interlock's t_c/10, docs/dashpots.md); the "
-         "engines run their implicit dashpots at t_c/10.",
+         "- The integrator: YADE's leapfrog with an explicit normal dashpot, at dt = t_c/20 (explicit dashpots "
+         "cannot keep a pile at rest at interlock's t_c/10, docs/dashpots.md); the engines run their implicit "
+         "dashpots at t_c/10.",
          "- The neighbour search: YADE's InsertionSortCollider (sweep and prune with Verlet distance).",
          "- The container's motion: YADE's HarmonicMotionEngine sets its velocity each step and integrates "
          "its position (z = A at T/4 to 2e-4 relative), and the script puts it back where it started after "

@@ -14,8 +14,12 @@ What it shares with interlock, and what it does not:
   starts from).
 - YADE's own: contact detection (InsertionSortCollider, sphere-sphere, sphere-facet and
   sphere-wall geometry), the law's evaluation (ViscElMat: a spring and a dashpot in the normal
-  direction, a viscous tangential force bounded by Coulomb, i.e. ks = 0, cs = k_t), the
+  direction; ks = 0, cs = k_t in the tangential one), the
   integration of the clumps (NewtonIntegrator), and the moving container.
+- Not the same law, measured: with ks = 0 YADE's ViscEl tangential force cs v_t is not bounded by
+  Coulomb (its bound acts only on the elastic part, which ks = 0 keeps at zero). The script
+  therefore refuses a scene with a tangential force; the comparison runs without one
+  (friction.tangential_damping = 0) in every code.
 - By construction different (docs/validation.md says so):
   - YADE's ViscEl law never pulls (F_n >= 0), so the scene must set contact.clamp_attractive =
     true (interlock's engines then clamp the same way); the script refuses a scene without it.
@@ -65,6 +69,8 @@ def arguments():
     p.add_argument("--dt-fraction", type=float, default=20.0, help="dt = t_c / N (t_c of the plan's m_min)")
     p.add_argument("--segments", type=int, default=128, help="facets around the cylinder")
     p.add_argument("--check-every", type=int, default=50, help="steps between checks of the rest criterion")
+    p.add_argument("--allow-unbounded-tangential", action="store_true",
+                   help="run a scene with a tangential force although YADE's is not Coulomb-bounded")
     p.add_argument("--interlock", default=runfile.BIN)
     return p.parse_args(sys.argv[1:])
 
@@ -86,6 +92,12 @@ class Run:
         if not plan["clamp_attractive"]:
             fail(f"{a.scene}: YADE's ViscEl law never pulls; run with --set contact.clamp_attractive=true "
                  "(interlock's engines then use the same clamped law)")
+        if (plan["k_t"] or 0.0) > 0.0 and (plan["friction"] or 0.0) > 0.0 and not a.allow_unbounded_tangential:
+            fail(f"{a.scene}: YADE's ViscEl law does not bound its viscous tangential force by Coulomb when ks = 0 "
+                 "(measured: a sphere launched at 1 m/s on the floor rolls without slipping within 0.01 s, where "
+                 "interlock's bounded force takes 0.073 s), so it cannot run the paper's tangential law: run with "
+                 "--set friction.tangential_damping=0 (no tangential force in any code), or pass "
+                 "--allow-unbounded-tangential to run YADE's own law anyway")
         if plan["container"] is None or plan["container"]["lid_z"] is not None:
             fail(f"{a.scene}: needs a [container] without a lid")
         if "fill" not in plan["effects"]:
