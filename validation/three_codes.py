@@ -49,7 +49,9 @@ def z(a, b):
     (ma, ea), (mb, eb) = a, b
     if not (math.isfinite(ma) and math.isfinite(mb)):
         return "–", False
-    err = math.hypot(ea if math.isfinite(ea) else 0.0, eb if math.isfinite(eb) else 0.0)
+    if not (math.isfinite(ea) and math.isfinite(eb)):
+        return "–", False  # a single seed has no standard error to judge by
+    err = math.hypot(ea, eb)
     if err == 0.0:
         return ("0.0", False) if ma == mb else ("∞", True)
     v = abs(ma - mb) / err
