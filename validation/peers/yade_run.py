@@ -48,6 +48,7 @@ import os
 import subprocess
 import sys
 import time
+import tomllib
 
 import h5py
 import numpy as np
@@ -102,6 +103,9 @@ class Run:
             fail(f"{a.scene}: needs a [container] without a lid")
         if "fill" not in plan["effects"]:
             fail(f"{a.scene}: needs a [fill] (the protocol: fill, then taps)")
+        if tomllib.loads(plan["scene_text"]).get("fill", {}).get("batch_height", 0.0) > 0.0:
+            fail(f"{a.scene}: [fill] batch_height: the slab pour is interlock's own protocol; this script pours "
+                 "the column at once")
         inertia = np.array(plan["inertia"])
         moments = np.linalg.eigvalsh(inertia)
         if moments.max() - moments.min() > 1e-9 * moments.max():
