@@ -225,3 +225,15 @@ TEST(Cli, PlanAndMeasureRefuseBadInput) {
   fs::path xdmf = out;
   fs::remove(xdmf.replace_extension(".xdmf"));
 }
+
+// JSON output escapes what a path may hold: a scene named a"b\c.toml stays one valid string.
+TEST(Cli, PlanJsonEscapesTheScenePath) {
+  const fs::path dir = fs::temp_directory_path() / ("interlock-cli-escape-" + std::to_string(getpid()));
+  fs::create_directories(dir);
+  const fs::path scene = dir / "a\"b\\c.toml";
+  fs::copy_file(kSource / "data/scenes/quick.toml", scene, fs::copy_options::overwrite_existing);
+  const Result r = runCli("plan '" + scene.string() + "' --json");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("a\\\"b\\\\c.toml\", \"engine\""), std::string::npos) << r.out;
+  fs::remove_all(dir);
+}

@@ -108,7 +108,7 @@ int compare(const CompareOptions& o, std::ostream& out, std::ostream& err) {
   char line[256];
   bool failed = false;
   std::ostringstream json;  // --json: one object, written at the end
-  json << "{\"scene\": \"" << o.scenePath << "\", \"threshold\": " << jsonNumber(o.threshold);
+  json << "{\"scene\": " << jsonString(o.scenePath) << ", \"threshold\": " << jsonNumber(o.threshold);
   if (collision) {
     // Deterministic single collisions: the final velocities must agree to integration error.
     const auto& a = runs["dem"].front().snapshots.back().grains;

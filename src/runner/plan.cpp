@@ -73,7 +73,7 @@ int printPlan(const RunOptions& options, bool json, bool placement, std::ostream
     const long tapSteps = tapping ? tapping->stepsPerTap : 0;
     const std::vector<std::string>& effects = plan.effects;
     if (json) {
-      out << "{\"scene\": \"" << scene.fileName << "\", \"engine\": \"" << scene.run.engine << "\", \"seed\": "
+      out << "{\"scene\": " << jsonString(scene.fileName) << ", \"engine\": \"" << scene.run.engine << "\", \"seed\": "
           << scene.run.seed << ", \"threads\": " << scene.integration.threads << ", \"grains\": " << world.grains.size()
           << ", \"sphericity\": " << number(world.shape.sphericity) << ", \"arm_ratio\": " << number(world.shape.armRatio)
           << ", \"diameter\": " << number(world.shape.diameter) << ", \"bounding_radius\": "
