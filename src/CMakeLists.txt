@@ -64,6 +64,7 @@ add_library(interlock_runner
   runner/exit_codes.cpp
   runner/plan.cpp
   runner/measure.cpp
+  runner/rest_state.cpp
   runner/runner.cpp
   runner/analyze.cpp
   runner/bench.cpp

@@ -11,6 +11,7 @@
 #include "io/run_file.hpp"
 #include "protocol/run_plan.hpp"
 #include "runner/exit_codes.hpp"
+#include "runner/rest_state.hpp"
 #include "scene/scene.hpp"
 
 namespace interlock::runner {
@@ -40,33 +41,17 @@ int measureRun(const MeasureOptions& o, std::ostream& out, std::ostream& err) {
       if (t < 0 || t >= n) throw std::runtime_error(o.file + ": snapshot of rest state " + std::to_string(t) +
                                                     " beyond the " + std::to_string(n) + " rest states of /taps");
       const auto i = static_cast<std::size_t>(t);
-      if (observe.eta || observe.etaBulk) {
-        const analysis::PackingFraction p = analysis::packingFraction(shape, snap.grains, *container);
-        if (observe.eta) {
-          column(scene::observable::kEta)[i] = p.eta;
-          column("surface_height")[i] = p.surfaceHeight;
-        }
-        if (observe.etaBulk) {
-          const analysis::BulkPackingFraction b =
-              analysis::bulkPackingFraction(shape, snap.grains, *container, p.surfaceHeight);
-          column(scene::observable::kEtaBulk)[i] = b.eta;
-          column("eta_bulk_error")[i] = b.standardError;
-        }
-      }
+      std::map<std::string, double> values;
+      measurePacking(plan, snap.grains, values);
       if (observe.muR && t > 0 && byTap.count(t - 1))
-        column(scene::observable::kMuR)[i] = analysis::rotationalMobility(byTap.at(t - 1)->grains, snap.grains);
+        values[scene::observable::kMuR] = analysis::rotationalMobility(byTap.at(t - 1)->grains, snap.grains);
       if (observe.forces && snap.forcesObserved) {
-        const double lambda = analysis::exponentialRate(snap.normalForcesOverWeight);
-        column("lambda")[i] = lambda;
-        column("mean_force_over_mg")[i] = 1.0 / lambda;
-        if (record.taps.count(scene::observable::kC)) column("C_over_lambda")[i] = record.taps.at(scene::observable::kC)[i] / lambda;
-        std::tie(snap.histogramEdges, snap.histogramDensity) = analysis::histogram(snap.normalForcesOverWeight, 0.25);
+        const double meanC = record.taps.count(scene::observable::kC) ? record.taps.at(scene::observable::kC)[i]
+                                                                        : std::numeric_limits<double>::quiet_NaN();
+        measureForces(snap.normalForcesOverWeight, meanC, values, snap);
       }
-      if (record.childSpheres) {
-        analysis::ChildView view = analysis::childView(shape, snap.grains);
-        snap.childPositions = std::move(view.positions);
-        snap.axes = std::move(view.axes);
-      }
+      for (const auto& [name, value] : values) column(name)[i] = value;
+      if (record.childSpheres) attachView(snap, shape);
       ++measured;
     }
     io::writeRun(o.file, record);

@@ -25,6 +25,7 @@
 #include "protocol/run_plan.hpp"
 #include "protocol/world_builder.hpp"
 #include "runner/exit_codes.hpp"
+#include "runner/rest_state.hpp"
 #include "scene/scene.hpp"
 
 namespace interlock::runner {
@@ -51,20 +52,8 @@ std::map<std::string, double> measure(const protocol::RunPlan& plan, engine::Eng
                                       const std::vector<engine::GrainState>* previous, io::Snapshot* snapshot) {
   std::map<std::string, double> v;
   const double nan = std::numeric_limits<double>::quiet_NaN();
-  const engine::WorldSpec& world = plan.world;
   const protocol::ObservableSet& observe = plan.observables;
-  if (world.container && (observe.eta || observe.etaBulk)) {
-    const analysis::PackingFraction p = analysis::packingFraction(world.shape, states, *world.container);
-    if (observe.eta) {
-      v[scene::observable::kEta] = p.eta;
-      v["surface_height"] = p.surfaceHeight;
-    }
-    if (observe.etaBulk) {
-      const auto b = analysis::bulkPackingFraction(world.shape, states, *world.container, p.surfaceHeight);
-      v[scene::observable::kEtaBulk] = b.eta;
-      v["eta_bulk_error"] = b.standardError;
-    }
-  }
+  measurePacking(plan, states, v);
   if (observe.contacts()) {
     const auto contacts = analysis::contactsOf(e);
     const analysis::Coordination c = analysis::coordination(states.size(), contacts);
@@ -81,13 +70,10 @@ std::map<std::string, double> measure(const protocol::RunPlan& plan, engine::Eng
     if (observe.forces) {
       const double weight = e.grainMass() * plan.gravity;
       std::vector<double> forces = analysis::normalForcesOverWeight(contacts, weight);
-      const double lambda = analysis::exponentialRate(forces);
-      v["lambda"] = lambda;
-      v["mean_force_over_mg"] = 1.0 / lambda;
-      v["C_over_lambda"] = c.meanC / lambda;
+      io::Snapshot scratch;
+      measureForces(forces, c.meanC, v, snapshot ? *snapshot : scratch);
       if (snapshot) {
         snapshot->forcesObserved = true;
-        std::tie(snapshot->histogramEdges, snapshot->histogramDensity) = analysis::histogram(forces, 0.25);
         snapshot->normalForcesOverWeight = std::move(forces);
       }
     }
@@ -215,12 +201,6 @@ std::string startingPoint(const std::string& path, protocol::RunPlan& plan) {
 }
 
 // The XDMF view of a snapshot (child spheres and axes), written with it.
-void attachView(io::Snapshot& snap, const geometry::GrainShape& shape) {
-  analysis::ChildView view = analysis::childView(shape, snap.grains);
-  snap.childPositions = std::move(view.positions);
-  snap.axes = std::move(view.axes);
-}
-
 bool isSnapshotTap(const scene::Scene& s, long tap, long lastTap) {
   if (tap == 0 || tap == lastTap) return true;
   return s.output.snapshotEvery > 0 && tap % s.output.snapshotEvery == 0;
