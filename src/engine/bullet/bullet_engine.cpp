@@ -482,15 +482,6 @@ void BulletEngine::collectPoints() {
   order_.resize(records_.size());
   for (std::size_t r = 0; r < records_.size(); ++r) order_[r] = {canonicalKey(records_[r]), static_cast<std::uint32_t>(r)};
   std::sort(order_.begin(), order_.end());
-  // Evaluate and sum in a canonical order, not in the dispatcher's manifold order (which
-  // depends on the broadphase's history): a run restored from a checkpoint then adds the same
-  // forces in the same order as the uninterrupted run, bit for bit, and the tangential history
-  // (sorted by the same key) is found by one merge. Sorting packed integer keys is much cheaper
-  // than sorting the records themselves; the records stay where they are and are read through
-  // order_ (here and in forEachContact).
-  order_.resize(records_.size());
-  for (std::size_t r = 0; r < records_.size(); ++r) order_[r] = {canonicalKey(records_[r]), static_cast<std::uint32_t>(r)};
-  std::sort(order_.begin(), order_.end());
 }
 
 // The shared law on every point, in canonical order: the records the window reached keep their
