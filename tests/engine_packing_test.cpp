@@ -130,20 +130,71 @@ TEST_P(EnginePacking, ContactsEqualABruteForceRecount) {
 INSTANTIATE_TEST_SUITE_P(AllEngines, EnginePacking, ::testing::ValuesIn(engine::engineNames()),
                          [](const ::testing::TestParamInfo<std::string>& p) { return p.param; });
 
-// The DEM's Verlet skin is a cost knob only (docs/accuracy.md, (d')): the list holds every child
-// pair within 2 r + skin and is rebuilt before any pair can close that gap, so no contact is
-// missed whatever the skin, and the forces are summed per grain in a fixed order. A pile forming
-// for 3000 steps with a skin of 0.05 and of 2 smallest child radii must give the same bits; a
-// missed or late contact would change them at once.
-TEST(DemVerletSkin, ChangesTheCostNotTheTrajectory) {
+// The Verlet skin is a cost knob only (docs/accuracy.md, (d'); docs/bullet.md): the DEM's list
+// and each Bullet grain pair's child candidates hold every child pair within 2 r + skin and are
+// renewed before any pair can close that gap, so no contact is missed whatever the skin, and
+// the forces are summed in a fixed order. A pile forming for 3000 steps with a skin of 0.05 and
+// of 2 smallest child radii must give the same bits; a missed or late contact would change them
+// at once.
+class VerletSkin : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(VerletSkin, ChangesTheCostNotTheTrajectory) {
   std::vector<std::vector<double>> states;
   for (double skin : {0.05, 2.0}) {
     WorldSpec w = pileWorld(0.621, 120, 1);
     w.verletSkin = skin;
-    auto e = engine::makeEngine("dem", w);
+    auto e = engine::makeEngine(GetParam(), w);
     const double dt = engine::stableTimeStep(w, 20);
     for (int s = 0; s < 3000; ++s) e->step(dt);
     states.push_back(flatState(*e));
   }
   EXPECT_TRUE(bitIdentical(states[0], states[1]));
+}
+
+INSTANTIATE_TEST_SUITE_P(AllEngines, VerletSkin, ::testing::ValuesIn(engine::engineNames()),
+                         [](const ::testing::TestParamInfo<std::string>& p) { return p.param; });
+
+namespace {
+// Smallest surface gap between the children of grain A, turned by `angle` about z at the
+// origin, and those of grain B at (distance, 0, 0) unturned (unit: m; < 0 when they overlap).
+double childGap(const geometry::GrainShape& shape, double angle, double distance) {
+  const Eigen::Matrix3d turn = Eigen::AngleAxisd(angle, Vec3::UnitZ()).toRotationMatrix();
+  double gap = 1e9;
+  for (std::size_t i = 0; i < shape.childCenters.size(); ++i)
+    for (std::size_t j = 0; j < shape.childCenters.size(); ++j)
+      gap = std::min(gap, (turn * shape.childCenters[i] - (shape.childCenters[j] + Vec3(distance, 0, 0))).norm() -
+                              shape.childRadii[i] - shape.childRadii[j]);
+  return gap;
+}
+}  // namespace
+
+// A grain that only spins must still meet its neighbour: its arms move although its centre does
+// not. Grain A turns in place about z, from the orientation farthest from grain B (at rest, no
+// gravity) to the one where an arm touches it; at the start no child pair is within the skin, so
+// only a bound that counts the rotation (the DEM's child displacements, Bullet's basis change per
+// grain) renews the candidates in time. B must be pushed.
+TEST_P(VerletSkin, ASpinningGrainMeetsItsNeighbour) {
+  WorldSpec w = emptyWorld(0.494);
+  const geometry::GrainShape& shape = w.shape;
+  const double skin = w.verletSkin * *std::min_element(shape.childRadii.begin(), shape.childRadii.end());
+  // Over a quarter turn (the arms' symmetry) with B two bounding radii off: the closest and the
+  // farthest orientation; then B's distance for a touch 2% of a child radius deep at the closest.
+  double best = 0.0, bestGap = 1e9, worst = 0.0, worstGap = -1e9;
+  for (int k = 0; k < 360; ++k) {
+    const double a = k * M_PI / 720.0, g = childGap(shape, a, 2.0 * shape.boundingRadius);
+    if (g < bestGap) best = a, bestGap = g;
+    if (g > worstGap) worst = a, worstGap = g;
+  }
+  const double distance = 2.0 * shape.boundingRadius - (bestGap + 0.02 * shape.childRadii.back());
+  ASSERT_GT(childGap(shape, worst, distance), skin) << "the arms must start out of every candidate list";
+  ASSERT_LT(childGap(shape, best, distance), 0.0);
+  GrainState a, b;
+  a.orientation = engine::Quat(Eigen::AngleAxisd(worst, Vec3::UnitZ()));
+  b.position = Vec3(distance, 0, 0);
+  const double dt = engine::stableTimeStep(w, 20);
+  a.angularVelocity = Vec3(0, 0, (best - worst) / (600 * dt));  // at `best` after 600 steps
+  w.grains = {a, b};
+  auto e = engine::makeEngine(GetParam(), w);
+  for (int s = 0; s < 800; ++s) e->step(dt);
+  EXPECT_GT(e->grain(1).velocity.norm(), 1e-3) << "B was never touched: the spinning arm passed through it";
 }

@@ -405,7 +405,7 @@ def stability_section(run=True):
     return out + [""]
 
 
-# (d') The DEM's Verlet skin: a cost knob only (the test DemVerletSkin.ChangesTheCostNotTheTrajectory
+# (d') The DEM's Verlet skin: a cost knob only (the test VerletSkin.ChangesTheCostNotTheTrajectory/dem
 # shows the same bits for skins of 0.05 and 2), timed on the fill and one tap of the (c) scene.
 SKINS = [0.1, 0.25, 0.5, 1.0, 2.0]
 
@@ -430,7 +430,7 @@ def skin_section(run=True):
            "The skin (`[integration] verlet_skin`, in smallest child radii) trades list size against rebuilds; it does "
            "not change the result: the neighbour list holds every pair within 2 r + skin and is rebuilt before any "
            "pair can close the gap, and forces are summed in a fixed order, so the trajectory is the same to the bit "
-           "(test `DemVerletSkin.ChangesTheCostNotTheTrajectory`, and η, Z below). Timed on the fill and one tap of the "
+           "(test `VerletSkin.ChangesTheCostNotTheTrajectory/dem`, and η, Z below). Timed on the fill and one tap of the "
            "(c) scene (300 grains, seed 1, k_n = 1e6 N/m, n = 20, 1 thread); wall times from a machine that may be "
            "running other jobs.", "",
            "| skin | wall s (fill + 1 tap) | steps | η | Z |", "| --- | --- | --- | --- | --- |"]

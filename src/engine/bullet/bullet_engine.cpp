@@ -60,22 +60,47 @@ class World final : public btDiscreteDynamicsWorld {
   }
 
  protected:
-  void solveConstraints(btContactSolverInfo& info) override {
-    // Here the manifolds were computed at the positions of this step (docs/bullet.md): apply the
-    // contact law, then let the solver integrate the velocities with those forces.
+  // One step of only what the scene uses. Bullet's own internalSingleStepSimulation would also
+  // predict transforms for CCD (predictUnconstraintMotion), build simulation islands, run the
+  // constraint solver and update the activation states, none of which acts here: every body has
+  // CF_NO_CONTACT_RESPONSE and DISABLE_DEACTIVATION, no damping, no CCD, and no constraint
+  // exists. What is left (stepSimulation still saves the kinematic state, applies gravity and
+  // clears the forces around it): collision detection at this step's positions, the contact
+  // law on its manifolds, the velocity kick the solver would give, and the transforms.
+  void internalSingleStepSimulation(btScalar timeStep) override {
+    btDispatcherInfo& dispatchInfo = getDispatchInfo();
+    dispatchInfo.m_timeStep = timeStep;
+    dispatchInfo.m_stepCount = 0;
+    performDiscreteCollisionDetection();
     auto start = Clock::now();
-    owner_.applyContactForces(info.m_timeStep);
+    owner_.applyContactForces(timeStep);
     profile_.contactParts[1].seconds += secondsSince(start);
     start = Clock::now();
-    btDiscreteDynamicsWorld::solveConstraints(info);
+    kickVelocities(timeStep);
     profile_.integration += secondsSince(start);
+    integrateTransforms(timeStep);
+  }
+
+  // v += F/m dt and ω += I⁻¹T dt for every grain, with gravity in F (applyGravity): the
+  // expressions of btSequentialImpulseConstraintSolver::initSolverBody and writeBackBodies
+  // (and writebackVelocity's zero delta), so that the bits are those its solver gave.
+  void kickVelocities(btScalar timeStep) {
+    const btVector3 zero(0, 0, 0);
+    for (int i = 0; i < m_nonStaticRigidBodies.size(); ++i) {
+      btRigidBody* body = m_nonStaticRigidBodies[i];
+      if (body->isStaticOrKinematicObject() || !body->getInvMass()) continue;
+      const btVector3 linear = body->getTotalForce() * body->getInvMass() * timeStep;
+      const btVector3 angular = body->getTotalTorque() * body->getInvInertiaTensorWorld() * timeStep;
+      body->setLinearVelocity((body->getLinearVelocity() + zero) + linear);
+      body->setAngularVelocity((body->getAngularVelocity() + zero) + angular);
+    }
   }
 
   // Bullet's own update (x += v dt, rotation by the exponential map of ω dt, an implicit
   // gyroscopic step whose determinant test uses an absolute epsilon and so vanishes for
   // centimetre grains, docs/bullet.md) is first order for anisotropic bodies. Here x += v dt as in Bullet, and the
   // orientation is rotated by engine::rotateFreely with the angular momentum L = I(q) ω that
-  // Bullet's solver has just kicked; ω is then I(q')⁻¹ L. The body frame of every grain is its
+  // kickVelocities has just kicked; ω is then I(q')⁻¹ L. The body frame of every grain is its
   // principal frame (the compound was built so), the container is kinematic and moved by the
   // engine, not here.
   void integrateTransforms(btScalar timeStep) override {
@@ -109,6 +134,7 @@ class World final : public btDiscreteDynamicsWorld {
       const btTransform& t = objects[o]->getWorldTransform();
       btVector3* out = &cache_.centres[static_cast<std::size_t>(grain * k)];
       for (int c = 0; c < k; ++c) out[c] = t * compound->getChildTransform(c).getOrigin();
+      cache_.track(grain, t);
     }
   }
 
@@ -178,6 +204,7 @@ BulletEngine::BulletEngine(const WorldSpec& spec) {
   cache.childrenPerGrain = static_cast<int>(shape.childCenters.size());
   cache.radii = childRadius_;
   cache.boundingRadius = shape.boundingRadius;
+  cache.skin = spec.verletSkin * *std::min_element(childRadius_.begin(), childRadius_.end());
   cache.centres.assign(spec.grains.size() * shape.childCenters.size(), btVector3(0, 0, 0));
 
   mobility_ = contact::bodyMobility(mass_, principalInertia_.minCoeff(), shape.maxChildOffset, shape.boundingRadius, spec.law);

@@ -3,12 +3,11 @@
 // container a kinematic body with an analytic shape, and the shared contact law applied to
 // Bullet's own manifolds (docs/bullet.md).
 //
-// Step (btDiscreteDynamicsWorld::internalSingleStepSimulation, Bullet 3.24):
-//   saveKinematicState -> applyGravity -> predictUnconstraintMotion -> collision detection
-//   -> solveConstraints [our override: contact forces from the fresh manifolds, then Bullet's
-//   solver integrates v += F/m dt, ω += I⁻¹ T dt] -> integrateTransforms (x += v dt, rotation
-//   by the exponential map).
-// Bullet's own contact response is off (CF_NO_CONTACT_RESPONSE), so the solver sees no contacts.
+// Step (btDiscreteDynamicsWorld::stepSimulation, Bullet 3.24): saveKinematicState ->
+// applyGravity -> internalSingleStepSimulation [ours: collision detection -> contact forces
+// from the fresh manifolds -> v += F/m dt, ω += I⁻¹ T dt as Bullet's solver would ->
+// integrateTransforms (x += v dt, the DEM's free rotation)] -> clearForces.
+// Bullet's own contact response is off (CF_NO_CONTACT_RESPONSE): no solver, islands or CCD run.
 
 #include <cstdint>
 #include <memory>
@@ -60,7 +59,7 @@ class BulletEngine final : public Engine {
   /// Z and C counted from Bullet's manifolds at the current positions (after refreshContacts).
   ManifoldCounts manifoldCounts() const;
 
-  /// Called from the world's solveConstraints: the contact law on every manifold point.
+  /// Called from the world's step, after collision detection: the contact law on every manifold point.
   void applyContactForces(double dt);
 
  private:

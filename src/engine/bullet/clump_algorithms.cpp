@@ -18,15 +18,32 @@ btVector3 toBt(const Eigen::Vector3d& v) { return btVector3(v.x(), v.y(), v.z())
 // bypassing btManifoldResult::addContactPoint skips its material callbacks, friction-plane
 // set-up and cache search, which matter only to Bullet's own solver; the manifold is rebuilt
 // every step, so the local-space points (used only by refreshContactPoints) are not needed.
-btManifoldPoint manifoldPoint(const contact::Touch& touch, int indexA, int indexB) {
+// A point already in a manifold (the pair touched at the last step too) is rewritten in place:
+// the engine reads only these fields.
+void writeTouch(const contact::Touch& touch, btManifoldPoint& point) {
   const btVector3 normal = toBt(touch.normal);
-  btManifoldPoint point(btVector3(0, 0, 0), btVector3(0, 0, 0), normal, -touch.overlap);
+  point.m_normalWorldOnB = normal;
+  point.m_distance1 = -touch.overlap;
   point.m_positionWorldOnB = toBt(touch.point + touch.normal * (0.5 * touch.overlap));
   point.m_positionWorldOnA = point.m_positionWorldOnB - normal * touch.overlap;
+}
+
+btManifoldPoint manifoldPoint(const contact::Touch& touch, int indexA, int indexB) {
+  btManifoldPoint point(btVector3(0, 0, 0), btVector3(0, 0, 0), toBt(touch.normal), -touch.overlap);
+  writeTouch(touch, point);
   point.m_index0 = indexA;
   point.m_index1 = indexB;
   point.m_partId0 = point.m_partId1 = -1;
   return point;
+}
+
+// How far any child of a grain can have moved since the transform `then`: the origin's
+// displacement plus the basis's change (Frobenius norm, which bounds the rotation of any lever)
+// times the bounding radius.
+double childDisplacementBound(const btTransform& now, const btTransform& then, double lever) {
+  double basis2 = 0.0;
+  for (int r = 0; r < 3; ++r) basis2 += (now.getBasis()[r] - then.getBasis()[r]).length2();
+  return (now.getOrigin() - then.getOrigin()).length() + std::sqrt(basis2) * lever;
 }
 
 }  // namespace
@@ -35,44 +52,94 @@ SphereClumpPairAlgorithm::~SphereClumpPairAlgorithm() {
   for (const ChildManifold& m : manifolds_) m_dispatcher->releaseManifold(m.manifold);
 }
 
-void SphereClumpPairAlgorithm::processCollision(const btCollisionObjectWrapper* body0,
-                                                const btCollisionObjectWrapper* body1, const btDispatcherInfo&,
-                                                btManifoldResult*) {
+void ChildCache::track(int grain, const btTransform& now) {
+  const std::size_t g = static_cast<std::size_t>(grain);
+  if (reference.size() <= g) {
+    reference.resize(g + 1, now);
+    moved.resize(g + 1, 0.0);
+    epoch.resize(g + 1, 0);
+  }
+  moved[g] = childDisplacementBound(now, reference[g], boundingRadius);
+  if (moved[g] > 0.25 * skin) {
+    reference[g] = now;
+    moved[g] = 0.0;
+    ++epoch[g];
+  }
+}
+
+// |x(now) - x(looked)| <= |x(now) - ref| + |ref - x(looked)| for every child, while the reference is the same.
+bool SphereClumpPairAlgorithm::candidatesValid(int grainA, int grainB) const {
+  if (!look_) return false;
+  const std::size_t a = static_cast<std::size_t>(grainA), b = static_cast<std::size_t>(grainB);
+  if (cache_.epoch[a] != look_->epochA || cache_.epoch[b] != look_->epochB) return false;
+  return cache_.moved[a] + look_->movedA + cache_.moved[b] + look_->movedB + cache_.reach < cache_.skin;
+}
+
+void SphereClumpPairAlgorithm::findCandidates(const btCollisionObjectWrapper* body0,
+                                              const btCollisionObjectWrapper* body1) {
   const int n = cache_.childrenPerGrain;
   const btVector3* a = &cache_.centres[static_cast<std::size_t>(body0->getCollisionObject()->getUserIndex() * n)];
   const btVector3* b = &cache_.centres[static_cast<std::size_t>(body1->getCollisionObject()->getUserIndex() * n)];
   const double* radius = cache_.radii.data();
   const double bound = cache_.boundingRadius;
-  for (ChildManifold& m : manifolds_) m.touched = false;
   const btVector3 originB = body1->getWorldTransform().getOrigin();
   const btVector3 originA = body0->getWorldTransform().getOrigin();
-  const double window = cache_.reach;
-  const double reach = 2.0 * bound + window;
-  if ((originA - originB).length2() < reach * reach) {
-    // Only children of each grain that reach into the other's bounding sphere can touch.
-    int candidates[64];
-    int count = 0;
-    for (int j = 0; j < n; ++j) {
-      const double toA = bound + radius[j] + window;
-      if ((b[j] - originA).length2() < toA * toA) candidates[count++] = j;
+  const double skin = cache_.skin;
+  if (!look_) look_ = std::make_unique<Look>();
+  const std::size_t ga = static_cast<std::size_t>(body0->getCollisionObject()->getUserIndex());
+  const std::size_t gb = static_cast<std::size_t>(body1->getCollisionObject()->getUserIndex());
+  look_->epochA = cache_.epoch[ga];
+  look_->epochB = cache_.epoch[gb];
+  look_->movedA = cache_.moved[ga];
+  look_->movedB = cache_.moved[gb];
+  std::vector<std::pair<int, int>>& candidates = look_->candidates;
+  candidates.clear();
+  const double reach = 2.0 * bound + skin;
+  if ((originA - originB).length2() >= reach * reach) return;
+  // Only children of each grain that reach into the other's bounding sphere can touch.
+  int near[64];
+  int count = 0;
+  for (int j = 0; j < n; ++j) {
+    const double toA = bound + radius[j] + skin;
+    if ((b[j] - originA).length2() < toA * toA) near[count++] = j;
+  }
+  for (int i = 0; i < n && count > 0; ++i) {
+    const double toB = bound + radius[i] + skin;
+    if ((a[i] - originB).length2() >= toB * toB) continue;
+    for (int c = 0; c < count; ++c) {
+      const int j = near[c];
+      const double touch = radius[i] + radius[j] + skin;
+      if ((a[i] - b[j]).length2() < touch * touch) candidates.emplace_back(i, j);
     }
-    for (int i = 0; i < n && count > 0; ++i) {
-      const double toB = bound + radius[i] + window;
-      if ((a[i] - originB).length2() >= toB * toB) continue;
-      for (int c = 0; c < count; ++c) {
-        const int j = candidates[c];
-        contact::Touch touch;
-        if (!contact::sphereSphere(toEigen(a[i]), radius[i], toEigen(b[j]), radius[j], window, touch)) continue;
-        auto it = std::find_if(manifolds_.begin(), manifolds_.end(),
-                               [&](const ChildManifold& m) { return m.childA == i && m.childB == j; });
-        if (it == manifolds_.end()) {
-          manifolds_.push_back({i, j, m_dispatcher->getNewManifold(body0->getCollisionObject(), body1->getCollisionObject()), true});
-          it = manifolds_.end() - 1;
-        }
-        it->touched = true;
-        it->manifold->clearManifold();
-        it->manifold->addManifoldPoint(manifoldPoint(touch, i, j), true);
-      }
+  }
+}
+
+void SphereClumpPairAlgorithm::processCollision(const btCollisionObjectWrapper* body0,
+                                                const btCollisionObjectWrapper* body1, const btDispatcherInfo&,
+                                                btManifoldResult*) {
+  if (!candidatesValid(body0->getCollisionObject()->getUserIndex(), body1->getCollisionObject()->getUserIndex()))
+    findCandidates(body0, body1);
+  const int n = cache_.childrenPerGrain;
+  const btVector3* a = &cache_.centres[static_cast<std::size_t>(body0->getCollisionObject()->getUserIndex() * n)];
+  const btVector3* b = &cache_.centres[static_cast<std::size_t>(body1->getCollisionObject()->getUserIndex() * n)];
+  const double* radius = cache_.radii.data();
+  const double window = cache_.reach;
+  for (ChildManifold& m : manifolds_) m.touched = false;
+  for (const auto& [i, j] : look_->candidates) {
+    contact::Touch touch;
+    if (!contact::sphereSphere(toEigen(a[i]), radius[i], toEigen(b[j]), radius[j], window, touch)) continue;
+    auto it = std::find_if(manifolds_.begin(), manifolds_.end(),
+                           [&](const ChildManifold& m) { return m.childA == i && m.childB == j; });
+    if (it == manifolds_.end()) {
+      manifolds_.push_back({i, j, m_dispatcher->getNewManifold(body0->getCollisionObject(), body1->getCollisionObject()), true});
+      it = manifolds_.end() - 1;
+    }
+    it->touched = true;
+    if (it->manifold->getNumContacts() == 1) {
+      writeTouch(touch, it->manifold->getContactPoint(0));
+    } else {
+      it->manifold->clearManifold();
+      it->manifold->addManifoldPoint(manifoldPoint(touch, i, j), true);
     }
   }
   // Pairs that separated lose their manifold, as Bullet's own child algorithms do.

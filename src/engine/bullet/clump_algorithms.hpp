@@ -8,6 +8,14 @@
 // cheaper than that culling (docs/performance.md). Both algorithms below test child spheres
 // directly, with the shared kernels of contact/collision.hpp.
 //
+// Each grain pair keeps the child pairs within `ChildCache::skin` of touching when it last
+// looked (a Verlet list per pair, in the order the full test visits them); it tests only those
+// until the two grains' children may have moved by more than the skin minus the window's reach
+// since then, and then looks again. How far a grain's children moved is bounded per grain, once
+// a step, against a reference transform (ChildCache::track): the pair adds the bounds of now and
+// of when it looked, which holds while neither grain changed its reference.
+// The touching pairs found, and so the forces, are those of the full test, bit for bit.
+//
 // The Bullet design is kept: every touching child pair gets its own btPersistentManifold
 // between the two bodies (created with getNewManifold, released when the pair separates),
 // with one point (distance −δ, normal from B to A, point on B, child indices in m_index0 and
@@ -18,6 +26,7 @@
 
 #include <btBulletCollisionCommon.h>
 
+#include <memory>
 #include <vector>
 
 namespace interlock::engine::bullet {
@@ -32,6 +41,18 @@ struct ChildCache {
   /// How far apart two surfaces may be and still meet this step's impulse window (unit: m,
   /// contact::windowReach): pairs that close are given a manifold point at positive distance.
   double reach = 0.0;
+  /// The skin of each grain pair's child candidates (unit: m; the scene's verlet_skin, as the
+  /// DEM's neighbour list): child pairs further apart than it are not tested again until the
+  /// two grains have moved enough to close it.
+  double skin = 0.0;
+  /// Per grain: a reference transform, how far its children may have moved since it (unit: m, a
+  /// bound from the change of origin and basis), and how many times it was reset. `track`
+  /// updates them; a grain whose bound passes skin/4 takes its current transform as the new
+  /// reference (and its epoch changes), so that no bound exceeds skin/4 when the pairs look.
+  std::vector<btTransform> reference;
+  std::vector<double> moved;
+  std::vector<unsigned> epoch;
+  void track(int grain, const btTransform& now);
 };
 
 /// Grain-grain: compound of spheres against compound of spheres.
@@ -57,6 +78,10 @@ class SphereClumpPairAlgorithm final : public btCollisionAlgorithm {
   };
 
  private:
+  // The child pairs within the skin at the last look, and the two grains' transforms then.
+  void findCandidates(const btCollisionObjectWrapper* body0, const btCollisionObjectWrapper* body1);
+  bool candidatesValid(int grainA, int grainB) const;
+
   const ChildCache& cache_;
   struct ChildManifold {
     int childA, childB;
@@ -64,6 +89,14 @@ class SphereClumpPairAlgorithm final : public btCollisionAlgorithm {
     bool touched;
   };
   std::vector<ChildManifold> manifolds_;
+  // On the heap: the dispatcher's pool gives every algorithm a block of the size of Bullet's
+  // largest own algorithm, which two transforms in place would overrun.
+  struct Look {
+    unsigned epochA, epochB;  // the grains' reference epochs when the pair looked
+    double movedA, movedB;    // and their bounds then (unit: m)
+    std::vector<std::pair<int, int>> candidates;
+  };
+  std::unique_ptr<Look> look_;
 };
 
 /// Grain-container: each child sphere against the analytic cylinder, floor and lid
