@@ -93,6 +93,26 @@ def cost(runs):
     return lines
 
 
+def crossover():
+    """The continued relaxation of piles called at rest by the default criterion
+    (validation/rest_crossover.py), if its summaries are committed."""
+    out = []
+    for path in sorted(glob.glob(os.path.join(ROOT, "data", "validation", "rest-crossover", "*.json"))):
+        d = json.load(open(path))
+        if not out:
+            out += ["### Piles called at rest by the default criterion, continued by each engine", "",
+                    f"`validation/rest_crossover.py` ({os.path.relpath(path, ROOT)}): each pile's last rest state "
+                    f"restarted with zero velocities and relaxed in {d['segments']} segments of "
+                    f"{d['segment_time']:g} s (plus a vanishing tap), C and Z at the end of each; with "
+                    + ", ".join(f"`{x}`" for x in d["sets"]) + ".", "",
+                    "| pile (its code, s at rest) | continued by | C: pile, then each segment | Z: pile, then each segment |",
+                    "| --- | --- | --- | --- |"]
+        for r in d["rows"]:
+            out.append(f"| {r['pile']} ({NAMES[r['pile_engine']]}, {r['pile_relax_time']:.2f} s) | {NAMES[r['engine']]} | "
+                       + " → ".join(f"{c:.2f}" for c in r["C"]) + " | " + " → ".join(f"{z:.2f}" for z in r["Z"]) + " |")
+    return out + [""] if out else []
+
+
 def section():
     runs = load()
     L = [BEGIN, "## 4. A third code: YADE runs the same grains from the same start", "",
@@ -130,8 +150,12 @@ def section():
          "- The container's motion: YADE's HarmonicMotionEngine sets its velocity each step and integrates "
          "its position (z = A at T/4 to 2e-4 relative), and the script puts it back where it started after "
          "each tap; the engines place it exactly.",
-         "- The rest criterion (the same thresholds) is checked every 50 steps in YADE, every step in the engines.",
+         "- The rest criterion: stricter than the protocol's (the fastest point below 0.001 m/s for 0.05 s, "
+         "instead of 0.01 m/s for 0.02 s), the same thresholds in the three codes, checked every 50 steps in "
+         "YADE and every step in the engines. Why: a frictionless pile called at rest by the default criterion "
+         "still closes contacts (the table below), so its C0 measured the moment each code called rest.",
          ""]
+    L += crossover()
     fills, beyond_f = table(runs, "fill", SHAPES, [("eta", 0, "η0", 3), ("Z", 0, "Z0", 2), ("C", 0, "C0", 2)])
     L += ["### 500-grain fills (data/scenes/fill500.toml), mean ± s.e. over seeds; |diff|/err in combined s.e.", ""]
     L += fills + [""]
