@@ -133,14 +133,15 @@ INSTANTIATE_TEST_SUITE_P(AllEngines, EnginePacking, ::testing::ValuesIn(engine::
 // The Verlet skin is a cost knob only (docs/accuracy.md, (d'); docs/bullet.md): the DEM's list
 // and each Bullet grain pair's child candidates hold every child pair within 2 r + skin and are
 // renewed before any pair can close that gap, so no contact is missed whatever the skin, and
-// the forces are summed in a fixed order. A pile forming for 3000 steps with a skin of 0.05 and
-// of 2 smallest child radii must give the same bits; a missed or late contact would change them
-// at once.
+// the forces are summed in a fixed order. A pile forming for 3000 steps with a skin of 1e-6
+// (thinner than the impulse window's reach of a fast contact, so renewed every step), 0.05 and 2
+// smallest child radii must give the same bits; a missed or late contact would change them at
+// once.
 class VerletSkin : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(VerletSkin, ChangesTheCostNotTheTrajectory) {
   std::vector<std::vector<double>> states;
-  for (double skin : {0.05, 2.0}) {
+  for (double skin : {1e-6, 0.05, 2.0}) {
     WorldSpec w = pileWorld(0.621, 120, 1);
     w.verletSkin = skin;
     auto e = engine::makeEngine(GetParam(), w);
@@ -148,7 +149,8 @@ TEST_P(VerletSkin, ChangesTheCostNotTheTrajectory) {
     for (int s = 0; s < 3000; ++s) e->step(dt);
     states.push_back(flatState(*e));
   }
-  EXPECT_TRUE(bitIdentical(states[0], states[1]));
+  EXPECT_TRUE(bitIdentical(states[0], states[1])) << "skin 1e-6 against 0.05";
+  EXPECT_TRUE(bitIdentical(states[1], states[2])) << "skin 0.05 against 2";
 }
 
 INSTANTIATE_TEST_SUITE_P(AllEngines, VerletSkin, ::testing::ValuesIn(engine::engineNames()),

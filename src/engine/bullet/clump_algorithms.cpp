@@ -84,7 +84,9 @@ void SphereClumpPairAlgorithm::findCandidates(const btCollisionObjectWrapper* bo
   const double bound = cache_.boundingRadius;
   const btVector3 originB = body1->getWorldTransform().getOrigin();
   const btVector3 originA = body0->getWorldTransform().getOrigin();
-  const double skin = cache_.skin;
+  // The skin, and at least the window's reach of this step (a skin thinner than the reach is
+  // renewed every step, and must still hold every pair the window meets).
+  const double skin = cache_.skin + cache_.reach;
   if (!look_) look_ = std::make_unique<Look>();
   const std::size_t ga = static_cast<std::size_t>(body0->getCollisionObject()->getUserIndex());
   const std::size_t gb = static_cast<std::size_t>(body1->getCollisionObject()->getUserIndex());

@@ -329,7 +329,10 @@ void DemEngine::rebuildNeighbourList() {
   pairs_.clear();
   const int k = childrenPerGrain_;
   const std::size_t children = childWorld_.size();
-  const double h = 2.0 * maxChildRadius_ + skin_;
+  // Pairs within the skin, and at least within this step's window reach: a skin thinner than
+  // the reach is rebuilt every step and must still hold every pair the window meets.
+  const double look = skin_ + closingReach_;
+  const double h = 2.0 * maxChildRadius_ + look;
   std::vector<std::pair<std::uint64_t, int>> keyed(children);
   std::vector<std::array<long, 3>> cell(children);
   for (std::size_t c = 0; c < children; ++c) {
@@ -347,7 +350,7 @@ void DemEngine::rebuildNeighbourList() {
           for (; it != keyed.end() && it->first == key; ++it) {
             const int other = it->second;
             if (other <= static_cast<int>(c) || other / k == grainC) continue;
-            const double reach = childRadius_[c % k] + childRadius_[other % k] + skin_;
+            const double reach = childRadius_[c % k] + childRadius_[other % k] + look;
             if ((childWorld_[c] - childWorld_[other]).squaredNorm() < reach * reach)
               pairs_.push_back({static_cast<int>(c), other});
           }
