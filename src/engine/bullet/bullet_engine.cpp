@@ -505,10 +505,22 @@ void BulletEngine::collectPoints() {
   // forces in the same order as the uninterrupted run, bit for bit, and the tangential history
   // (sorted by the same key) is found by one merge. Sorting packed integer keys is much cheaper
   // than sorting the records themselves; the records stay where they are and are read through
-  // order_ (here and in forEachContact).
-  order_.resize(records_.size());
-  for (std::size_t r = 0; r < records_.size(); ++r) order_[r] = {canonicalKey(records_[r]), static_cast<std::uint32_t>(r)};
-  std::sort(order_.begin(), order_.end());
+  // order_ (here and in forEachContact). While no manifold was created or released, the
+  // dispatcher keeps its manifolds where they were and the last step's permutation (sorted_)
+  // is still the sorted one: it is checked (same size, keys strictly increasing) and reused;
+  // otherwise the keys are sorted afresh. Either way order_ is the one sorted order.
+  const std::size_t count = records_.size();
+  bool reused = sorted_.size() == count;
+  for (std::size_t e = 0; reused && e < count; ++e) {
+    sorted_[e].first = canonicalKey(records_[sorted_[e].second]);
+    reused = e == 0 || sorted_[e - 1].first < sorted_[e].first;
+  }
+  if (!reused) {
+    sorted_.resize(count);
+    for (std::size_t r = 0; r < count; ++r) sorted_[r] = {canonicalKey(records_[r]), static_cast<std::uint32_t>(r)};
+    std::sort(sorted_.begin(), sorted_.end());
+  }
+  order_ = sorted_;
 }
 
 // The shared law on every point, in canonical order: the records the window reached keep their

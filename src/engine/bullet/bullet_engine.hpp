@@ -97,6 +97,7 @@ class BulletEngine final : public Engine {
   // Per-step scratch buffers, kept to avoid allocations.
   std::vector<Vec3> scratchVelocity_, scratchAngularVelocity_, scratchPosition_, scratchForce_, scratchTorque_;
   std::vector<std::pair<std::uint64_t, std::uint32_t>> order_;
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> sorted_;  // every record, canonically (collectPoints)
   std::vector<Vec3> scratchRelative_;                 // per record: relative velocity at its point
   std::vector<const contact::PairLaw*> scratchLaw_;   // per record: grain or wall law
   // The implicit dashpots' history (contact::normalForce, contact::tangentialForce): every
