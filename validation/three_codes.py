@@ -153,7 +153,8 @@ def section():
          "- The rest criterion: stricter than the protocol's (the fastest point below 0.001 m/s for 0.05 s, "
          "instead of 0.01 m/s for 0.02 s), the same thresholds in the three codes, checked every 50 steps in "
          "YADE and every step in the engines. Why: a frictionless pile called at rest by the default criterion "
-         "still closes contacts (the table below), so its C0 measured the moment each code called rest.",
+         "still closes contacts (the table below), so its C0 measured the moment each code called rest. A fill "
+         "that does not meet it by max_time (2 s) is compared at that moment, the same in every code.",
          ""]
     L += crossover()
     fills, beyond_f = table(runs, "fill", SHAPES, [("eta", 0, "η0", 3), ("Z", 0, "Z0", 2), ("C", 0, "C0", 2)])
