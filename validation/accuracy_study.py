@@ -406,7 +406,7 @@ def stability_section(run=True):
 
 
 # (d') The DEM's Verlet skin: a cost knob only (the test VerletSkin.ChangesTheCostNotTheTrajectory/dem
-# shows the same bits for skins of 0.05 and 2), timed on the fill and one tap of the (c) scene.
+# shows the same bits for skins of 1e-6, 0.05 and 2), timed on the fill and one tap of the (c) scene.
 SKINS = [0.1, 0.25, 0.5, 1.0, 2.0]
 
 

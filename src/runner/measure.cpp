@@ -48,7 +48,7 @@ int measureRun(const MeasureOptions& o, std::ostream& out, std::ostream& err) {
       if (observe.forces && snap.forcesObserved) {
         const double meanC = record.taps.count(scene::observable::kC) ? record.taps.at(scene::observable::kC)[i]
                                                                         : std::numeric_limits<double>::quiet_NaN();
-        measureForces(snap.normalForcesOverWeight, meanC, values, snap);
+        measureForces(snap.normalForcesOverWeight, meanC, values, &snap);
       }
       for (const auto& [name, value] : values) column(name)[i] = value;
       if (record.childSpheres) attachView(snap, shape);

@@ -27,12 +27,12 @@ void measurePacking(const protocol::RunPlan& plan, const std::vector<engine::Gra
 }
 
 void measureForces(const std::vector<double>& forces, double meanC, std::map<std::string, double>& v,
-                   io::Snapshot& snapshot) {
+                   io::Snapshot* snapshot) {
   const double lambda = analysis::exponentialRate(forces);
   v["lambda"] = lambda;
   v["mean_force_over_mg"] = 1.0 / lambda;
   if (!std::isnan(meanC)) v["C_over_lambda"] = meanC / lambda;
-  std::tie(snapshot.histogramEdges, snapshot.histogramDensity) = analysis::histogram(forces, 0.25);
+  if (snapshot) std::tie(snapshot->histogramEdges, snapshot->histogramDensity) = analysis::histogram(forces, 0.25);
 }
 
 void attachView(io::Snapshot& snap, const geometry::GrainShape& shape) {

@@ -17,9 +17,9 @@ void measurePacking(const protocol::RunPlan& plan, const std::vector<engine::Gra
                     std::map<std::string, double>& values);
 
 /// λ, the mean force and C/λ (meanC NaN: no C/λ) of the grain-grain normal forces (units of
-/// mg), and their histogram into the snapshot.
+/// mg), and their histogram into the snapshot if there is one.
 void measureForces(const std::vector<double>& forcesOverWeight, double meanC, std::map<std::string, double>& values,
-                   io::Snapshot& snapshot);
+                   io::Snapshot* snapshot);
 
 /// The snapshot's child-sphere view for the XDMF file (analysis::childView).
 void attachView(io::Snapshot& snapshot, const geometry::GrainShape& shape);

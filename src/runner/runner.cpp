@@ -70,8 +70,7 @@ std::map<std::string, double> measure(const protocol::RunPlan& plan, engine::Eng
     if (observe.forces) {
       const double weight = e.grainMass() * plan.gravity;
       std::vector<double> forces = analysis::normalForcesOverWeight(contacts, weight);
-      io::Snapshot scratch;
-      measureForces(forces, c.meanC, v, snapshot ? *snapshot : scratch);
+      measureForces(forces, c.meanC, v, snapshot);
       if (snapshot) {
         snapshot->forcesObserved = true;
         snapshot->normalForcesOverWeight = std::move(forces);
@@ -200,7 +199,7 @@ std::string startingPoint(const std::string& path, protocol::RunPlan& plan) {
   return path + ", tap " + std::to_string(tap);
 }
 
-// The XDMF view of a snapshot (child spheres and axes), written with it.
+// Whether rest state `tap` gets a snapshot: the first, the last and every snapshot_every-th.
 bool isSnapshotTap(const scene::Scene& s, long tap, long lastTap) {
   if (tap == 0 || tap == lastTap) return true;
   return s.output.snapshotEvery > 0 && tap % s.output.snapshotEvery == 0;

@@ -206,6 +206,9 @@ BulletEngine::BulletEngine(const WorldSpec& spec) {
   cache.boundingRadius = shape.boundingRadius;
   cache.skin = spec.verletSkin * *std::min_element(childRadius_.begin(), childRadius_.end());
   cache.centres.assign(spec.grains.size() * shape.childCenters.size(), btVector3(0, 0, 0));
+  cache.reference.assign(spec.grains.size(), btTransform::getIdentity());
+  cache.moved.assign(spec.grains.size(), 0.0);
+  cache.epoch.assign(spec.grains.size(), 0);
 
   mobility_ = contact::bodyMobility(mass_, principalInertia_.minCoeff(), shape.maxChildOffset, shape.boundingRadius, spec.law);
   laws_ = contact::StepLaws(mass_, mobility_.normal, spec.law);

@@ -54,11 +54,6 @@ SphereClumpPairAlgorithm::~SphereClumpPairAlgorithm() {
 
 void ChildCache::track(int grain, const btTransform& now) {
   const std::size_t g = static_cast<std::size_t>(grain);
-  if (reference.size() <= g) {
-    reference.resize(g + 1, now);
-    moved.resize(g + 1, 0.0);
-    epoch.resize(g + 1, 0);
-  }
   moved[g] = childDisplacementBound(now, reference[g], boundingRadius);
   if (moved[g] > 0.25 * skin) {
     reference[g] = now;

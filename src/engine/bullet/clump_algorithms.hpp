@@ -49,6 +49,7 @@ struct ChildCache {
   /// bound from the change of origin and basis), and how many times it was reset. `track`
   /// updates them; a grain whose bound passes skin/4 takes its current transform as the new
   /// reference (and its epoch changes), so that no bound exceeds skin/4 when the pairs look.
+  /// Sized by the engine (any first reference is valid: the bound holds against any transform).
   std::vector<btTransform> reference;
   std::vector<double> moved;
   std::vector<unsigned> epoch;
@@ -78,7 +79,7 @@ class SphereClumpPairAlgorithm final : public btCollisionAlgorithm {
   };
 
  private:
-  // The child pairs within the skin at the last look, and the two grains' transforms then.
+  // The child pairs within the skin at the last look, with the two grains' epochs and bounds then.
   void findCandidates(const btCollisionObjectWrapper* body0, const btCollisionObjectWrapper* body1);
   bool candidatesValid(int grainA, int grainB) const;
 
@@ -89,8 +90,8 @@ class SphereClumpPairAlgorithm final : public btCollisionAlgorithm {
     bool touched;
   };
   std::vector<ChildManifold> manifolds_;
-  // On the heap: the dispatcher's pool gives every algorithm a block of the size of Bullet's
-  // largest own algorithm, which two transforms in place would overrun.
+  // On the heap: the dispatcher's pool gives every algorithm a fixed block (the size of Bullet's
+  // largest own algorithm), and this class must stay within it.
   struct Look {
     unsigned epochA, epochB;  // the grains' reference epochs when the pair looked
     double movedA, movedB;    // and their bounds then (unit: m)
