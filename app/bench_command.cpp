@@ -15,6 +15,8 @@ void registerBench(CLI::App& app) {
   cmd->add_option("--threads", options->threads, "Thread counts to time")->capture_default_str();
   cmd->add_option("--steps", options->steps, "Timed steps per configuration")->capture_default_str();
   cmd->add_flag("--json", options->json, "One JSON object per configuration");
+  cmd->add_flag("--adaptive", options->adaptive,
+                "Also time the adaptive thread choice (integration.adaptive_threads) over the most --threads");
   cmd->add_option("--set", options->overrides,
                   "Override a key of the packing's scene: section.key=value (TOML value), e.g. integration.verlet_skin=1; "
                   "dt follows from the scene as in a run");

@@ -17,13 +17,17 @@ void setExitCode(int code) { gExitCode = code; }
 }  // namespace interlock::app
 
 int main(int argc, char** argv) {
-  // OpenMP threads that wait by spinning fight any other process on the cores: with one
-  // competing process the DEM on 2 threads took twice as long as on 1 (docs/performance.md).
-  // libgomp reads OMP_WAIT_POLICY when it is loaded, before main, so the program restarts itself
-  // once with the passive policy unless the user chose one.
-  if (std::getenv("OMP_WAIT_POLICY") == nullptr) {
-    setenv("OMP_WAIT_POLICY", "passive", 1);
-    execv("/proc/self/exe", argv);  // returns only on failure: then go on with the default policy
+  // How OpenMP's idle threads wait between the step's parallel regions. libgomp's default spins
+  // for about a millisecond, which fights any other process on the cores (with one competing
+  // process the DEM on 2 threads took twice as long as on 1); sleeping at once (the passive
+  // policy) costs every quiet step a wake-up (0.33 against 0.26 ms on 2 threads). A short spin
+  // (1000 iterations, a few microseconds) is as fast as spinning on a quiet machine, and on a
+  // loaded one the engine's adaptive thread choice moves to one thread (docs/performance.md).
+  // libgomp reads its settings when it is loaded, before main, so the program restarts itself
+  // once with GOMP_SPINCOUNT set, unless the user chose a policy or a spin count.
+  if (std::getenv("OMP_WAIT_POLICY") == nullptr && std::getenv("GOMP_SPINCOUNT") == nullptr) {
+    setenv("GOMP_SPINCOUNT", "1000", 1);
+    execv("/proc/self/exe", argv);  // returns only on failure: then go on with libgomp's default
   }
   CLI::App app{"interlock: random packings of nonconvex grains under tapping "
                "(Ludewig & Vandewalle, PRE 85, 051307, 2012)"};

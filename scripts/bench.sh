@@ -22,12 +22,13 @@ done
 # head-on collision (its restitution must be the scene's, up to LAMMPS's explicit stepping).
 /usr/bin/python3 validation/peers/lammps_bench.py data/packings/settled-phi0.798-n1000.h5 0 1 --check --interlock build/app/interlock
 /usr/bin/python3 validation/peers/ratios.py "$out/results.jsonl"
-# Under load: the DEM on 1 and 2 threads while one competing process (`yes`) shares the cores.
-# Two threads must never be slower than one (the binary waits passively, app/main.cpp).
+# Under load: the DEM on 1 and 2 threads, and with the adaptive choice between them ("2a",
+# integration.adaptive_threads, the default), while one competing process (`yes`) shares the
+# cores. Fixed at 2 threads it is slower than on one; the adaptive choice must not be.
 echo "# DEM under load (one competing process on the cores), ms per step:"
 yes > /dev/null &
 competitor=$!
 trap 'kill $competitor 2>/dev/null' EXIT
 for packing in data/packings/*.h5; do
-  ./build/app/interlock bench "$packing" --engines dem --threads 1 2 --steps "$steps" | grep ' dem '
+  ./build/app/interlock bench "$packing" --engines dem --threads 1 2 --adaptive --steps "$steps" | grep ' dem '
 done

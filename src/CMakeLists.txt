@@ -18,7 +18,8 @@ target_link_libraries(interlock_types INTERFACE Eigen3::Eigen)
 
 # The engine interface and what every engine shares (time-step estimate).
 add_library(interlock_engine_core
-  engine/engine_common.cpp)
+  engine/engine_common.cpp
+  engine/thread_choice.cpp)
 target_link_libraries(interlock_engine_core PUBLIC interlock_types interlock_geometry interlock_contact PRIVATE interlock_warnings)
 
 add_library(interlock_engine_dem

@@ -8,6 +8,7 @@
 
 #include "analysis/coordination.hpp"
 #include "engine/bullet/bullet_engine.hpp"
+#include "engine/thread_choice.hpp"
 #include "engine_fixtures.hpp"
 #include "protocol/placement.hpp"
 
@@ -45,11 +46,14 @@ std::vector<double> flatState(const engine::Engine& e) {
   return out;
 }
 
-std::vector<double> runPile(const std::string& name, int threads, int steps) {
-  const WorldSpec w = pileWorld(0.621, 120, threads);
+std::vector<double> runPile(const std::string& name, int threads, int steps, bool adaptive = false,
+                            engine::EngineCounters* counters = nullptr) {
+  WorldSpec w = pileWorld(0.621, 120, threads);
+  w.adaptiveThreads = adaptive;
   auto e = engine::makeEngine(name, w);
   const double dt = engine::stableTimeStep(w, 20);
   for (int s = 0; s < steps; ++s) e->step(dt);
+  if (counters) *counters = e->counters();
   return flatState(*e);
 }
 
@@ -73,6 +77,57 @@ TEST_P(EnginePacking, TwoThreadsGiveTheSameBitsAsOne) {
   const auto one = runPile(GetParam(), 1, 3000);
   const auto two = runPile(GetParam(), 2, 3000);
   EXPECT_TRUE(bitIdentical(one, two));
+}
+
+// The choice fed with step times of a model machine: `oneThread` and `twoThreads` seconds a
+// step. Returns the share of `steps` steps it ran on one thread.
+double shareOnOne(engine::ThreadChoice& choice, long steps, double oneThread, double twoThreads) {
+  const long before = choice.stepsOnFewer();
+  for (long s = 0; s < steps; ++s) choice.record(choice.threads() == 1 ? oneThread : twoThreads);
+  return static_cast<double>(choice.stepsOnFewer() - before) / static_cast<double>(steps);
+}
+
+TEST(AdaptiveThreads, KeepsTheFasterSettingAndFollowsTheLoad) {
+  using engine::ThreadChoice;
+  const long cycle = 2 * ThreadChoice::kWindow + ThreadChoice::kRun;
+  // The trial windows of the slower setting are one of every cycle/kWindow windows.
+  const double trial = static_cast<double>(ThreadChoice::kWindow) / static_cast<double>(cycle);
+  ThreadChoice choice(2, true);
+  // A quiet machine (two threads 1.6x faster): two threads, but for the trials of one.
+  EXPECT_NEAR(shareOnOne(choice, 20 * cycle, 0.42, 0.26), trial, 1e-12);
+  EXPECT_EQ(choice.switches(), 0);
+  // Another process arrives: two threads now slower; within the next cycle it moves to one and
+  // stays there but for the trials of two.
+  EXPECT_NEAR(shareOnOne(choice, 20 * cycle, 0.43, 0.65), 1.0 - trial, 2.0 / 20.0);
+  EXPECT_EQ(choice.switches(), 1);
+  EXPECT_EQ(choice.threads(), 1);
+  // It leaves: back to two.
+  EXPECT_NEAR(shareOnOne(choice, 20 * cycle, 0.42, 0.26), trial, 2.0 / 20.0);
+  EXPECT_EQ(choice.switches(), 2);
+  EXPECT_EQ(choice.threads(), 2);
+  // Within the margin the setting stays where it is.
+  EXPECT_NEAR(shareOnOne(choice, 20 * cycle, 0.42, 0.42 * (1.0 + 0.5 * ThreadChoice::kMargin)), trial, 1e-12);
+  EXPECT_EQ(choice.switches(), 2);
+}
+
+TEST(AdaptiveThreads, OffOrOnOneThreadItNeverChanges) {
+  engine::ThreadChoice fixed(2, false), single(1, true);
+  EXPECT_EQ(shareOnOne(fixed, 100000, 0.1, 9.0), 0.0);
+  EXPECT_EQ(fixed.threads(), 2);
+  EXPECT_EQ(shareOnOne(single, 100000, 0.1, 9.0), 0.0);
+  EXPECT_EQ(single.threads(), 1);
+}
+
+TEST(AdaptiveThreads, ChangingTheCountMidRunKeepsTheBits) {
+  // The adaptive choice (engine/thread_choice.hpp) runs windows on one thread and on two
+  // whatever the timings say: 3000 steps hold at least one window of each. Its steps must be the
+  // bits of a run on one thread; a count read per parallel region instead of per step, or a
+  // one-thread path that skipped a slot the next two-thread step sums, breaks them.
+  engine::EngineCounters counters;
+  const auto adaptive = runPile("dem", 2, 3000, true, &counters);
+  EXPECT_GE(counters.stepsOnFewerThreads, engine::ThreadChoice::kWindow);
+  EXPECT_LT(counters.stepsOnFewerThreads, counters.steps);
+  EXPECT_TRUE(bitIdentical(adaptive, runPile("dem", 1, 3000)));
 }
 
 // A loose random pile of 200 grains of the most interlocked shape, built once with the DEM

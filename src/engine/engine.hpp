@@ -34,7 +34,10 @@ struct WorldSpec {
   std::optional<ContainerSpec> container;
   std::optional<Vec3> gravity;          ///< (unit: m/s²)
   contact::ContactLawSettings law;
-  int threads = 1;                      ///< worker threads (results depend only on this count)
+  int threads = 1;                      ///< worker threads, the most a step uses (results do not depend on it)
+  /// Time the step on all the threads and on one while running, and use the faster
+  /// (engine/thread_choice.hpp); false: always all of them (benchmarks, tests).
+  bool adaptiveThreads = false;
   /// Verlet skin of the neighbour list in units of the small-sphere radius (dimensionless).
   double verletSkin = 0.5;
 };
@@ -54,6 +57,8 @@ struct EngineCounters {
   long tangentialKernelCalls = 0;
   long steps = 0;
   long neighbourRebuilds = 0;
+  long stepsOnFewerThreads = 0;  ///< steps the adaptive choice ran on fewer threads than WorldSpec::threads
+  long threadSwitches = 0;       ///< times it changed to the other setting
 };
 
 /// Wall-clock seconds spent per phase since construction. The three phases (broadphase,

@@ -29,6 +29,7 @@ engine::WorldSpec buildWorld(const scene::Scene& scene) {
   if (scene.gravity) w.gravity = engine::Vec3(0, 0, -scene.gravity->acceleration);
   w.law = scene.contact;
   w.threads = static_cast<int>(scene.integration.threads);
+  w.adaptiveThreads = scene.integration.adaptiveThreads;
   w.verletSkin = scene.integration.verletSkin;
   if (scene.fill) {
     if (!scene.container) throw scene::SceneError(scene.fileName + ": [fill] needs a [container] to fill");

@@ -2,7 +2,11 @@
 
 #include <sys/resource.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
+#include <string>
+#include <utility>
 #include <cstdio>
 #include <ostream>
 
@@ -18,7 +22,7 @@ int bench(const BenchOptions& o, std::ostream& out, std::ostream& err) {
   if (!o.json) {
     out << "# ms per step on a settled packing (wall clock). broad: candidate pairs; contacts: from them to each\n"
            "# grain's force and torque (detection, law, walls, sums), split into the engine's two passes; integr:\n"
-           "# moving the grains; other: the rest of the step\n";
+           "# moving the grains; other: the rest of the step. thr Na: the adaptive choice between N threads and one\n";
     std::snprintf(line, sizeof line, "%-34s %-7s %3s %9s %9s %9s %9s %9s  %s\n", "packing", "engine", "thr", "ms/step",
                   "broad", "contacts", "integr", "other", "contacts in the engine's passes");
     out << line;
@@ -32,8 +36,12 @@ int bench(const BenchOptions& o, std::ostream& out, std::ostream& err) {
       err << "interlock bench: " << path << " has no snapshot\n";
       return 4;
     }
+    // Each fixed thread count, then (--adaptive) the choice between the most of them and one.
+    std::vector<std::pair<int, bool>> settings;
+    for (int threads : o.threads) settings.emplace_back(threads, false);
+    if (o.adaptive && !o.threads.empty()) settings.emplace_back(*std::max_element(o.threads.begin(), o.threads.end()), true);
     for (const std::string& engineName : o.engines) {
-      for (int threads : o.threads) {
+      for (const auto& [threads, adaptive] : settings) {
         // The world and the step a run of the scene (with any --set applied) has; for the stored
         // scene dt is the run's own.
         const protocol::RunPlan plan = protocol::plan(scene);
@@ -41,6 +49,7 @@ int bench(const BenchOptions& o, std::ostream& out, std::ostream& err) {
         world.grains = record.snapshots.back().grains;
         const double dt = plan.dt;
         world.threads = threads;
+        world.adaptiveThreads = adaptive;
         auto e = engine::makeEngine(engineName, world);
         for (int s = 0; s < 200; ++s) e->step(dt);
         const engine::StepProfile p0 = e->profile();
@@ -56,17 +65,23 @@ int bench(const BenchOptions& o, std::ostream& out, std::ostream& err) {
         double part[2];
         for (int i = 0; i < 2; ++i) part[i] = 1e3 * (p1.contactParts[i].seconds - p0.contactParts[i].seconds) / n;
         const char* partName[2] = {p1.contactParts[0].name, p1.contactParts[1].name};
+        const engine::EngineCounters counters = e->counters();
+        const double fewer = 100.0 * static_cast<double>(counters.stepsOnFewerThreads) / static_cast<double>(counters.steps);
+        char label[16];
+        std::snprintf(label, sizeof label, adaptive ? "%da" : "%d", threads);
         if (o.json) {
           std::snprintf(line, sizeof line,
                         "{\"packing\": \"%s\", \"grains\": %zu, \"sphericity\": %.4f, \"engine\": \"%s\", \"threads\": %d, "
-                        "\"ms_per_step\": %.5f, \"broadphase\": %.5f, \"contacts\": %.5f, \"integration\": %.5f, "
-                        "\"other\": %.5f, \"contact_parts\": {\"%s\": %.5f, \"%s\": %.5f}, \"dt\": %.6g}\n",
-                        path.c_str(), world.grains.size(), record.sphericity, engineName.c_str(), threads, ms, broad,
-                        contacts, integration, other, partName[0], part[0], partName[1], part[1], dt);
+                        "\"adaptive\": %s, \"ms_per_step\": %.5f, \"broadphase\": %.5f, \"contacts\": %.5f, "
+                        "\"integration\": %.5f, \"other\": %.5f, \"contact_parts\": {\"%s\": %.5f, \"%s\": %.5f}, "
+                        "\"percent_steps_on_fewer_threads\": %.1f, \"dt\": %.6g}\n",
+                        path.c_str(), world.grains.size(), record.sphericity, engineName.c_str(), threads,
+                        adaptive ? "true" : "false", ms, broad, contacts, integration, other, partName[0], part[0],
+                        partName[1], part[1], fewer, dt);
         } else {
-          std::snprintf(line, sizeof line, "%-34s %-7s %3d %9.4f %9.4f %9.4f %9.4f %9.4f  %s %.4f, %s %.4f\n",
-                        path.c_str(), engineName.c_str(), threads, ms, broad, contacts, integration, other, partName[0],
-                        part[0], partName[1], part[1]);
+          std::snprintf(line, sizeof line, "%-34s %-7s %3s %9.4f %9.4f %9.4f %9.4f %9.4f  %s %.4f, %s %.4f%s\n",
+                        path.c_str(), engineName.c_str(), label, ms, broad, contacts, integration, other, partName[0],
+                        part[0], partName[1], part[1], adaptive ? ("; on fewer threads: " + std::to_string(std::lround(fewer)) + "% of steps").c_str() : "");
         }
         out << line << std::flush;
       }

@@ -12,6 +12,9 @@ struct BenchOptions {
   std::vector<std::string> packings;        ///< run files (HDF5); the last snapshot is the packing
   std::vector<std::string> engines = engine::engineNames();
   std::vector<int> threads = {1, 2};
+  /// Also time each engine with the adaptive thread choice (WorldSpec::adaptiveThreads) over
+  /// the most threads of `threads`; the fixed counts are always timed without it.
+  bool adaptive = false;
   long steps = 2000;                        ///< timed steps per configuration (after 200 warm-up steps)
   bool json = false;
   std::vector<std::string> overrides;       ///< "section.key=value" applied to each packing's scene

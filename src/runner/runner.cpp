@@ -456,6 +456,13 @@ class RunLoop {
     if (options_.progress && terminal_) err_ << "\n";
     out_ << "done: " << record_.tapCount() << " rest states, " << proto_.steps() << " steps, " << std::setprecision(4)
          << engine_.time() << " s simulated in " << wallSeconds() << " s wall\n";
+    const engine::EngineCounters c = engine_.counters();
+    if (c.stepsOnFewerThreads > 0 && c.steps > 0) {
+      // The adaptive thread choice (engine/thread_choice.hpp) found one thread faster part of the time.
+      out_ << "  threads: " << std::setprecision(3) << 100.0 * static_cast<double>(c.stepsOnFewerThreads) / c.steps
+           << "% of this session's steps on one thread, which timed faster (a small pile, or other processes on the "
+              "cores; " << c.threadSwitches << " changes; integration.adaptive_threads)\n";
+    }
     for (const char* name : {"eta", "eta_bulk", "Z", "C", "mu_r", "lambda", "C_over_lambda"}) {
       if (!record_.taps.count(name)) continue;
       const auto& column = record_.taps.at(name);

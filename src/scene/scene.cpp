@@ -334,6 +334,7 @@ Scene readScene(Value data, const std::string& name, const std::string& original
     // the stiffest contact): refused here rather than run into NaNs.
     r.real("dt_fraction", s.integration.dtFraction, 2.0, 1e6, "", true, false);
     r.integer("threads", s.integration.threads, 1, 256);
+    r.boolean("adaptive_threads", s.integration.adaptiveThreads);
     r.real("verlet_skin", s.integration.verletSkin, 0.0, 10.0, "smallest child radii", true, false);
     r.real("max_overlap", s.integration.maxOverlap, 0.0, 2.0, "smallest child radii", true, false);
   }

@@ -81,7 +81,9 @@ struct RelaxSection {
 /// [integration]: time step and engine knobs.
 struct IntegrationSection {
   double dtFraction = 10.0;   ///< n in dt = t_c / n (docs/dashpots.md) (dimensionless), t_c of the smallest effective mass
-  std::int64_t threads = 1;   ///< DEM worker threads
+  std::int64_t threads = 1;   ///< DEM worker threads (the most a step uses)
+  /// Use the faster of all the threads and one, timed while the run goes on (engine/thread_choice.hpp).
+  bool adaptiveThreads = true;
   double verletSkin = 0.5;    ///< units of the smallest child radius (dimensionless)
   /// Guard: a contact deeper than this stops the run (units of the smallest child radius).
   double maxOverlap = 0.5;

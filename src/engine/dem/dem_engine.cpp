@@ -60,7 +60,7 @@ DemEngine::DemEngine(const WorldSpec& spec) {
     gravity_ = *spec.gravity;
     counters_.gravity = true;
   }
-  threads_ = std::max(1, spec.threads);
+  threads_ = ThreadChoice(spec.threads, spec.adaptiveThreads);
   setGrains(spec.grains);
 }
 
@@ -260,8 +260,17 @@ void DemEngine::placeChildren(std::size_t i) {
   for (std::size_t c = 0; c < k; ++c) childWorld_[i * k + c] = position_[i] + r * bodyChildren_[c];
 }
 
+EngineCounters DemEngine::counters() const {
+  EngineCounters c = counters_;
+  c.stepsOnFewerThreads = threads_.stepsOnFewer();
+  c.threadSwitches = threads_.switches();
+  return c;
+}
+
 void DemEngine::step(double dt) {
-  auto start = Clock::now();
+  const auto stepStart = Clock::now();
+  auto start = stepStart;
+  const int threads = threads_.threads();  // for the whole step: computeForces reads the same
   time_ += dt;
   if (drive_) pose_ = drive_(time_);
   // Kick, drift, rotate, place the children, extrapolate the velocities: all per grain, in one
@@ -271,7 +280,7 @@ void DemEngine::step(double dt) {
   const long n = static_cast<long>(position_.size());
   const std::size_t k = static_cast<std::size_t>(childrenPerGrain_);
   double moved2 = 0.0, fastest = 0.0;
-#pragma omp parallel for schedule(static) num_threads(threads_) reduction(max : moved2, fastest)
+#pragma omp parallel for schedule(static) num_threads(threads) reduction(max : moved2, fastest)
   for (long g = 0; g < n; ++g) {
     const std::size_t i = static_cast<std::size_t>(g);
     kick(i, 0.5 * dt);
@@ -299,18 +308,20 @@ void DemEngine::step(double dt) {
   computeForces(dt);
 
   start = Clock::now();
-#pragma omp parallel for schedule(static) num_threads(threads_)
+#pragma omp parallel for schedule(static) num_threads(threads)
   for (long g = 0; g < n; ++g) {
     kick(static_cast<std::size_t>(g), 0.5 * dt);
     refreshAngularVelocity(static_cast<std::size_t>(g));
   }
   profile_.integration += secondsSince(start);
   ++counters_.steps;
+  threads_.record(secondsSince(stepStart));
 }
 
 void DemEngine::updateChildPositions() {
   const long n = static_cast<long>(position_.size());
-#pragma omp parallel for schedule(static) num_threads(threads_)
+  const int threads = threads_.threads();
+#pragma omp parallel for schedule(static) num_threads(threads)
   for (long i = 0; i < n; ++i) placeChildren(static_cast<std::size_t>(i));
 }
 
@@ -424,8 +435,8 @@ void DemEngine::computeForces(double dt) {
   // The deepest pair and wall contact of each thread's chunk. With schedule(static) the chunks
   // are contiguous and in thread order, so merging them in that order with a strict ">" finds
   // the first deepest contact, as a serial scan would, for any thread count.
-  deepestPair_.assign(static_cast<std::size_t>(threads_), {});
-  deepestWall_.assign(static_cast<std::size_t>(threads_), {});
+  deepestPair_.assign(static_cast<std::size_t>(threads_.threads()), {});
+  deepestWall_.assign(static_cast<std::size_t>(threads_.threads()), {});
   const long pairCalls = pairPass(dt);
   profile_.contactParts[0].seconds += secondsSince(start);
   start = Clock::now();
@@ -447,13 +458,14 @@ long DemEngine::pairPass(double dt) {
   // With one thread the pass also sums each grain's pair forces (in pair order, the order in
   // which grainPass adds a grain's slots, so the sums are the same bits); with more, grainPass
   // sums the slots, since two pairs of one grain may be on different threads.
-  const bool serial = threads_ == 1;
+  const int threads = threads_.threads();
+  const bool serial = threads == 1;
   if (serial) {
     pairForce_.assign(position_.size(), Vec3::Zero());
     pairTorque_.assign(position_.size(), Vec3::Zero());
     pairContacts_.assign(position_.size(), 0);
   }
-#pragma omp parallel for schedule(static) num_threads(threads_) reduction(+ : pairCalls)
+#pragma omp parallel for schedule(static) num_threads(threads) reduction(+ : pairCalls)
   for (long p = 0; p < pairCount; ++p) {
     const ChildPair& pair = pairs_[p];
     const bool wasActive = pairActive_[p] != 0;
@@ -492,7 +504,8 @@ long DemEngine::pairPass(double dt) {
 // contacts the law gave a force.
 long DemEngine::grainPass(double dt) {
   const int k = childrenPerGrain_;
-  const bool serial = threads_ == 1;  // pairPass has summed the pairs
+  const int threads = threads_.threads();
+  const bool serial = threads == 1;  // pairPass has summed the pairs
   const double reach = closingReach_;
   std::vector<ThreadDeepest>& deepestWall = deepestWall_;
   long wallCalls = 0;
@@ -506,7 +519,7 @@ long DemEngine::grainPass(double dt) {
     wallsNow.lidZ = wallsNow.lid ? *container_->lidZ + pose_.offset : 0.0;
   }
   const Vec3 wallVelocity(0.0, 0.0, pose_.velocity);
-#pragma omp parallel for schedule(static) num_threads(threads_) reduction(+ : wallCalls)
+#pragma omp parallel for schedule(static) num_threads(threads) reduction(+ : wallCalls)
   for (long g = 0; g < grains; ++g) {
     Vec3 f = Vec3::Zero(), t = Vec3::Zero();
     int contacts = 0;

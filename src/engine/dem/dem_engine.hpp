@@ -24,13 +24,15 @@
 // Determinism: the pair pass writes each pair's force into its own slot; a second pass sums
 // the slots of each grain in a fixed order (pair order). On one thread the pair pass adds each
 // force to its grains' sums as it goes, in the same pair order, and the second pass only adds
-// the walls. The result is the same bits for every thread count (test TwoThreadsGiveTheSameBitsAsOne).
+// the walls. The result is the same bits for every thread count (test TwoThreadsGiveTheSameBitsAsOne),
+// which is what lets the engine change the count while it runs (engine/thread_choice.hpp).
 
 #include <array>
 #include <vector>
 
 #include "contact/collision.hpp"
 #include "engine/engine.hpp"
+#include "engine/thread_choice.hpp"
 
 namespace interlock::engine {
 
@@ -51,7 +53,7 @@ class DemEngine final : public Engine {
   ContainerPose containerPose() const override { return pose_; }
   void forEachContact(const std::function<void(const ContactRecord&)>& visit) const override;
   DeepestContact deepestContact() const override { return deepest_; }
-  EngineCounters counters() const override { return counters_; }
+  EngineCounters counters() const override;
   StepProfile profile() const override { return profile_; }
 
   /// Candidate child pairs in the current Verlet list (for tests and benchmarks).
@@ -105,7 +107,7 @@ class DemEngine final : public Engine {
   Vec3 gravity_ = Vec3::Zero();
   ContainerDrive drive_;
   ContainerPose pose_;
-  int threads_ = 1;
+  ThreadChoice threads_{1, false};  // how many threads this step uses
 
   // Contacts per grain at the last force evaluation (pairs and walls): the network mobility
   // of the implicit dashpots (contact::normalForce, contact::tangentialForce) uses them at the next.
