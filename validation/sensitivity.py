@@ -59,12 +59,18 @@ DASHPOTS = [
     ("implicit dashpots", "t_c/20", ["integration.dt_fraction=20"], ["0.798"]),
     ("explicit dashpots", "t_c/20", ["integration.dt_fraction=20", "contact.implicit_dashpots=false"], ["0.798"]),
     ("explicit dashpots", "t_c/10", ["integration.dt_fraction=10", "contact.implicit_dashpots=false"], ["0.798"]),
+    ("explicit dashpots", "t_c/40", ["integration.dt_fraction=40", "contact.implicit_dashpots=false"], ["0.798"]),
     # Bullet, the same law through its own collision detection and integration (against the DEM's
     # reference; the engines should agree within the seeds' scatter).
     ("Bullet, implicit dashpots", "t_c/10", ["integration.dt_fraction=10", 'run.engine="bullet"'], ["0.798"]),
+    ("Bullet, implicit dashpots", "t_c/20", ["integration.dt_fraction=20", 'run.engine="bullet"'], ["0.798"]),
     ("Bullet, implicit dashpots", "t_c/40", ["integration.dt_fraction=40", 'run.engine="bullet"'], ["0.798"]),
+    ("Bullet, explicit dashpots", "t_c/10",
+     ["integration.dt_fraction=10", "contact.implicit_dashpots=false", 'run.engine="bullet"'], ["0.798"]),
     ("Bullet, explicit dashpots", "t_c/20",
      ["integration.dt_fraction=20", "contact.implicit_dashpots=false", 'run.engine="bullet"'], ["0.798"]),
+    ("Bullet, explicit dashpots", "t_c/40",
+     ["integration.dt_fraction=40", "contact.implicit_dashpots=false", 'run.engine="bullet"'], ["0.798"]),
 ]
 STUDIES = {
     "sensitivity": dict(grid=SENSITIVITY, seeds=[1, 2], taps=10, common=[], reference=("baseline", "paper.toml"),
@@ -292,7 +298,9 @@ def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--study", choices=sorted(STUDIES), default="sensitivity")
     p.add_argument("--jobs", type=int, default=2)
-    p.add_argument("--only", nargs="*", help="factors to run (default: all)")
+    p.add_argument("--only", nargs="*", help='settings to run, each a factor ("k_t") or a factor and its level '
+                   '("explicit dashpots:t_c/40"), in the order given (default: the whole grid)')
+    p.add_argument("--seeds", type=int, nargs="*", help="seeds to run (default: the study's)")
     p.add_argument("--report-only", action="store_true")
     p.add_argument("--park", action="store_true",
                    help="copy the unfinished runs into data/<study>/unfinished/ (to commit before a machine stops)")
@@ -307,8 +315,13 @@ def main():
         return
     if not args.report_only:
         # Seed 1 of every setting first, then seed 2: a stopped session leaves a whole grid of one seed.
-        jobs = [(f, l, s, phi, seed) for seed in SEEDS for f, l, s, shapes in GRID for phi in shapes
-                if not args.only or f in args.only]
+        # With --only, the settings in the order named, each seed-major as well.
+        wanted = args.only or [None]
+        unknown = [w for w in args.only or [] if not any(w in (f, f"{f}:{l}") for f, l, *_x in GRID)]
+        if unknown:
+            p.error(f"not a factor or factor:level of the {args.study} grid: {', '.join(unknown)}")
+        jobs = [(f, l, s, phi, seed) for seed in (args.seeds or SEEDS) for w in wanted
+                for f, l, s, shapes in GRID for phi in shapes if w is None or w in (f, f"{f}:{l}")]
         with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
             for name, status in pool.map(run_one, jobs):
                 print(f"{name}: {status}", file=sys.stderr, flush=True)
