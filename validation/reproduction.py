@@ -32,6 +32,66 @@ def fmt(values, digits=3):
     return f"{m:.{digits}f} ± {e:.{digits}f}" if np.isfinite(e) else f"{m:.{digits}f}"
 
 
+TAP_WINDOWS = [(0, 0), (1, 5), (6, 10), (11, 20), (21, 50), (51, 100), (101, 200), (201, 500)]
+
+
+def engines_tap_by_tap(groups, figures_dir):
+    """Bullet against the DEM seeds of the same shape, over the taps the Bullet run has: η, Z and
+    C averaged over windows of taps (single taps scatter), and a figure of the whole series."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    out = []
+    for (engine, phi), bullet in sorted(groups.items()):
+        dem = groups.get(("dem", phi), [])
+        if engine != "bullet" or not dem:
+            continue
+        last = min(len(r["taps"]["eta"]) for r in bullet) - 1
+        out += [f"## Bullet against the DEM, tap by tap (φ = {phi})", "",
+                f"Bullet: {len(bullet)} seed(s), taps 0–{last}; DEM: seeds "
+                f"{', '.join(str(int(r['file'].attrs['seed'])) for r in dem)}. Each cell is the mean over the window's "
+                "taps of each run, then over the runs (± the standard error over runs where there are two or more). "
+                "Δ = Bullet − DEM. The engines share the law, the fill's placement for a seed and the protocol; they "
+                "differ in collision detection and integration (docs/bullet.md). A Bullet seed and a DEM seed of "
+                "another number start from different fills, so their difference also holds the seed-to-seed scatter.",
+                "", "| taps | DEM runs | η Bullet | η DEM | Δη | Z Bullet | Z DEM | ΔZ | C Bullet | C DEM | ΔC |",
+                "| --- " * 11 + "|"]
+        for lo, hi in TAP_WINDOWS:
+            if lo > last:
+                break
+            hi = min(hi, last)
+            cells = []
+            present = [r for r in dem if len(r["taps"]["eta"]) > hi]
+            if not present:
+                continue
+            for name, digits in [("eta", 3), ("Z", 2), ("C", 2)]:
+                b = [float(np.mean(r["taps"][name][lo:hi + 1])) for r in bullet]
+                d = [float(np.mean(r["taps"][name][lo:hi + 1])) for r in present]
+                cells += [fmt(b, digits), fmt(d, digits), f"{np.mean(b) - np.mean(d):+.{digits}f}"]
+            out.append(f"| {lo}–{hi} | {len(present)} | " + " | ".join(cells) + " |")
+        fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+        for ax, (name, label) in zip(axes, [("eta", "η"), ("Z", "Z"), ("C", "C")]):
+            for r in dem:
+                y = np.asarray(r["taps"][name])
+                ax.plot(np.arange(len(y)) + 1, y, color="0.55", lw=0.8,
+                        label=f"DEM seed {int(r['file'].attrs['seed'])}")
+            for r in bullet:
+                y = np.asarray(r["taps"][name])
+                ax.plot(np.arange(len(y)) + 1, y, color="tab:red", lw=1.2,
+                        label=f"Bullet seed {int(r['file'].attrs['seed'])}")
+            ax.set_xscale("log")
+            ax.set_xlabel("t + 1 (taps)")
+            ax.set_ylabel(label)
+        axes[0].legend(fontsize=8)
+        fig.suptitle(f"φ = {phi}: Bullet against the DEM, every rest state")
+        fig.tight_layout()
+        name = f"bullet_vs_dem_phi{phi}.png"
+        fig.savefig(os.path.join(figures_dir, name), dpi=110)
+        plt.close(fig)
+        out += ["", f"![Bullet against the DEM](reproduction/{name})", ""]
+    return out
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--runs", default=os.path.join(ROOT, "data", "runs"))
@@ -107,6 +167,7 @@ def main():
                   "![Fig. 3](reproduction/fig3_coordination.png)", "",
                   "![Figs. 4-6](reproduction/fig4-6_against_phi.png)", "",
                   "![Fig. 6 (top)](reproduction/fig6_force_pdf.png)", ""]
+    lines += engines_tap_by_tap(groups, figures_dir)
     notes = os.path.join(ROOT, "validation", "reproduction_notes.md")
     if os.path.exists(notes):
         lines += [open(notes).read().rstrip(), ""]
