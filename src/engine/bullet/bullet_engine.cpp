@@ -169,6 +169,7 @@ BulletEngine::BulletEngine(const WorldSpec& spec) {
   infra_->dispatcher.registerCollisionCreateFunc(COMPOUND_SHAPE_PROXYTYPE, COMPOUND_SHAPE_PROXYTYPE, &infra_->pairCreate);
   infra_->dispatcher.registerCollisionCreateFunc(COMPOUND_SHAPE_PROXYTYPE, kContainerShapeType, &infra_->containerCreate);
   infra_->dispatcher.registerCollisionCreateFunc(kContainerShapeType, COMPOUND_SHAPE_PROXYTYPE, &infra_->containerCreate);
+  infra_->dispatcher.setNearCallback(&clumpNearCallback);
   infra_->pairCreate.cache = &infra_->childCache;
   infra_->containerCreate.cache = &infra_->childCache;
   infra_->world = std::make_unique<World>(&infra_->dispatcher, &infra_->broadphase, &infra_->solver,

@@ -48,6 +48,20 @@ double childDisplacementBound(const btTransform& now, const btTransform& then, d
 
 }  // namespace
 
+void clumpNearCallback(btBroadphasePair& pair, btCollisionDispatcher& dispatcher, const btDispatcherInfo& info) {
+  if (info.m_dispatchFunc != btDispatcherInfo::DISPATCH_DISCRETE) {
+    btCollisionDispatcher::defaultNearCallback(pair, dispatcher, info);
+    return;
+  }
+  auto* a = static_cast<btCollisionObject*>(pair.m_pProxy0->m_clientObject);
+  auto* b = static_cast<btCollisionObject*>(pair.m_pProxy1->m_clientObject);
+  if (!dispatcher.needsCollision(a, b)) return;
+  btCollisionObjectWrapper wrapA(nullptr, a->getCollisionShape(), a, a->getWorldTransform(), -1, -1);
+  btCollisionObjectWrapper wrapB(nullptr, b->getCollisionShape(), b, b->getWorldTransform(), -1, -1);
+  if (!pair.m_algorithm) pair.m_algorithm = dispatcher.findAlgorithm(&wrapA, &wrapB, nullptr, BT_CONTACT_POINT_ALGORITHMS);
+  if (pair.m_algorithm) pair.m_algorithm->processCollision(&wrapA, &wrapB, info, nullptr);
+}
+
 SphereClumpPairAlgorithm::~SphereClumpPairAlgorithm() {
   for (const ChildManifold& m : manifolds_) m_dispatcher->releaseManifold(m.manifold);
 }

@@ -56,6 +56,14 @@ struct ChildCache {
   void track(int grain, const btTransform& now);
 };
 
+/// The dispatcher's near callback for these algorithms: Bullet's defaultNearCallback with
+/// everything it does kept (needsCollision, the algorithm found once per pair and stored in it,
+/// processCollision with the pair's two wrappers) but the btManifoldResult it builds for every
+/// pair, which combines the bodies' friction and restitution for Bullet's own solver and which
+/// these algorithms never read (they write their manifolds themselves). A continuous (time of
+/// impact) query, which no step here asks for, goes to Bullet's own callback.
+void clumpNearCallback(btBroadphasePair& pair, btCollisionDispatcher& dispatcher, const btDispatcherInfo& info);
+
 /// Grain-grain: compound of spheres against compound of spheres.
 class SphereClumpPairAlgorithm final : public btCollisionAlgorithm {
  public:
