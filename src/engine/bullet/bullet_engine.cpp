@@ -175,6 +175,12 @@ BulletEngine::BulletEngine(const WorldSpec& spec) {
   infra_->world = std::make_unique<World>(&infra_->dispatcher, &infra_->broadphase, &infra_->solver,
                                           &infra_->configuration, *this, profile_, infra_->childCache);
   infra_->world->setGravity(btVector3(0, 0, 0));  // Bullet's default is (0, -10, 0)
+  // No continuous collision detection. With it on (Bullet's default) updateSingleAabb computes
+  // each body's box a second time, at its interpolation transform, for the swept volume CCD
+  // needs; our step sets that transform to the new one (proceedToTransform in
+  // integrateTransforms), so the second box is the first and only costs time (15% of the AABB
+  // update; same pairs, same bits).
+  infra_->world->getDispatchInfo().m_useContinuous = false;
   if (spec.gravity) {
     gravity_ = *spec.gravity;
     infra_->world->setGravity(toBt(gravity_));
