@@ -96,6 +96,12 @@ TEST(Cli, ImpossibleRequestsAreRefused) {
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("dt_fraction"), std::string::npos) << r.err;
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << "one message: " << r.err;
+  // bench --adaptive adds one configuration: the choice over the most threads given, after the fixed ones.
+  r = runCli("bench " + packing + " --engines dem --threads 1 2 --steps 1 --json --adaptive");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 4) << r.out;  // three configurations and the memory line
+  EXPECT_NE(r.out.find("\"threads\": 2, \"adaptive\": true"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("\"threads\": 2, \"adaptive\": false"), std::string::npos) << r.out;
   // Errors that used to abort (134): an unknown engine and a too narrow container in bench, an
   // output directory that cannot be made in compare. Each is one message and its code.
   r = runCli("bench " + packing + " --engines foo --threads 1 --steps 1");
