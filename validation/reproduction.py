@@ -38,9 +38,7 @@ TAP_WINDOWS = [(0, 0), (1, 5), (6, 10), (11, 20), (21, 50), (51, 100), (101, 200
 def engines_tap_by_tap(groups, figures_dir):
     """Bullet against the DEM seeds of the same shape, over the taps the Bullet run has: η, Z and
     C averaged over windows of taps (single taps scatter), and a figure of the whole series."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # figures.py, imported above, has chosen the Agg backend
     out = []
     for (engine, phi), bullet in sorted(groups.items()):
         dem = groups.get(("dem", phi), [])

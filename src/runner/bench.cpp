@@ -5,10 +5,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <string>
-#include <utility>
 #include <cstdio>
 #include <ostream>
+#include <string>
+#include <utility>
 
 #include "engine/engine.hpp"
 #include "io/run_file.hpp"
@@ -67,8 +67,9 @@ int bench(const BenchOptions& o, std::ostream& out, std::ostream& err) {
         const char* partName[2] = {p1.contactParts[0].name, p1.contactParts[1].name};
         const engine::EngineCounters counters = e->counters();
         const double fewer = 100.0 * static_cast<double>(counters.stepsOnFewerThreads) / static_cast<double>(counters.steps);
-        char label[16];
-        std::snprintf(label, sizeof label, adaptive ? "%da" : "%d", threads);
+        const std::string label = std::to_string(threads) + (adaptive ? "a" : "");
+        const std::string share =
+            adaptive ? "; on fewer threads: " + std::to_string(std::lround(fewer)) + "% of steps" : std::string();
         if (o.json) {
           std::snprintf(line, sizeof line,
                         "{\"packing\": \"%s\", \"grains\": %zu, \"sphericity\": %.4f, \"engine\": \"%s\", \"threads\": %d, "
@@ -80,8 +81,8 @@ int bench(const BenchOptions& o, std::ostream& out, std::ostream& err) {
                         partName[1], part[1], fewer, dt);
         } else {
           std::snprintf(line, sizeof line, "%-34s %-7s %3s %9.4f %9.4f %9.4f %9.4f %9.4f  %s %.4f, %s %.4f%s\n",
-                        path.c_str(), engineName.c_str(), label, ms, broad, contacts, integration, other, partName[0],
-                        part[0], partName[1], part[1], adaptive ? ("; on fewer threads: " + std::to_string(std::lround(fewer)) + "% of steps").c_str() : "");
+                        path.c_str(), engineName.c_str(), label.c_str(), ms, broad, contacts, integration, other,
+                        partName[0], part[0], partName[1], part[1], share.c_str());
         }
         out << line << std::flush;
       }

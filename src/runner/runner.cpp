@@ -458,10 +458,11 @@ class RunLoop {
          << engine_.time() << " s simulated in " << wallSeconds() << " s wall\n";
     const engine::EngineCounters c = engine_.counters();
     if (c.stepsOnFewerThreads > 0 && c.steps > 0) {
-      // The adaptive thread choice (engine/thread_choice.hpp) found one thread faster part of the time.
+      // The adaptive thread choice (engine/thread_choice.hpp): its trial windows on one thread
+      // (about 3% of the steps), and the stretches where one thread timed faster.
       out_ << "  threads: " << std::setprecision(3) << 100.0 * static_cast<double>(c.stepsOnFewerThreads) / c.steps
-           << "% of this session's steps on one thread, which timed faster (a small pile, or other processes on the "
-              "cores; " << c.threadSwitches << " changes; integration.adaptive_threads)\n";
+           << "% of this session's steps on one thread (trials, and where one thread timed faster: a small pile, or "
+              "other processes on the cores; " << c.threadSwitches << " changes; integration.adaptive_threads)\n";
     }
     for (const char* name : {"eta", "eta_bulk", "Z", "C", "mu_r", "lambda", "C_over_lambda"}) {
       if (!record_.taps.count(name)) continue;
