@@ -11,6 +11,7 @@
 #include "engine/thread_choice.hpp"
 #include "engine_fixtures.hpp"
 #include "protocol/placement.hpp"
+#include "protocol/protocol.hpp"
 
 using namespace interlock;
 using namespace interlock::testing;
@@ -143,6 +144,25 @@ const std::vector<GrainState>& randomPile() {
     return out;
   }();
   return pile;
+}
+
+// The relaxation asks for the energy only below its speed bound (protocol.cpp): below it the
+// energy is the full sum, bit for bit; at or above it +inf, with the same fastest point.
+TEST_P(EnginePacking, KineticEnergyIsSummedOnlyBelowTheSpeedAsked) {
+  WorldSpec w = pileWorld(0.621, 60, 1);
+  auto e = engine::makeEngine(GetParam(), w);
+  const double dt = engine::stableTimeStep(w, 20);
+  for (int s = 0; s < 200; ++s) e->step(dt);
+  const protocol::KineticState all = protocol::kineticState(*e, w.shape);
+  ASSERT_GT(all.maxSpeed, 0.0);
+  ASSERT_GT(all.energyPerGrain, 0.0);
+  ASSERT_TRUE(std::isfinite(all.energyPerGrain));
+  const protocol::KineticState below = protocol::kineticState(*e, w.shape, std::nextafter(all.maxSpeed, 1e300));
+  EXPECT_EQ(below.energyPerGrain, all.energyPerGrain);
+  EXPECT_EQ(below.maxSpeed, all.maxSpeed);
+  const protocol::KineticState at = protocol::kineticState(*e, w.shape, all.maxSpeed);
+  EXPECT_TRUE(std::isinf(at.energyPerGrain));
+  EXPECT_EQ(at.maxSpeed, all.maxSpeed);
 }
 
 TEST_P(EnginePacking, ContactsEqualABruteForceRecount) {

@@ -6,25 +6,31 @@
 
 namespace interlock::protocol {
 
-KineticState kineticState(const engine::Engine& engine, const geometry::GrainShape& shape) {
+KineticState kineticState(const engine::Engine& engine, const geometry::GrainShape& shape, double energyBelowSpeed) {
   KineticState k;
   const double m = engine.grainMass();
   const std::size_t n = engine.grainCount();
   for (std::size_t i = 0; i < n; ++i) {
     const engine::GrainState s = engine.grain(i);
-    // ½ ω·I_world ω as ½ m ω_b·(I/m) ω_b in the body frame (ω_b = q⁻¹ ω): no world tensor per
-    // grain, on every step of a relaxation.
-    const engine::Vec3 wb = s.orientation.conjugate() * s.angularVelocity;
-    const double e = 0.5 * m * s.velocity.squaredNorm() + 0.5 * m * wb.dot(shape.inertiaOverMass * wb);
-    if (!std::isfinite(e) || !s.position.allFinite()) {
+    if (!std::isfinite(s.velocity.squaredNorm() + s.angularVelocity.squaredNorm()) || !s.position.allFinite()) {
       std::ostringstream os;
       os << "numerical instability at t = " << engine.time() << " s: grain " << i
          << " has a non-finite state (position " << s.position.transpose() << ", velocity " << s.velocity.transpose()
          << "); the time step is probably too large for the stiffness";
       throw InstabilityError(os.str());
     }
-    k.energyPerGrain += e;
     k.maxSpeed = std::max(k.maxSpeed, s.velocity.norm() + s.angularVelocity.norm() * shape.boundingRadius);
+  }
+  if (!(k.maxSpeed < energyBelowSpeed)) {
+    k.energyPerGrain = std::numeric_limits<double>::infinity();
+    return k;
+  }
+  for (std::size_t i = 0; i < n; ++i) {
+    const engine::GrainState s = engine.grain(i);
+    // ½ ω·I_world ω as ½ m ω_b·(I/m) ω_b in the body frame (ω_b = q⁻¹ ω): no world tensor per
+    // grain.
+    const engine::Vec3 wb = s.orientation.conjugate() * s.angularVelocity;
+    k.energyPerGrain += 0.5 * m * s.velocity.squaredNorm() + 0.5 * m * wb.dot(shape.inertiaOverMass * wb);
   }
   if (n > 0) k.energyPerGrain /= static_cast<double>(n);
   return k;
@@ -93,7 +99,7 @@ RelaxResult Protocol::relaxFrom(RelaxCursor cursor, const std::function<void(con
   // sampling interval.
   for (long n = 1; engine_.time() - cursor.start < r.maxTime; ++n) {
     advance();
-    const KineticState k = kineticState(engine_, shape_);  // also the finite-state guard
+    const KineticState k = kineticState(engine_, shape_, r.maxSpeed);  // also the finite-state guard
     result.maxSpeed = cursor.maxSpeed = std::max(result.maxSpeed, k.maxSpeed);
     const bool still = k.energyPerGrain < r.kineticEnergy && k.maxSpeed < r.maxSpeed;
     if (!still) {

@@ -3,6 +3,7 @@
 // z = A sin ωt, A = Γ g / ω²), relax again; or, for collision scenes, run for a duration.
 
 #include <functional>
+#include <limits>
 #include <stdexcept>
 #include <vector>
 
@@ -18,11 +19,16 @@ class InstabilityError : public std::runtime_error {
 };
 
 struct KineticState {
-  double energyPerGrain = 0.0;  ///< translational + rotational (unit: J)
+  double energyPerGrain = 0.0;  ///< translational + rotational (unit: J); +inf when not summed (below)
   double maxSpeed = 0.0;        ///< fastest material point: |v| + |ω| r_bound (unit: m/s)
 };
 
-KineticState kineticState(const engine::Engine& engine, const geometry::GrainShape& shape);
+/// The pile's kinetic state; throws InstabilityError on a non-finite grain. The energy is summed
+/// only if the fastest point is slower than `energyBelowSpeed` (unit: m/s), else it is +inf: the
+/// rest test needs both below their bounds, and a relaxation spends most of its steps with the
+/// fastest point above max_speed, where the energy (a rotation per grain) would be wasted work.
+KineticState kineticState(const engine::Engine& engine, const geometry::GrainShape& shape,
+                          double energyBelowSpeed = std::numeric_limits<double>::infinity());
 
 /// Where a relaxation stands: when it began and since when the pile has been still (−1: it is
 /// not), so that a relaxation saved mid-way (the fill's checkpoints) continues exactly.

@@ -539,7 +539,7 @@ long DemEngine::grainPass(double dt) {
     }
     // A grain whose bounding sphere clears every wall by the window's reach has no wall
     // contact (most of a pile); its entries are cleared once when it leaves the walls.
-    const double rhoGrain = std::hypot(position_[g].x(), position_[g].y());
+    const double rhoGrain = std::sqrt(position_[g].x() * position_[g].x() + position_[g].y() * position_[g].y());
     const double bound = boundingRadius_ + reach;
     const bool near = walls && (rhoGrain + bound > wallsNow.radius || position_[g].z() - bound < wallsNow.floorZ ||
                                 (wallsNow.lid && position_[g].z() + bound > wallsNow.lidZ));
