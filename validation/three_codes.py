@@ -143,9 +143,12 @@ def section():
          "interactions and equal interlock's.",
          "- The cylinder: 128 facets whose faces touch the true radius (interlock's cylinder is exact); "
          "the floor is an exact plane in both.",
-         "- The integrator: YADE's leapfrog with an explicit normal dashpot, at dt = t_c/20 (explicit dashpots "
-         "cannot keep a pile at rest at interlock's t_c/10, docs/dashpots.md); the engines run their implicit "
-         "dashpots at t_c/10.",
+         "- The integrator: YADE's leapfrog with an explicit normal dashpot, at dt = t_c/20: without a tangential "
+         "force the explicit normal dashpots alone make a resting pile unstable at interlock's t_c/10 (the stored "
+         "1000-grain φ = 0.798 pile linearised with k_t = 0: growth 1.51 per step, the network's fastest damping "
+         "rate times dt 1.25; at t_c/20 1.0003, stable: `validation/step_stability.py "
+         "data/packings/settled-phi0.798-n1000.h5 --n 10 20 --tangential-damping 0`); the engines run their "
+         "implicit dashpots at t_c/10.",
          "- The neighbour search: YADE's InsertionSortCollider (sweep and prune with Verlet distance).",
          "- The container's motion: YADE's HarmonicMotionEngine sets its velocity each step and integrates "
          "its position (z = A at T/4 to 2e-4 relative), and the script puts it back where it started after "

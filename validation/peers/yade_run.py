@@ -25,8 +25,10 @@ What it shares with interlock, and what it does not:
     true (interlock's engines then clamp the same way); the script refuses a scene without it.
   - The cylinder is a polygon of `--segments` facets (default 128) whose faces touch the true
     radius; the floor is an exact plane (a YADE Wall).
-  - YADE's tangential dashpot is explicit: at interlock's default t_c/10 a resting pile is not a
-    stable state of an explicit dashpot (docs/dashpots.md), so YADE steps at t_c/20 (--dt-fraction).
+  - YADE's dashpots are explicit: even without a tangential force its normal dashpots alone make
+    a resting pile unstable at interlock's default t_c/10 (validation/step_stability.py
+    data/packings/settled-phi0.798-n1000.h5 --n 10 20 --tangential-damping 0: growth 1.51 per step
+    at t_c/10, 1.0003 at t_c/20), so YADE steps at t_c/20 (--dt-fraction).
   - The rest criterion (interlock's, from the plan) is checked every --check-every steps, not
     every step: a rest state can end up to that many steps later.
   - The container moves by YADE's HarmonicMotionEngine (velocity set each step, position
