@@ -193,7 +193,7 @@ BulletEngine::BulletEngine(const WorldSpec& spec) {
   const Eigen::Matrix3d axes = frame.axes;
   principalInertia_ = frame.moments;
   principalToBody_ = Quat(axes);
-  grainShape_ = std::make_unique<btCompoundShape>(true, static_cast<int>(shape.childCenters.size()));
+  grainShape_ = std::make_unique<ClumpShape>(static_cast<int>(shape.childCenters.size()), infra_->childCache);
   std::map<double, btSphereShape*> byRadius;  // one shape per distinct radius, shared by all grains
   for (std::size_t c = 0; c < shape.childCenters.size(); ++c) {
     const double r = shape.childRadii[c];

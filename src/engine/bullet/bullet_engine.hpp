@@ -16,7 +16,6 @@
 #include "engine/engine.hpp"
 
 class btRigidBody;
-class btCompoundShape;
 class btSphereShape;
 class btCollisionShape;
 class btDefaultMotionState;
@@ -24,6 +23,7 @@ class btDefaultMotionState;
 namespace interlock::engine::bullet {
 
 class ContainerShape;
+class ClumpShape;
 class World;
 struct Infrastructure;
 
@@ -73,7 +73,7 @@ class BulletEngine final : public Engine {
 
   std::unique_ptr<Infrastructure> infra_;
   std::vector<std::unique_ptr<btSphereShape>> childShapes_;
-  std::unique_ptr<btCompoundShape> grainShape_;
+  std::unique_ptr<ClumpShape> grainShape_;
   std::vector<std::unique_ptr<btRigidBody>> bodies_;
   std::unique_ptr<ContainerShape> containerShape_;
   std::unique_ptr<btDefaultMotionState> containerMotion_;

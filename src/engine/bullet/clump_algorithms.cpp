@@ -193,6 +193,19 @@ void SphereClumpContainerAlgorithm::processCollision(const btCollisionObjectWrap
   walls.lid = container->lidZ().has_value();
   walls.lidZ = walls.lid ? o.z() + *container->lidZ() : 0.0;
   const double window = cache_.reach;
+  // A grain whose bounding sphere clears every wall by the window's reach has no child there
+  // either (most of a pile): its manifolds, if it had any, go as the loop below would release them.
+  const btVector3 centre = grainWrap->getWorldTransform().getOrigin() - btVector3(o.x(), o.y(), 0.0);
+  const double bound = cache_.boundingRadius + window;
+  if (!(std::sqrt(centre.x() * centre.x() + centre.y() * centre.y()) + bound > walls.radius ||
+        centre.z() - bound < walls.floorZ || (walls.lid && centre.z() + bound > walls.lidZ))) {
+    for (btPersistentManifold*& manifold : childManifolds_) {
+      if (!manifold) continue;
+      m_dispatcher->releaseManifold(manifold);
+      manifold = nullptr;
+    }
+    return;
+  }
   for (int c = 0; c < n; ++c) {
     // The kernel's axis passes through the origin: the sphere relative to the container's axis.
     const Eigen::Vector3d p(children[c].x() - o.x(), children[c].y() - o.y(), children[c].z());

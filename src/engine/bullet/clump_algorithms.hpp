@@ -56,6 +56,30 @@ struct ChildCache {
   void track(int grain, const btTransform& now);
 };
 
+/// A grain's compound of child spheres whose broadphase box is the box of its bounding sphere,
+/// grown by this step's window reach. btCompoundShape's own box is its local box rotated, whose
+/// half-width along an axis is the local one times Σ_j |R_ij|: up to √3 and 1.5 on average
+/// for a random orientation, about three times the volume, so three times the grain pairs the
+/// broadphase hands the dispatcher (most of them with no child pair near). Every child sphere
+/// lies inside the bounding sphere, so two children within the window's reach of each other
+/// belong to grains whose boxes overlap: no pair the law needs is lost, and the engine sums
+/// the contacts in a canonical order, so the bits do not depend on which other pairs exist.
+/// Children and their transforms are btCompoundShape's (the clump algorithms and
+/// fillChildCache read them).
+class ClumpShape final : public btCompoundShape {
+ public:
+  ClumpShape(int children, const ChildCache& cache) : btCompoundShape(true, children), cache_(cache) {}
+  void getAabb(const btTransform& t, btVector3& aabbMin, btVector3& aabbMax) const override {
+    const double half = cache_.boundingRadius + cache_.reach;
+    const btVector3 extent(half, half, half);
+    aabbMin = t.getOrigin() - extent;
+    aabbMax = t.getOrigin() + extent;
+  }
+
+ private:
+  const ChildCache& cache_;
+};
+
 /// The dispatcher's near callback for these algorithms: Bullet's defaultNearCallback with
 /// everything it does kept (needsCollision, the algorithm found once per pair and stored in it,
 /// processCollision with the pair's two wrappers) but the btManifoldResult it builds for every
