@@ -4,7 +4,18 @@
 Run with YADE's interpreter (Debian package `yade`), one thread:
 
     yade -n -j 1 -x validation/peers/yade_run.py SCENE OUT.h5 [--seed S] [--taps K] [--set KEY=VALUE ...]
-        [--dt-fraction N] [--segments N] [--check-every N]
+        [--dt-fraction N] [--segments N] [--check-every N] [--checkpoint-every SECONDS]
+
+A run stopped at any moment resumes when the same command is given again: every
+--checkpoint-every steps of a relaxation, and after each rest state, the script saves YADE's
+whole scene (O.save, OUT.h5.ckpt-ITER.yade.gz) and where the protocol stands (OUT.h5.ckpt.json,
+replaced atomically and naming the scene file it belongs to); the rest states done are in
+OUT.h5.part. A second start with other arguments is refused. Loading a scene is not neutral in
+YADE (its collider sorts its bounds afresh, so interactions are created in another order and
+forces are summed in another order: measured, a resumed 20-grain run left the uninterrupted one
+within its first relaxation). So the run itself loads every checkpoint it saves and goes on from
+the loaded scene; the checkpoints fall at fixed steps, and a resumed run equals the
+uninterrupted one bit for bit.
 
 What it shares with interlock, and what it does not:
 - From interlock (`interlock plan SCENE --json --placement`, the same --set, --seed, --taps): the
@@ -45,6 +56,7 @@ needs an isotropic inertia and a union whose centroid is the summed spheres' cen
 every grain of this family (the arms are placed symmetrically); the script checks both.
 """
 import argparse
+import json
 import math
 import os
 import subprocess
@@ -72,6 +84,8 @@ def arguments():
     p.add_argument("--dt-fraction", type=float, default=20.0, help="dt = t_c / N (t_c of the plan's m_min)")
     p.add_argument("--segments", type=int, default=128, help="facets around the cylinder")
     p.add_argument("--check-every", type=int, default=50, help="steps between checks of the rest criterion")
+    p.add_argument("--checkpoint-every", type=int, default=50000,
+                   help="steps between checkpoints within a relaxation (and one after each rest state)")
     p.add_argument("--allow-unbounded-tangential", action="store_true",
                    help="run a scene with a tangential force although YADE's is not Coulomb-bounded")
     p.add_argument("--interlock", default=runfile.BIN)
@@ -189,12 +203,15 @@ class Run:
             fastest = max(fastest, v + w * reach)
         return energy / len(self.clumps), fastest
 
-    def relax(self):
-        """interlock's criterion (docs/physics.md), checked every --check-every steps."""
+    def relax(self, tap, cursor=None):
+        """interlock's criterion (docs/physics.md), checked every --check-every steps; `cursor`
+        continues a relaxation saved by a checkpoint (its start, rest_since and fastest)."""
         r = self.plan["relax"]
-        start, rest_since, fastest = O.time, None, 0.0
+        start, rest_since, fastest = (O.time, None, 0.0) if cursor is None else cursor
         printed = time.perf_counter()
         while O.time - start < r["max_time"]:
+            if O.iter - self.saved_iter >= self.a.checkpoint_every:
+                self.checkpoint(tap, "relax", (start, rest_since, fastest))
             steps(self.a.check_every)
             energy, speed = self.kinetic()
             if time.perf_counter() - printed >= 60.0:  # a long relaxation reports once a minute
@@ -215,6 +232,7 @@ class Run:
 
     def tap(self):
         """One period of z = A sin(w (t - t0)): HarmonicMotionEngine sets v = -A w sin(w t + fi)."""
+        self.tap_index += 1
         omega, amplitude = self.plan["tap_omega"], self.plan["tap_amplitude"]
         drive = [e for e in O.engines if e.label == "drive"][0]
         drive.A = Vector3(0, 0, amplitude)
@@ -226,7 +244,7 @@ class Run:
         for i, home in zip(self.container, self.container_home):
             O.bodies[i].state.vel = Vector3(0, 0, 0)
             O.bodies[i].state.pos = home
-        return self.relax()
+        return self.relax(self.tap_index)
 
     def rest_state(self, tap, relax):
         n = len(self.clumps)
@@ -308,17 +326,105 @@ class Run:
                 f[f"forces/{name}/normal_over_mg"] = s["forces"]
         os.replace(tmp, path)
 
+    # --- checkpoints -------------------------------------------------------------------------
+    def identity(self):
+        """What a checkpoint must match to be resumed by this command."""
+        a = self.a
+        return {"scene": os.path.abspath(a.scene), "scene_text": self.plan["scene_text"], "seed": a.seed,
+                "taps": a.taps, "sets": a.sets, "dt_fraction": a.dt_fraction, "segments": a.segments,
+                "check_every": a.check_every, "checkpoint_every": a.checkpoint_every}
+
+    def checkpoint(self, tap, phase, cursor=None):
+        """The scene (O.save) and where the protocol stands: `phase` "relax" (within the
+        relaxation after tap `tap`, cursor = (start, rest_since, fastest)) or "done" (tap `tap`'s
+        rest state recorded). The JSON is replaced last, so it always names a complete scene.
+        The scene is then loaded back, so that the run goes on exactly as a resumed one would."""
+        out = self.a.output
+        state = f"{out}.ckpt-{O.iter}.yade.gz"
+        O.save(state)
+        O.load(state)
+        self.saved_iter = O.iter
+        info = {"identity": self.identity(), "state": os.path.basename(state), "tap": tap, "phase": phase,
+                "cursor": list(cursor) if cursor else None, "rest_states": len(self.record["snapshots"]),
+                "wall_seconds": time.perf_counter() - self.wall_start, "iter": O.iter}
+        tmp = out + ".ckpt.json.tmp"
+        with open(tmp, "w") as f:
+            json.dump(info, f)
+        os.replace(tmp, out + ".ckpt.json")
+        folder = os.path.dirname(os.path.abspath(out))
+        for name in os.listdir(folder):  # earlier scenes of this run
+            if name.startswith(os.path.basename(out) + ".ckpt-") and name != os.path.basename(state):
+                os.remove(os.path.join(folder, name))
+
+    def resume(self):
+        """The checkpoint of this run, loaded, or None (a fresh start)."""
+        out = self.a.output
+        path = out + ".ckpt.json"
+        if not os.path.exists(path):
+            return None
+        info = json.load(open(path))
+        if info["identity"] != self.identity():
+            fail(f"{path}: a checkpoint of another command (scene, seed, taps, --set or step differ); remove "
+                 f"{out}.ckpt.json, {out}.ckpt-*.yade.gz and {out}.part to start afresh")
+        O.load(os.path.join(os.path.dirname(os.path.abspath(out)), info["state"]))
+        if O.iter != info["iter"]:
+            fail(f"{path}: the saved scene is at step {O.iter}, the checkpoint says {info['iter']}")
+        self.saved_iter = O.iter
+        self.read_record(out + ".part", info["rest_states"])
+        self.wall_start = time.perf_counter() - info["wall_seconds"]
+        sys.stderr.write(f"  resumed: tap {info['tap']} ({info['phase']}), t = {O.time:.3f} s, steps {O.iter}\n")
+        return info
+
+    def read_record(self, part, rest_states):
+        """The first `rest_states` rest states of the partial file, as self.record."""
+        self.record = {"taps": {}, "snapshots": [], "forces": []}
+        if rest_states == 0:
+            return
+        with h5py.File(part, "r") as f:
+            for key in f["taps"]:
+                self.record["taps"][key] = [float(v) for v in f["taps"][key][:rest_states]]
+            names = sorted(f["snapshots"])[:rest_states]
+            for name in names:
+                g = f["snapshots"][name]
+                self.record["snapshots"].append(dict(
+                    tap=int(name), position=g["position"][()], orientation=g["orientation"][()],
+                    velocity=g["velocity"][()], angular_velocity=g["angular_velocity"][()],
+                    contacts=g["contacts"][()], neighbours=g["neighbours"][()],
+                    forces=f[f"forces/{name}/normal_over_mg"][()]))
+        if len(self.record["snapshots"]) != rest_states:
+            fail(f"{part}: holds {len(self.record['snapshots'])} rest states, the checkpoint says {rest_states}")
+
     def run(self):
         out = self.a.output
         part = out + ".part"
-        self.rest_state(0, self.relax())
-        self.write(part, False)
-        for tap in range(1, self.taps + 1):
+        self.saved_iter = 0
+        info = self.resume()
+        self.tap_index = 0
+        if info is None or (info["phase"] == "relax" and info["tap"] == 0):
+            self.rest_state(0, self.relax(0, info["cursor"] if info else None))
+            self.write(part, False)
+            self.checkpoint(0, "done")
+            first = 1
+        elif info["phase"] == "relax":  # within the relaxation after tap info["tap"]
+            self.tap_index = info["tap"]
+            self.rest_state(self.tap_index, self.relax(self.tap_index, info["cursor"]))
+            self.write(part, False)
+            self.checkpoint(self.tap_index, "done")
+            first = self.tap_index + 1
+        else:
+            self.tap_index = info["tap"]
+            first = self.tap_index + 1
+        for tap in range(first, self.taps + 1):
             self.rest_state(tap, self.tap())
             self.write(part, False)
+            self.checkpoint(tap, "done")
         self.write(part, True)
         subprocess.run([self.a.interlock, "measure", part], check=True, stdout=sys.stderr)
         os.replace(part, out)
+        folder = os.path.dirname(os.path.abspath(out))
+        for name in os.listdir(folder):
+            if name.startswith(os.path.basename(out) + ".ckpt"):
+                os.remove(os.path.join(folder, name))
 
 
 def steps(n):
