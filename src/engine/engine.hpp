@@ -39,7 +39,7 @@ struct WorldSpec {
   /// (engine/thread_choice.hpp); false: always all of them (benchmarks, tests).
   bool adaptiveThreads = false;
   /// Verlet skin of the neighbour list in units of the small-sphere radius (dimensionless).
-  double verletSkin = 0.5;
+  double verletSkin = 0.1;
 };
 
 /// The deepest contact of the last force evaluation (overlap 0 and grainA −1 if none).

@@ -84,7 +84,7 @@ struct IntegrationSection {
   std::int64_t threads = 1;   ///< DEM worker threads (the most a step uses)
   /// Use the faster of all the threads and one, timed while the run goes on (engine/thread_choice.hpp).
   bool adaptiveThreads = true;
-  double verletSkin = 0.5;    ///< units of the smallest child radius (dimensionless)
+  double verletSkin = 0.1;    ///< units of the smallest child radius (dimensionless); docs/performance.md
   /// Guard: a contact deeper than this stops the run (units of the smallest child radius).
   double maxOverlap = 0.5;
 };

@@ -17,15 +17,6 @@ double secondsSince(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
 }
 
-// Cell key of a point for a grid of spacing h: three 21-bit signed coordinates.
-std::uint64_t cellKey(long ix, long iy, long iz) {
-  constexpr long kOffset = 1L << 20;
-  constexpr std::uint64_t kMask = (1ULL << 21) - 1;
-  return ((static_cast<std::uint64_t>(ix + kOffset) & kMask) << 42) |
-         ((static_cast<std::uint64_t>(iy + kOffset) & kMask) << 21) |
-         (static_cast<std::uint64_t>(iz + kOffset) & kMask);
-}
-
 }  // namespace
 
 DemEngine::DemEngine(const WorldSpec& spec) {
@@ -339,31 +330,81 @@ void DemEngine::rebuildNeighbourList() {
     if (pairActive_[p]) history.push_back({pairs_[p], pairResults_[p].tangential, pairResults_[p].damping});
   pairs_.clear();
   const int k = childrenPerGrain_;
-  const std::size_t children = childWorld_.size();
   // Pairs within the skin, and at least within this step's window reach: a skin thinner than
   // the reach is rebuilt every step and must still hold every pair the window meets.
   const double look = skin_ + closingReach_;
-  const double h = 2.0 * maxChildRadius_ + look;
-  std::vector<std::pair<std::uint64_t, int>> keyed(children);
-  std::vector<std::array<long, 3>> cell(children);
-  for (std::size_t c = 0; c < children; ++c) {
-    for (int d = 0; d < 3; ++d) cell[c][d] = static_cast<long>(std::floor(childWorld_[c][d] / h));
-    keyed[c] = {cellKey(cell[c][0], cell[c][1], cell[c][2]), static_cast<int>(c)};
+  // Two levels. Grains: a dense grid of cells at least 2 r_bound + look wide over the centres'
+  // bounding box, filled by a counting sort, gives every grain pair whose bounding spheres come
+  // within the look (same or adjacent cells). Children, per such pair: only children of each
+  // grain that reach into the other's bounding sphere are tested against each other. The
+  // pairs are then sorted by (first child, second). The set is every child pair within the look
+  // whatever the grid, so neither the grid nor the skin changes a result (test
+  // VerletSkin.ChangesTheCostNotTheTrajectory). About 2 ms for 1000 grains of 15 children,
+  // where a sorted key array of the children, searched 27 times per child, took 20-26 ms
+  // (docs/performance.md). A non-finite grain (a run the guard is about to stop) goes to cell 0
+  // and pairs with nothing.
+  const std::size_t grainCount = position_.size();
+  double h = 2.0 * boundingRadius_ + look;
+  Vec3 low = Vec3::Zero(), high = Vec3::Zero();
+  bool first = true;
+  for (std::size_t g = 0; g < grainCount; ++g) {
+    if (!position_[g].allFinite()) continue;
+    low = first ? position_[g] : Vec3(low.cwiseMin(position_[g]));
+    high = first ? position_[g] : Vec3(high.cwiseMax(position_[g]));
+    first = false;
   }
-  std::sort(keyed.begin(), keyed.end());
-  for (std::size_t c = 0; c < children; ++c) {
-    const int grainC = static_cast<int>(c) / k;
-    for (long dx = -1; dx <= 1; ++dx)
-      for (long dy = -1; dy <= 1; ++dy)
-        for (long dz = -1; dz <= 1; ++dz) {
-          const std::uint64_t key = cellKey(cell[c][0] + dx, cell[c][1] + dy, cell[c][2] + dz);
-          auto it = std::lower_bound(keyed.begin(), keyed.end(), std::pair<std::uint64_t, int>{key, -1});
-          for (; it != keyed.end() && it->first == key; ++it) {
-            const int other = it->second;
-            if (other <= static_cast<int>(c) || other / k == grainC) continue;
-            const double reach = childRadius_[c % k] + childRadius_[other % k] + look;
-            if ((childWorld_[c] - childWorld_[other]).squaredNorm() < reach * reach)
-              pairs_.push_back({static_cast<int>(c), other});
+  // A sparse world (a tall fill column) would need many empty cells: cells grow until there are
+  // at most kMaxCells, which only lengthens the lists each grain scans.
+  constexpr double kMaxCells = 1.0e6;
+  const Vec3 extent = high - low;
+  const double volumeCells = (extent.x() / h + 1.0) * (extent.y() / h + 1.0) * (extent.z() / h + 1.0);
+  if (volumeCells > kMaxCells) h *= std::cbrt(volumeCells / kMaxCells);
+  std::array<long, 3> dims{};
+  for (std::size_t d = 0; d < 3; ++d) dims[d] = static_cast<long>(std::floor(extent[static_cast<int>(d)] / h)) + 1;
+  std::vector<std::array<long, 3>> cell(grainCount);
+  auto flat = [&](const std::array<long, 3>& i) { return static_cast<std::size_t>(i[0] + dims[0] * (i[1] + dims[1] * i[2])); };
+  std::vector<int> cellStart(static_cast<std::size_t>(dims[0] * dims[1] * dims[2]) + 1, 0);
+  for (std::size_t g = 0; g < grainCount; ++g) {
+    for (std::size_t d = 0; d < 3; ++d) {
+      const double t = std::floor((position_[g][static_cast<int>(d)] - low[static_cast<int>(d)]) / h);
+      cell[g][d] = t >= 0.0 ? std::min(static_cast<long>(t), dims[d] - 1) : 0L;  // NaN: 0
+    }
+    ++cellStart[flat(cell[g]) + 1];
+  }
+  for (std::size_t i = 1; i < cellStart.size(); ++i) cellStart[i] += cellStart[i - 1];
+  std::vector<int> inCell(grainCount);
+  {
+    std::vector<int> next(cellStart.begin(), cellStart.end() - 1);
+    for (std::size_t g = 0; g < grainCount; ++g) inCell[static_cast<std::size_t>(next[flat(cell[g])]++)] = static_cast<int>(g);
+  }
+  const std::size_t kk = static_cast<std::size_t>(k);
+  const double grainReach = 2.0 * boundingRadius_ + look;
+  std::vector<int> nearA, nearB;
+  for (std::size_t ga = 0; ga < grainCount; ++ga) {
+    for (long z = std::max(cell[ga][2] - 1, 0L); z <= std::min(cell[ga][2] + 1, dims[2] - 1); ++z)
+      for (long y = std::max(cell[ga][1] - 1, 0L); y <= std::min(cell[ga][1] + 1, dims[1] - 1); ++y)
+        for (long x = std::max(cell[ga][0] - 1, 0L); x <= std::min(cell[ga][0] + 1, dims[0] - 1); ++x) {
+          const std::size_t index = flat({x, y, z});
+          for (int e = cellStart[index]; e < cellStart[index + 1]; ++e) {
+            const std::size_t gb = static_cast<std::size_t>(inCell[static_cast<std::size_t>(e)]);
+            if (gb <= ga || !((position_[ga] - position_[gb]).squaredNorm() < grainReach * grainReach)) continue;
+            // Children of each grain within reach of the other's bounding sphere.
+            nearA.clear();
+            nearB.clear();
+            for (std::size_t i = 0; i < kk; ++i) {
+              const double toB = boundingRadius_ + childRadius_[i] + look;
+              if ((childWorld_[ga * kk + i] - position_[gb]).squaredNorm() < toB * toB) nearA.push_back(static_cast<int>(i));
+              if ((childWorld_[gb * kk + i] - position_[ga]).squaredNorm() < toB * toB) nearB.push_back(static_cast<int>(i));
+            }
+            for (int i : nearA) {
+              const std::size_t a = ga * kk + static_cast<std::size_t>(i);
+              for (int j : nearB) {
+                const std::size_t b = gb * kk + static_cast<std::size_t>(j);
+                const double reach = childRadius_[static_cast<std::size_t>(i)] + childRadius_[static_cast<std::size_t>(j)] + look;
+                if ((childWorld_[a] - childWorld_[b]).squaredNorm() < reach * reach)
+                  pairs_.push_back({static_cast<int>(a), static_cast<int>(b)});
+              }
+            }
           }
         }
   }
