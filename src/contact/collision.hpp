@@ -63,6 +63,14 @@ inline WallOverlaps wallOverlaps(const Eigen::Vector3d& p, double r, const Walls
   return o;
 }
 
+/// Whether a sphere (centre p, radius r) comes within `reach` of any wall: false means no sphere
+/// inside it can touch one (the engines' test for a grain's bounding sphere before its children).
+inline bool nearWalls(const Eigen::Vector3d& p, double r, double reach, const Walls& walls) {
+  const double bound = r + reach;
+  return std::sqrt(p.x() * p.x() + p.y() * p.y()) + bound > walls.radius || p.z() - bound < walls.floorZ ||
+         (walls.lid && p.z() + bound > walls.lidZ);
+}
+
 /// The contact of the sphere (p, r) with wall `slot`, given its overlaps. The cylinder's normal
 /// points inwards (+x for a sphere on the axis).
 inline Touch wallTouch(const Eigen::Vector3d& p, double r, const WallOverlaps& o, int slot) {

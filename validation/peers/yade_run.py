@@ -4,7 +4,7 @@
 Run with YADE's interpreter (Debian package `yade`), one thread:
 
     yade -n -j 1 -x validation/peers/yade_run.py SCENE OUT.h5 [--seed S] [--taps K] [--set KEY=VALUE ...]
-        [--dt-fraction N] [--segments N] [--check-every N] [--checkpoint-every SECONDS]
+        [--dt-fraction N] [--segments N] [--check-every N] [--checkpoint-every STEPS]
 
 A run stopped at any moment resumes when the same command is given again: every
 --checkpoint-every steps of a relaxation, and after each rest state, the script saves YADE's
@@ -351,9 +351,15 @@ class Run:
         with open(tmp, "w") as f:
             json.dump(info, f)
         os.replace(tmp, out + ".ckpt.json")
+        self.remove_checkpoints(keep=os.path.basename(state))  # earlier scenes of this run
+
+    def remove_checkpoints(self, keep=None):
+        """Every checkpoint file of this run; with `keep`, only the saved scenes other than it."""
+        out = self.a.output
         folder = os.path.dirname(os.path.abspath(out))
-        for name in os.listdir(folder):  # earlier scenes of this run
-            if name.startswith(os.path.basename(out) + ".ckpt-") and name != os.path.basename(state):
+        for name in os.listdir(folder):
+            if name.startswith(os.path.basename(out) + ".ckpt") and name != keep and (
+                    keep is None or name.startswith(os.path.basename(out) + ".ckpt-")):
                 os.remove(os.path.join(folder, name))
 
     def resume(self):
@@ -421,10 +427,7 @@ class Run:
         self.write(part, True)
         subprocess.run([self.a.interlock, "measure", part], check=True, stdout=sys.stderr)
         os.replace(part, out)
-        folder = os.path.dirname(os.path.abspath(out))
-        for name in os.listdir(folder):
-            if name.startswith(os.path.basename(out) + ".ckpt"):
-                os.remove(os.path.join(folder, name))
+        self.remove_checkpoints()
 
 
 def steps(n):

@@ -195,10 +195,9 @@ void SphereClumpContainerAlgorithm::processCollision(const btCollisionObjectWrap
   const double window = cache_.reach;
   // A grain whose bounding sphere clears every wall by the window's reach has no child there
   // either (most of a pile): its manifolds, if it had any, go as the loop below would release them.
-  const btVector3 centre = grainWrap->getWorldTransform().getOrigin() - btVector3(o.x(), o.y(), 0.0);
-  const double bound = cache_.boundingRadius + window;
-  if (!(std::sqrt(centre.x() * centre.x() + centre.y() * centre.y()) + bound > walls.radius ||
-        centre.z() - bound < walls.floorZ || (walls.lid && centre.z() + bound > walls.lidZ))) {
+  const btVector3& origin = grainWrap->getWorldTransform().getOrigin();
+  const Eigen::Vector3d centre(origin.x() - o.x(), origin.y() - o.y(), origin.z());
+  if (!contact::nearWalls(centre, cache_.boundingRadius, window, walls)) {
     for (btPersistentManifold*& manifold : childManifolds_) {
       if (!manifold) continue;
       m_dispatcher->releaseManifold(manifold);

@@ -4,7 +4,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <cstdint>
 #include <stdexcept>
 
 #include <omp.h>
@@ -37,7 +36,6 @@ DemEngine::DemEngine(const WorldSpec& spec) {
   for (std::size_t c = 0; c < shape.childCenters.size(); ++c) {
     bodyChildren_.push_back(axes.transpose() * shape.childCenters[c]);
     childRadius_.push_back(shape.childRadii[c]);
-    maxChildRadius_ = std::max(maxChildRadius_, shape.childRadii[c]);
     boundingRadius_ = std::max(boundingRadius_, shape.childCenters[c].norm() + shape.childRadii[c]);
   }
   mobility_ = contact::bodyMobility(mass_, principalInertia_.minCoeff(), shape.maxChildOffset, boundingRadius_, spec.law);
@@ -580,10 +578,7 @@ long DemEngine::grainPass(double dt) {
     }
     // A grain whose bounding sphere clears every wall by the window's reach has no wall
     // contact (most of a pile); its entries are cleared once when it leaves the walls.
-    const double rhoGrain = std::sqrt(position_[g].x() * position_[g].x() + position_[g].y() * position_[g].y());
-    const double bound = boundingRadius_ + reach;
-    const bool near = walls && (rhoGrain + bound > wallsNow.radius || position_[g].z() - bound < wallsNow.floorZ ||
-                                (wallsNow.lid && position_[g].z() + bound > wallsNow.lidZ));
+    const bool near = walls && contact::nearWalls(position_[g], boundingRadius_, reach, wallsNow);
     if (!near && nearWall_[g]) {
       for (int c = 0; c < k; ++c)
         for (PairResult& r : wallResults_[static_cast<std::size_t>(g * k + c)]) r.active = false;

@@ -93,7 +93,6 @@ class DemEngine final : public Engine {
   int childrenPerGrain_ = 1;
   std::vector<Vec3> bodyChildren_;
   std::vector<double> childRadius_;
-  double maxChildRadius_ = 0.0;
   double skin_ = 0.0;
   Vec3 principalInertia_ = Vec3::Ones();
   Quat principalToBody_ = Quat::Identity();
