@@ -208,6 +208,21 @@ TEST(Cli, CompareJsonHoldsTheRowsAndTheVerdict) {
   fs::remove_all(dir);
 }
 
+// A scene that asks for two threads says what each engine steps on: the DEM both, Bullet one,
+// said in words (not a silent "2 thread(s)" for an engine that uses one) and in the JSON.
+TEST(Cli, PlanSaysWhichThreadsTheEngineUses) {
+  const std::string scene = (kSource / "data/scenes/quick.toml").string() + " --set integration.threads=2";
+  Result r = runCli("plan " + scene + " --engine dem");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("seed 1, 2 threads)"), std::string::npos) << r.out;
+  r = runCli("plan " + scene + " --engine bullet");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("1 thread (Bullet steps on 1; integration.threads = 2 is the DEM's)"), std::string::npos) << r.out;
+  r = runCli("plan " + scene + " --engine bullet --json");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("\"threads\": 2, \"engine_threads\": 1,"), std::string::npos) << r.out;
+}
+
 // plan's --seed is the run's (digits only, 0 .. 2^63-1) and --placement needs --json; measure
 // names a file it cannot read (4) and refuses a file whose scene has no container (2).
 TEST(Cli, PlanAndMeasureRefuseBadInput) {

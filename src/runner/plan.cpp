@@ -5,6 +5,7 @@
 #include <ostream>
 #include <sstream>
 
+#include "engine/engine.hpp"
 #include "protocol/run_plan.hpp"
 #include "runner/exit_codes.hpp"
 #include "runner/json.hpp"
@@ -74,7 +75,9 @@ int printPlan(const RunOptions& options, bool json, bool placement, std::ostream
     const std::vector<std::string>& effects = plan.effects;
     if (json) {
       out << "{\"scene\": " << jsonString(scene.fileName) << ", \"engine\": \"" << scene.run.engine << "\", \"seed\": "
-          << scene.run.seed << ", \"threads\": " << scene.integration.threads << ", \"grains\": " << world.grains.size()
+          << scene.run.seed << ", \"threads\": " << scene.integration.threads << ", \"engine_threads\": "
+          << engine::engineThreads(scene.run.engine, static_cast<int>(scene.integration.threads))
+          << ", \"grains\": " << world.grains.size()
           << ", \"sphericity\": " << number(world.shape.sphericity) << ", \"arm_ratio\": " << number(world.shape.armRatio)
           << ", \"diameter\": " << number(world.shape.diameter) << ", \"bounding_radius\": "
           << number(world.shape.boundingRadius) << ", \"children\": " << world.shape.childCenters.size()
@@ -100,7 +103,7 @@ int printPlan(const RunOptions& options, bool json, bool placement, std::ostream
     }
     char line[256];
     out << "plan of " << scene.fileName << " (engine " << scene.run.engine << ", seed " << scene.run.seed << ", "
-        << scene.integration.threads << " thread(s)); nothing is run\n";
+        << threadsNote(scene.run.engine, scene.integration.threads) << "); nothing is run\n";
     auto row = [&](const char* label, double value, const char* unit) {
       std::snprintf(line, sizeof line, "  %-44s %-14.6g %s\n", label, value, unit);
       out << line;

@@ -332,6 +332,15 @@ void identify(io::RunRecord& record, const scene::Scene& scene, const protocol::
 
 }  // namespace
 
+std::string threadsNote(const std::string& engine, long threads) {
+  const int used = engine::engineThreads(engine, static_cast<int>(threads));
+  std::string note = std::to_string(used) + (used == 1 ? " thread" : " threads");
+  if (used < threads)
+    note += " (" + std::string(engine == "bullet" ? "Bullet" : engine) + " steps on " + std::to_string(used) +
+            "; integration.threads = " + std::to_string(threads) + " is the DEM's)";
+  return note;
+}
+
 std::vector<std::string> runOverrides(const RunOptions& options) {
   std::vector<std::string> overrides = options.overrides;
   if (options.engine) overrides.push_back("run.engine=\"" + *options.engine + "\"");
@@ -692,7 +701,7 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   const std::vector<std::string>& effects = plan.effects;
   out << "interlock run: " << (options.resume ? "resuming " : "") << scene.fileName << " with engine " << plan.engine
       << ", " << plan.world.grains.size() << " grains (phi = " << plan.world.shape.sphericity << "), dt = " << plan.dt
-      << " s\n"
+      << " s, " << threadsNote(plan.engine, scene.integration.threads) << "\n"
       << "  effects: " << (effects.empty() ? "none" : join(effects, ", "))
       << "; observables: " << (scene.output.observables.empty() ? "none" : join(scene.output.observables, ", ")) << "\n"
       << "  output: " << outputPath << "\n" << std::flush;

@@ -36,6 +36,11 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err);
 /// The scene overrides a run applies, in order: the --set list, then engine, taps and seed.
 std::vector<std::string> runOverrides(const RunOptions& options);
 
+/// The threads a run of the (resolved) scene steps on, in words: "2 threads", or "1 thread
+/// (Bullet steps on one; integration.threads = 2 is the DEM's)" when the engine uses fewer
+/// than the scene asks (engine::engineThreads).
+std::string threadsNote(const std::string& engine, long threads);
+
 /// The same overrides as a run file records them (attribute `overrides`, one per line).
 std::string recordedOverrides(const RunOptions& options);
 

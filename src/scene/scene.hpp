@@ -81,7 +81,7 @@ struct RelaxSection {
 /// [integration]: time step and engine knobs.
 struct IntegrationSection {
   double dtFraction = 10.0;   ///< n in dt = t_c / n (docs/dashpots.md) (dimensionless), t_c of the smallest effective mass
-  std::int64_t threads = 1;   ///< DEM worker threads (the most a step uses)
+  std::int64_t threads = 1;   ///< worker threads, the most a DEM step uses (Bullet steps on one: engine::engineThreads)
   /// Use the faster of all the threads and one, timed while the run goes on (engine/thread_choice.hpp).
   bool adaptiveThreads = true;
   double verletSkin = 0.1;    ///< units of the smallest child radius (dimensionless); docs/performance.md
