@@ -37,8 +37,8 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err);
 std::vector<std::string> runOverrides(const RunOptions& options);
 
 /// The threads a run of the (resolved) scene steps on, in words: "2 threads", or "1 thread
-/// (Bullet steps on one; integration.threads = 2 is the DEM's)" when the engine uses fewer
-/// than the scene asks (engine::engineThreads).
+/// (Bullet steps on 1; integration.threads = 2 is the DEM's)" when the engine uses fewer than
+/// the scene asks (engine::engineThreads).
 std::string threadsNote(const std::string& engine, long threads);
 
 /// The same overrides as a run file records them (attribute `overrides`, one per line).
