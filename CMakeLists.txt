@@ -22,15 +22,19 @@ find_package(toml11 REQUIRED)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(GTest REQUIRED)
 
-# Warnings apply to our own targets only.
-add_library(interlock_warnings INTERFACE)
-target_compile_options(interlock_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion-null)
+# Flags for our own targets only: warnings, and in the optimised builds -O3 without errno from
+# the math functions (after CMake's -O2, so it wins). Both keep IEEE arithmetic as written: a
+# run's bits are the same as at -O2, and a step of either engine is 3-6% cheaper
+# (docs/performance.md).
+add_library(interlock_flags INTERFACE)
+target_compile_options(interlock_flags INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wconversion-null
+  $<$<CONFIG:Release,RelWithDebInfo>:-O3> $<$<CONFIG:Release,RelWithDebInfo>:-fno-math-errno>)
 if(INTERLOCK_WERROR)
-  target_compile_options(interlock_warnings INTERFACE -Werror)
+  target_compile_options(interlock_flags INTERFACE -Werror)
 endif()
 if(INTERLOCK_SANITIZE)
-  target_compile_options(interlock_warnings INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer)
-  target_link_options(interlock_warnings INTERFACE -fsanitize=address,undefined)
+  target_compile_options(interlock_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer)
+  target_link_options(interlock_flags INTERFACE -fsanitize=address,undefined)
 endif()
 
 # The git hash is recorded in every output file.
