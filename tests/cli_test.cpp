@@ -100,8 +100,15 @@ TEST(Cli, ImpossibleRequestsAreRefused) {
   r = runCli("bench " + packing + " --engines dem --threads 1 2 --steps 1 --json --adaptive");
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 4) << r.out;  // three configurations and the memory line
-  EXPECT_NE(r.out.find("\"threads\": 2, \"adaptive\": true"), std::string::npos) << r.out;
-  EXPECT_NE(r.out.find("\"threads\": 2, \"adaptive\": false"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("\"threads\": 2, \"engine_threads\": 2, \"steps\": 1, \"adaptive\": true"), std::string::npos)
+      << r.out;
+  EXPECT_NE(r.out.find("\"threads\": 2, \"engine_threads\": 2, \"steps\": 1, \"adaptive\": false"), std::string::npos)
+      << r.out;
+  // Its JSON says which threads an engine really steps on (what docs/performance.md's tables print):
+  // Bullet asked for two steps on one.
+  r = runCli("bench " + packing + " --engines bullet --threads 2 --steps 1 --json");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("\"engine\": \"bullet\", \"threads\": 2, \"engine_threads\": 1"), std::string::npos) << r.out;
   // Errors that used to abort (134): an unknown engine and a too narrow container in bench, an
   // output directory that cannot be made in compare. Each is one message and its code.
   r = runCli("bench " + packing + " --engines foo --threads 1 --steps 1");

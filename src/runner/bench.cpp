@@ -18,7 +18,7 @@
 namespace interlock::runner {
 
 int bench(const BenchOptions& o, std::ostream& out, std::ostream& err) {
-  char line[512];
+  char line[8192];  // a packing path (at most PATH_MAX, 4096) and the fields always fit
   if (!o.json) {
     out << "# ms per step on a settled packing (wall clock). broad: candidate pairs; contacts: from them to each\n"
            "# grain's force and torque (detection, law, walls, sums), split into the engine's two passes; integr:\n"
@@ -73,12 +73,13 @@ int bench(const BenchOptions& o, std::ostream& out, std::ostream& err) {
         if (o.json) {
           std::snprintf(line, sizeof line,
                         "{\"packing\": \"%s\", \"grains\": %zu, \"sphericity\": %.4f, \"engine\": \"%s\", \"threads\": %d, "
-                        "\"adaptive\": %s, \"ms_per_step\": %.5f, \"broadphase\": %.5f, \"contacts\": %.5f, "
-                        "\"integration\": %.5f, \"other\": %.5f, \"contact_parts\": {\"%s\": %.5f, \"%s\": %.5f}, "
+                        "\"engine_threads\": %d, \"steps\": %ld, \"adaptive\": %s, \"ms_per_step\": %.5f, "
+                        "\"broadphase\": %.5f, \"contacts\": %.5f, \"integration\": %.5f, \"other\": %.5f, "
+                        "\"contact_parts\": {\"%s\": %.5f, \"%s\": %.5f}, "
                         "\"percent_steps_on_fewer_threads\": %.1f, \"dt\": %.6g}\n",
                         path.c_str(), world.grains.size(), record.sphericity, engineName.c_str(), threads,
-                        adaptive ? "true" : "false", ms, broad, contacts, integration, other, partName[0], part[0],
-                        partName[1], part[1], fewer, dt);
+                        engine::engineThreads(engineName, threads), o.steps, adaptive ? "true" : "false", ms, broad,
+                        contacts, integration, other, partName[0], part[0], partName[1], part[1], fewer, dt);
         } else {
           std::snprintf(line, sizeof line, "%-34s %-7s %3s %9.4f %9.4f %9.4f %9.4f %9.4f  %s %.4f, %s %.4f%s\n",
                         path.c_str(), engineName.c_str(), label.c_str(), ms, broad, contacts, integration, other,

@@ -1,28 +1,178 @@
 #!/usr/bin/env python3
-"""Print the benchmark's ratios from the JSON lines of scripts/bench.sh: DEM / YADE, DEM /
-LAMMPS, Bullet / LAMMPS and Bullet / DEM per packing and thread count (LAMMPS's threads are MPI
-ranks), measured in the same run."""
-import json
-import sys
+"""The benchmark's figures from the JSON lines of scripts/bench.sh, measured in one run: ms per
+step of the DEM, Bullet, YADE and LAMMPS per packing and thread count (LAMMPS's threads are MPI
+ranks), their ratios against the issue's targets, where each engine's step goes, the DEM under
+load, LAMMPS's damping check and the peak memory.
 
-rows = [json.loads(line) for line in open(sys.argv[1]) if line.startswith("{")]
-peak = [r["peak_rss_mb"] for r in rows if "peak_rss_mb" in r]
-runs = [r for r in rows if "ms_per_step" in r]
-key = {}
-for r in runs:
-    engine = r.get("engine", r.get("peer"))
-    key[(r["packing"], engine, r["threads"])] = r["ms_per_step"]
-print(f"{'packing':34} {'thr':>3} {'dem ms':>9} {'bullet ms':>9} {'yade ms':>9} {'lammps ms':>9} {'dem/yade':>9}"
-      f" {'dem/lammps':>10} {'bullet/lammps':>13} {'bullet/dem':>10}")
-for packing in sorted({p for p, _, _ in key}):
-    for threads in (1, 2):
-        dem = key.get((packing, "dem", threads))
-        bullet = key.get((packing, "bullet", threads))
-        yade = key.get((packing, "yade", threads))
-        lammps = key.get((packing, "lammps", threads))
-        fmt = lambda v: f"{v:9.3f}" if v is not None else f"{'-':>9}"
-        ratio = lambda a, b: f"{a / b:.3f}" if a is not None and b is not None else "-"
-        print(f"{packing:34} {threads:3d} {fmt(dem)} {fmt(bullet)} {fmt(yade)} {fmt(lammps)} {ratio(dem, yade):>9}"
-              f" {ratio(dem, lammps):>10} {ratio(bullet, lammps):>13} {ratio(bullet, dem):>10}")
-if peak:
-    print(f"peak resident memory of the interlock bench process: {max(peak):.1f} MB")
+    ratios.py RESULTS.jsonl [--load UNDER_LOAD.jsonl] [--markdown docs/performance.md
+              --notes validation/performance_notes.md]
+
+It always prints the ratio table; with --markdown it also writes docs/performance.md: the
+figures as tables, then the hand-written history of what was tried (--notes)."""
+import argparse
+import json
+import os
+import time
+
+# The targets of the performance issue, as ratios of ms per step at equal threads.
+TARGETS = {"bullet/dem": 2.0, "bullet/lammps": 1.0, "dem/lammps": 0.25}
+LABELS = {"bullet/dem": "Bullet/DEM", "bullet/lammps": "Bullet/LAMMPS", "dem/lammps": "DEM/LAMMPS"}
+
+
+def read(path):
+    return [json.loads(line) for line in open(path) if line.startswith("{")] if path else []
+
+
+def fmt(v, digits=3):
+    return f"{v:.{digits}f}" if v is not None else "–"
+
+
+def ratio(a, b):
+    return a / b if a is not None and b is not None else None
+
+
+def short(packing):
+    return os.path.basename(packing).removesuffix(".h5")
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("results")
+    p.add_argument("--load", help="JSON lines of the DEM timed with a competing process on the cores")
+    p.add_argument("--markdown", help="write this Markdown file (docs/performance.md)")
+    p.add_argument("--notes", help="hand-written Markdown appended after the figures")
+    a = p.parse_args()
+    if a.markdown and not a.notes:
+        p.error("--markdown needs --notes (the hand-written history it appends)")
+
+    rows = read(a.results)
+    header = next((r["bench"] for r in rows if "bench" in r), None)
+    if header is None:  # results written before scripts/bench.sh recorded its run: the file's date
+        header = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime(os.path.getmtime(a.results)))}
+    peak = [r["peak_rss_mb"] for r in rows if "peak_rss_mb" in r]
+    check = next((r for r in rows if r.get("check")), None)
+    timed = [r for r in rows if "ms_per_step" in r]
+    ms = {(r["packing"], r.get("engine", r.get("peer")), r["threads"]): r for r in timed if not r.get("adaptive")}
+    packings = sorted({r["packing"] for r in timed})
+
+    def step(packing, code, threads):
+        r = ms.get((packing, code, threads))
+        return r["ms_per_step"] if r else None
+
+    table = []
+    for packing in packings:
+        for threads in (1, 2):
+            dem, bullet = step(packing, "dem", threads), step(packing, "bullet", threads)
+            yade, lammps = step(packing, "yade", threads), step(packing, "lammps", threads)
+            table.append(dict(packing=packing, threads=threads, dem=dem, bullet=bullet, yade=yade, lammps=lammps,
+                              **{"bullet/dem": ratio(bullet, dem), "bullet/lammps": ratio(bullet, lammps),
+                                 "dem/lammps": ratio(dem, lammps), "dem/yade": ratio(dem, yade)}))
+
+    print(f"{'packing':34} {'thr':>3} {'dem ms':>9} {'bullet ms':>9} {'yade ms':>9} {'lammps ms':>9} {'dem/yade':>9}"
+          f" {'dem/lammps':>10} {'bullet/lammps':>13} {'bullet/dem':>10}")
+    for t in table:
+        print(f"{t['packing']:34} {t['threads']:3d} {fmt(t['dem']):>9} {fmt(t['bullet']):>9} {fmt(t['yade']):>9}"
+              f" {fmt(t['lammps']):>9} {fmt(t['dem/yade']):>9} {fmt(t['dem/lammps']):>10}"
+              f" {fmt(t['bullet/lammps']):>13} {fmt(t['bullet/dem']):>10}")
+    if peak:
+        print(f"peak resident memory of the interlock bench process: {max(peak):.1f} MB")
+    if a.markdown:
+        write_markdown(a, header, table, timed, read(a.load), check, peak)
+
+
+def write_markdown(a, header, table, timed, load, check, peak):
+    out = ["# Performance", ""]
+    steps = sorted({r["steps"] for r in timed if "steps" in r})
+    when = ", ".join(x for x in (header.get("date"), f"commit {header['commit']}" if header.get("commit") else None,
+                                 header.get("machine")) if x)
+    out += [f"The figures down to the history are generated by `bash scripts/bench.sh` (validation/peers/ratios.py)"
+            f" from one run of it{': ' + when if when else ''}, {'/'.join(map(str, steps)) or '?'} timed steps"
+            " per configuration, on the packings of data/packings (1000 grains settled after a free-fall fill). This VM's"
+            " speed drifts by up to 1.5× within an hour, so absolute times say little; the ratios compare codes timed"
+            " seconds apart in that run. A code's 2 threads are OpenMP threads (the DEM; Bullet steps on one, docs/bullet.md),"
+            " 2 worker threads (YADE) or 2 MPI ranks (LAMMPS). What each code computes, and where it is not the same"
+            " physics, is in the history below (\"LAMMPS as a peer\").", ""]
+    out += ["## Per step, and the targets", "",
+            "ms per step; a ratio is the first code's time over the second's at the same thread count."
+            f" Targets: Bullet/DEM ≤ {TARGETS['bullet/dem']:g}, Bullet/LAMMPS ≤ {TARGETS['bullet/lammps']:g},"
+            f" DEM/LAMMPS ≤ {TARGETS['dem/lammps']:g} (✓ met, ✗ not met).", "",
+            "| packing | threads | DEM | Bullet | YADE | LAMMPS | Bullet/DEM | Bullet/LAMMPS | DEM/LAMMPS | DEM/YADE |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+
+    def judged(t, key):
+        v = t[key]
+        return "–" if v is None else f"{v:.2f} {'✓' if v <= TARGETS[key] else '✗'}"
+
+    for t in table:
+        out.append(f"| {short(t['packing'])} | {t['threads']} | {fmt(t['dem'])} | {fmt(t['bullet'])} | {fmt(t['yade'], 2)}"
+                   f" | {fmt(t['lammps'])} | {judged(t, 'bullet/dem')} | {judged(t, 'bullet/lammps')}"
+                   f" | {judged(t, 'dem/lammps')} | {fmt(t['dem/yade'])} |")
+    out.append("")
+    for key in TARGETS:
+        values = [t[key] for t in table if t[key] is not None]
+        if values:
+            met = sum(v <= TARGETS[key] for v in values)
+            out.append(f"- {LABELS[key]} ≤ {TARGETS[key]:g}: met in {met} of {len(values)} configurations"
+                       f" ({min(values):.2f}–{max(values):.2f}).")
+    out.append("")
+
+    phases = [r for r in timed if "engine" in r and not r.get("adaptive")]
+    if phases:
+        out += ["## Where a step goes", "",
+                "`interlock bench` splits each step into phases that mean the same in both engines: **broadphase**,"
+                " finding candidate pairs (the DEM's neighbour-list rebuilds; Bullet's AABB update and btDbvtBroadphase);"
+                " **contacts**, from the candidate pairs to every grain's force and torque (detection, the law on pairs"
+                " and walls, the sums), split further into each engine's own two passes; **integration**, moving the"
+                " grains; **other**, the rest of the step. ms per step.", "",
+                "| packing | engine | threads | step | broadphase | contacts | the engine's passes | integration | other |",
+                "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+        for r in sorted(phases, key=lambda r: (r["packing"], r["engine"] != "dem", r["threads"])):
+            parts = ", ".join(f"{k} {v:.3f}" for k, v in r.get("contact_parts", {}).items())
+            used = r.get("engine_threads", r["threads"])
+            threads = f"{r['threads']} (steps on {used})" if used != r["threads"] else f"{r['threads']}"
+            out.append(f"| {short(r['packing'])} | {r['engine']} | {threads} | {r['ms_per_step']:.3f}"
+                       f" | {r['broadphase']:.3f} | {r['contacts']:.3f} | {parts} | {r['integration']:.3f} | {r['other']:.3f} |")
+        out.append("")
+
+    if load:
+        out += ["## The DEM under load", "",
+                "The same benchmark with one competing process (`yes > /dev/null`) on the two cores: the DEM fixed at"
+                " 1 and 2 threads, and with the adaptive choice between them (`integration.adaptive_threads`, the"
+                " default: it times both and keeps the faster, docs/scenes.md). Target: the adaptive choice never"
+                " slower than one thread.", "",
+                "| packing | 1 thread | 2 threads | adaptive | its steps on one thread | adaptive / 1 thread |",
+                "| --- | --- | --- | --- | --- | --- |"]
+        by = {(r["packing"], r["threads"], bool(r.get("adaptive"))): r for r in load if "ms_per_step" in r}
+        for packing in sorted({r["packing"] for r in load if "ms_per_step" in r}):
+            one, two = by.get((packing, 1, False)), by.get((packing, 2, False))
+            adaptive = next((r for (pk, _, ad), r in by.items() if pk == packing and ad), None)
+            get = lambda r: r["ms_per_step"] if r else None
+            share = f"{adaptive['percent_steps_on_fewer_threads']:.0f}%" if adaptive else "–"
+            out.append(f"| {short(packing)} | {fmt(get(one))} | {fmt(get(two))} | {fmt(get(adaptive))} | {share}"
+                       f" | {fmt(ratio(get(adaptive), get(one)), 2)} |")
+        out.append("")
+
+    if check or peak:
+        out += ["## Checks of the run", ""]
+        if check:
+            out.append(f"- LAMMPS's damping conversion (`lammps_bench.py --check`, a head-on collision of two spheres"
+                       f" of the grain's mass at dt = {check['dt']:.3g} s): restitution {check['restitution']:.4f}"
+                       f" against the scene's {check['expected']:g}. A conversion off by the effective mass would give"
+                       " about 0.06 or 0.6; the rest is LAMMPS's explicit dashpot.")
+        if peak:
+            out.append(f"- Peak resident memory of the `interlock bench` process: {max(peak):.1f} MB (target < 200 MB).")
+        out.append("")
+
+    out += ["---", "", "# History: what was tried, what each change bought", "",
+            f"Hand-written ({a.notes}): the protocol's cost measured on whole runs, the Bullet target, then each"
+            " change and measurement, newest first. Each block names its own command and the state of the machine"
+            " it was measured on.", "", ""]
+    notes = open(a.notes).read().strip() + "\n"
+    with open(a.markdown + ".tmp", "w") as f:
+        f.write("\n".join(out) + notes)
+    os.replace(a.markdown + ".tmp", a.markdown)
+    print(f"wrote {a.markdown}")
+
+
+if __name__ == "__main__":
+    main()
