@@ -17,6 +17,12 @@ void registerAnalyze(CLI::App& app) {
                                "One row per rest state: tap, time, eta, eta_bulk, Z, C, mu_r, lambda, C_over_lambda, "
                                "relax_reached_rest");
   cmd->add_flag("--csv", options->csv, "With --per-tap: comma-separated values, a header line first")->needs(perTap);
+  cmd->add_option("--up-to", options->upTo,
+                  "The run as it stood after tap T: values at T, mu_r over the 50 taps up to T, the eq. (4) fit over "
+                  "taps 0..T (with --per-tap: rows 0..T)")
+      ->check([](const std::string& v) {
+        return v.empty() || v[0] == '-' ? std::string("a tap number, 0 or more, not " + v) : std::string();
+      });
   perTap->excludes(cmd->get_option("--json"));
   cmd->callback([options]() { setExitCode(runner::analyzeFile(*options, std::cout, std::cerr)); });
 }

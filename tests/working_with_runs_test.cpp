@@ -9,8 +9,10 @@
 #include <filesystem>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
+#include "analysis/observables.hpp"
 #include "io/run_file.hpp"
 #include "runner/analyze.hpp"
 #include "runner/measure.hpp"
@@ -65,6 +67,17 @@ std::vector<std::string> split(const std::string& text, char sep) {
   return out;
 }
 
+// The number after "key": in a JSON object printed by analyze (NaN for null).
+double jsonField(const std::string& json, const std::string& key) {
+  const std::size_t at = json.find("\"" + key + "\": ");
+  if (at == std::string::npos) {
+    ADD_FAILURE() << key << " not in " << json;
+    return 0.0;
+  }
+  const std::string rest = json.substr(at + key.size() + 4);
+  return rest.rfind("null", 0) == 0 ? std::nan("") : std::stod(rest);
+}
+
 }  // namespace
 
 // --per-tap --csv: a header naming the columns, then one row per rest state whose values are
@@ -90,6 +103,38 @@ TEST(WorkingWithRuns, PerTapCsvHasAHeaderAndOneRowPerRestState) {
       else EXPECT_NEAR(got, expected, 1e-9 * std::abs(expected)) << names[c] << " at rest state " << i - 1;
     }
   }
+}
+
+// --up-to T: the run as it stood after tap T. The values "at the last tap" are the file's at T
+// (printed with 8 digits), and the eq. (4) fit is the fit of rest states 0..T, not of the whole
+// run; beyond the file's last tap it is refused (2). Checked against a 5-tap run cut at tap 3,
+// where the fit over 0..3 and over 0..5 differ.
+TEST(WorkingWithRuns, UpToIsTheRunAsItStoodAfterThatTap) {
+  const std::string path = tempFile("working-with-runs-up-to-" + std::to_string(getpid()) + ".h5");
+  ASSERT_EQ(run(path, {"tapping.taps=5"}), 0);
+  const io::RunRecord r = io::readRun(path);
+  auto analyze = [&](long upTo, int expectedCode) {
+    runner::AnalyzeOptions o;
+    o.file = path;
+    o.json = true;
+    o.upTo = upTo;
+    std::ostringstream out, err;
+    EXPECT_EQ(runner::analyzeFile(o, out, err), expectedCode) << err.str();
+    return expectedCode == 0 ? out.str() : err.str();
+  };
+  const std::string cut = analyze(3, 0), whole = analyze(-1, 0);
+  EXPECT_EQ(jsonField(cut, "taps"), 3.0);
+  EXPECT_EQ(jsonField(cut, "up_to"), 3.0);
+  for (const auto& [key, column] : {std::pair<std::string, std::string>{"eta_last", "eta"}, {"Z", "Z"}, {"C", "C"}})
+    EXPECT_NEAR(jsonField(cut, key), r.taps.at(column)[3], 1e-7 * std::abs(r.taps.at(column)[3])) << key;
+  const std::vector<double>& eta = r.taps.at("eta");
+  const analysis::CompactionFit first = analysis::fitCompaction({eta.begin(), eta.begin() + 4});
+  const analysis::CompactionFit all = analysis::fitCompaction(eta);
+  ASSERT_TRUE(first.converged && all.converged);
+  ASSERT_GT(std::abs(first.tau - all.tau), 1e-3 * all.tau) << "the two fits must differ for this test to tell them apart";
+  EXPECT_NEAR(jsonField(cut, "tau"), first.tau, 1e-6 * first.tau);
+  EXPECT_NEAR(jsonField(whole, "tau"), all.tau, 1e-6 * all.tau);
+  EXPECT_NE(analyze(6, 2).find("holds taps 0-5"), std::string::npos);
 }
 
 // Every dataset of a run file has a `units` attribute, and the counts are integers.

@@ -5,7 +5,8 @@
 
 Reads every run file in data/runs (written by `snakemake -s validation/Snakefile full`, which
 also resumes the unfinished ones), never reruns anything, and writes Table I side by side
-(paper, DEM mean ± s.e. over seeds, Bullet), the run ledger (taps done, share of relaxations
+(paper, DEM mean ± s.e. over seeds, Bullet; every value of a row as the runs stood after its tap,
+`interlock analyze --up-to`), eq. (4) fitted over growing lengths, the run ledger (taps done, share of relaxations
 that reached rest, steps, wall time) and Figs. 2-6 (validation/figures.py) into
 docs/reproduction/. A run still in progress is reported at the tap it has reached. The reading
 of the results is validation/reproduction_notes.md, included as it stands.
@@ -20,6 +21,7 @@ import sys
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import runfile  # noqa: E402
 from figures import BIN, PAPER, load, mean_se  # noqa: E402
 from runfile import ROOT  # noqa: E402
 MU_R_WINDOW = 50  # μr: the mean over the last 50 taps (the paper's "nearly a steady state")
@@ -90,6 +92,59 @@ def engines_tap_by_tap(groups, figures_dir):
     return out
 
 
+def table_rows(group):
+    """Table I's rows of one code and shape: (seeds, t). The complete seeds at t = 500 and, while
+    some seeds are still running, every seed at the last tap all have reached."""
+    if not group:
+        return []
+    done = [len(r["taps"]["eta"]) - 1 for r in group]
+    complete = [r for r, n in zip(group, done) if n >= 500]
+    rows = [(complete, 500)] if complete else []
+    if len(complete) < len(group):
+        rows.append((group, min(done)))
+    return rows
+
+
+def as_of(r, t):
+    """The run's `interlock analyze` summary as it stood after tap t."""
+    return r["analysis"] if t == len(r["taps"]["eta"]) - 1 else runfile.analyze(r["path"], up_to=t)
+
+
+def table_row(phi, engine, seeds, t):
+    summaries = [as_of(r, t) for r in seeds]
+    at = lambda name: [r["taps"][name][t] for r in seeds if name in r["taps"]]  # noqa: E731
+    fit = lambda key: [s[key] if s.get("fit_converged") else np.nan for s in summaries]  # noqa: E731
+    mu = [np.nanmean(r["taps"]["mu_r"][max(1, t - MU_R_WINDOW + 1):t + 1]) if t > 0 else np.nan for r in seeds]
+    return (f"| {phi} | {engine} | {len(seeds)} | {t} | {fmt([r['taps']['eta'][0] for r in seeds])} "
+            f"| {fmt(at('eta'))} | {fmt(fit('eta_infinity'))} | {fmt(fit('tau'), 1)} | {fmt(at('Z'), 2)} "
+            f"| {fmt(at('C'), 2)} | {fmt(mu)} | {fmt(at('C_over_lambda'), 1)} |")
+
+
+FIT_LENGTHS = [50, 100, 200, 300, 400, 500]
+
+
+def fit_length_table(runs):
+    """τ and η∞ of eq. (4) fitted over taps 0..t for growing t, for every run past 100 taps: the fit's
+    dependence on its length, which Table I's single τ hides."""
+    long_runs = [r for r in runs if len(r["taps"]["eta"]) - 1 > 100]
+    if not long_runs:
+        return []
+    out = ["### Eq. (4) against the length of the fit", "",
+           "τ (taps) and η∞ of eq. (4) with η0 fixed, fitted per run over taps 0..t (`interlock analyze --up-to t`). "
+           "A law that held over the whole run would give one τ at every t.", "",
+           "| run | " + " | ".join(f"0–{t}" for t in FIT_LENGTHS) + " |", "| --- " * (len(FIT_LENGTHS) + 1) + "|"]
+    for r in long_runs:
+        last = len(r["taps"]["eta"]) - 1
+        cells = []
+        for t in FIT_LENGTHS:
+            s = as_of(r, t) if t <= last else None
+            cells.append("" if s is None else f"{s['tau']:.1f} / {s['eta_infinity']:.3f}" if s.get("fit_converged")
+                         else "no fit")
+        out.append(f"| {os.path.basename(r['path'])} | " + " | ".join(cells) + " |")
+    out.append("")
+    return out
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--runs", default=os.path.join(ROOT, "data", "runs"))
@@ -121,9 +176,10 @@ def main():
 
     # Table I side by side.
     lines += ["## Table I", "",
-              "Values at the last tap every seed of a row has reached (t), mean ± standard error over seeds; "
-              "η∞ and τ from eq. (4) fitted per seed (`interlock analyze`); μr the mean over the last "
-              f"{MU_R_WINDOW} taps (rad); C/λ in units of mg.", "",
+              "Values at tap t, mean ± standard error over seeds: t = 500 for the seeds that are complete, and, while "
+              "some are not, a row of every seed at the last tap all of them have reached. Every value of a row is "
+              "the run as it stood after tap t (`interlock analyze --up-to t`): η∞ and τ from eq. (4) fitted per "
+              f"seed over taps 0..t, μr the mean over the {MU_R_WINDOW} taps up to t (rad), C/λ in units of mg.", "",
               "| φ | code | seeds | t | η0 | η_t | η∞ | τ | Z_t | C_t | μr | C/λ |",
               "| --- " * 12 + "|"]
     for phi in sorted({phi for _, phi in groups} | set(PAPER), reverse=True):
@@ -132,18 +188,10 @@ def main():
             lines.append(f"| {phi} | paper | | 500 | {paper['eta0']} | {paper['eta500']} | 0.41–0.62 (range) "
                          f"| 5 ± 2 (all φ) | {paper['Z500']} | {paper['C500']} | Fig. 5 | Fig. 6 |")
         for engine in ["dem", "bullet"]:
-            group = groups.get((engine, phi))
-            if not group:
-                continue
-            t = min(len(r["taps"]["eta"]) for r in group) - 1
-            at = lambda name: [r["taps"][name][t] for r in group if name in r["taps"]]  # noqa: E731
-            fit = lambda key: [r["analysis"][key] if r["analysis"].get("fit_converged") else np.nan  # noqa: E731
-                               for r in group]
-            mu = [np.nanmean(r["taps"]["mu_r"][max(1, t - MU_R_WINDOW + 1):t + 1]) if t > 0 else np.nan for r in group]
-            lines.append(f"| {phi} | {engine} | {len(group)} | {t} | {fmt([r['taps']['eta'][0] for r in group])} "
-                         f"| {fmt(at('eta'))} | {fmt(fit('eta_infinity'))} | {fmt(fit('tau'), 1)} | {fmt(at('Z'), 2)} "
-                         f"| {fmt(at('C'), 2)} | {fmt(mu)} | {fmt(at('C_over_lambda'), 1)} |")
+            for seeds, t in table_rows(groups.get((engine, phi), [])):
+                lines.append(table_row(phi, engine, seeds, t))
     lines.append("")
+    lines += fit_length_table(runs)
 
     # The run ledger.
     lines += ["## The runs", "",

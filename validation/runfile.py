@@ -111,9 +111,11 @@ def force_histograms(run):
     return out
 
 
-def analyze(path, binary=None):
-    """`interlock analyze PATH --json`: the summary, the eq. (4) fit, with units."""
-    out = subprocess.run([binary or BIN, "analyze", path, "--json"], check=True, capture_output=True, text=True)
+def analyze(path, binary=None, up_to=None):
+    """`interlock analyze PATH --json`: the summary, the eq. (4) fit, with units; with up_to, of
+    the run as it stood after that tap (`--up-to`)."""
+    extra = ["--up-to", str(up_to)] if up_to is not None else []
+    out = subprocess.run([binary or BIN, "analyze", path, "--json", *extra], check=True, capture_output=True, text=True)
     return json.loads(out.stdout)
 
 

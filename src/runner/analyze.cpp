@@ -45,6 +45,17 @@ int analyzeFile(const AnalyzeOptions& o, std::ostream& out, std::ostream& err) {
     err << "interlock analyze: " << e.what() << "\n";
     return exitCodeFor(e);
   }
+  if (o.upTo >= 0) {
+    // The run as it stood after tap upTo: every /taps column cut there, so that the values "at
+    // the last tap", μr's window and the eq. (4) fit are those of a run stopped at that tap.
+    const long inFile = static_cast<long>(r.tapCount()) - 1;
+    if (o.upTo > inFile) {
+      err << "interlock analyze: --up-to " << o.upTo << ": " << path << " holds taps 0-" << inFile
+          << (inFile < 0 ? " (none: its fill is in progress)" : "") << "\n";
+      return kExitBadInput;
+    }
+    for (auto& [name, column] : r.taps) column.resize(std::min(column.size(), static_cast<std::size_t>(o.upTo) + 1));
+  }
   if (r.tapCount() == 0) {
     // Only a checkpoint of the fill so far: nothing measured yet.
     if (o.json)
@@ -122,6 +133,7 @@ int analyzeFile(const AnalyzeOptions& o, std::ostream& out, std::ostream& err) {
   if (o.json) {
     out << "{\"file\": \"" << path << "\", \"engine\": \"" << r.engine << "\", \"sphericity\": " << number(r.sphericity)
         << ", \"complete\": " << (r.complete ? "true" : "false") << ", \"taps\": " << taps
+        << ", \"up_to\": " << (o.upTo >= 0 ? std::to_string(o.upTo) : "null")
         << ", \"failure\": " << (r.failure.empty() ? "null" : "\"" + r.failure + "\"")
         << ", \"eta0\": " << number(first("eta")) << ", \"eta_last\": " << number(last("eta"))
         << ", \"eta_bulk0\": " << number(first("eta_bulk")) << ", \"eta_bulk_last\": " << number(last("eta_bulk"))
@@ -143,7 +155,11 @@ int analyzeFile(const AnalyzeOptions& o, std::ostream& out, std::ostream& err) {
   }
   char line[256];
   out << path << ": engine " << r.engine << ", phi = " << r.sphericity << ", " << taps << " taps"
-      << (r.complete ? " (complete)" : !r.failure.empty() ? " (failed)" : " (in progress or interrupted)") << "\n";
+      << (o.upTo >= 0 ? " (--up-to: the run as it stood after that tap)"
+          : r.complete ? " (complete)"
+          : !r.failure.empty() ? " (failed)"
+                               : " (in progress or interrupted)")
+      << "\n";
   if (!r.failure.empty()) out << "  failure: " << r.failure << "\n";
   if (!r.checkpointDamage.empty()) out << "  warning: " << r.checkpointDamage << "; it cannot be resumed\n";
   std::snprintf(line, sizeof line, "  %-22s %14s %14s\n", "quantity (unit)", "tap 0", ("tap " + std::to_string(taps)).c_str());
