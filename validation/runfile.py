@@ -156,11 +156,55 @@ def summary(path):
                       for k in SUMMARY_COLUMNS if k in run["taps"]})
 
 
+def holder(path):
+    """The pid of the live `interlock run` writing this file (its lock file names it), or None."""
+    try:
+        pid = int(open(path + ".lock").read().split()[0])
+        return pid if "interlock" in open(f"/proc/{pid}/cmdline").read() else None
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def status(paths, recent=50):
+    """One line per run file: taps done of those planned, relaxations at rest, steps, the run's own
+    wall hours, seconds per tap over its last `recent` taps, the hours left at that pace, and
+    whether a process is writing it. Reads files in progress (each is a complete rest state)."""
+    print(f"{'run':28} {'taps':>9} {'at rest':>9} {'steps (M)':>9} {'hours':>6} {'s/tap':>6} {'left (h)':>8}  state")
+    for path in paths:
+        name = os.path.basename(path).removesuffix(".h5")
+        try:
+            run = read_run(path)
+        except (OSError, KeyError) as e:
+            print(f"{name:28} unreadable now: {e}")
+            continue
+        taps = run["taps"]
+        planned = int(run["scene"].get("tapping", {}).get("taps", 0))
+        for item in str(run["overrides"]).split("\n"):
+            if item.replace(" ", "").startswith("tapping.taps="):
+                planned = int(item.split("=", 1)[1])
+        if "eta" not in taps or not len(taps["eta"]):
+            print(f"{name:28} {'fill':>9} {'':>9} {'':>9} {'':>6} {'':>6} {'':>8}  {'writing' if holder(path) else 'stopped'}")
+            continue
+        done = len(taps["eta"]) - 1
+        wall = taps["wall_seconds"]
+        k = min(recent, done)
+        pace = (wall[-1] - wall[-1 - k]) / k if k > 0 else float("nan")
+        left = "done" if run["complete"] else f"{(planned - done) * pace / 3600:.1f}" if k > 0 else "?"
+        rest = taps.get("relax_reached_rest", np.array([]))
+        state = "complete" if run["complete"] else f"writing (pid {holder(path)})" if holder(path) else "stopped"
+        print(f"{name:28} {f'{done}/{planned}':>9} {f'{int(np.nansum(rest))}/{len(rest)}':>9} {taps['steps'][-1] / 1e6:9.2f}"
+              f" {wall[-1] / 3600:6.2f} {pace:6.1f} {left:>8}  {state}")
+
+
 if __name__ == "__main__":
-    # python3 validation/runfile.py summary RUN.h5 OUT.json
+    #   python3 validation/runfile.py summary RUN.h5 OUT.json
+    #   python3 validation/runfile.py status RUN.h5 ...
     import sys
+    if len(sys.argv) >= 3 and sys.argv[1] == "status":
+        status(sys.argv[2:])
+        sys.exit(0)
     if len(sys.argv) != 4 or sys.argv[1] != "summary":
-        sys.exit("usage: runfile.py summary RUN.h5 OUT.json")
+        sys.exit("usage: runfile.py summary RUN.h5 OUT.json | runfile.py status RUN.h5 ...")
     data = summary(sys.argv[2])
     with open(sys.argv[3] + ".tmp", "w") as fh:
         json.dump(data, fh, indent=1)
