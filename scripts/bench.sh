@@ -31,7 +31,7 @@ done
 echo "# DEM under load (one competing process on the cores):"
 yes > /dev/null &
 competitor=$!
-trap 'kill $competitor 2>/dev/null' EXIT
+trap 'kill $competitor 2>/dev/null || true' EXIT
 : > "$out/under-load.jsonl"
 for packing in data/packings/*.h5; do
   ./build/app/interlock bench "$packing" --engines dem --threads 1 2 --adaptive --steps "$steps" --json | grep '"engine"' | tee -a "$out/under-load.jsonl"
