@@ -50,7 +50,10 @@ stop)
   pkill -TERM -f "snakemake -s validation/Snakefile" || true
   sleep 2
   pkill -TERM -f "$bin run" || true  # each run finishes writing and exits (docs/output.md)
-  for _ in $(seq 60); do running || break; sleep 1; done
+  for _ in $(seq 60); do
+    running || pgrep -f "snakemake -s validation/Snakefile" > /dev/null || break
+    sleep 1
+  done
   if running; then echo "runs.sh: a run is still writing after 60 s" >&2; exit 1; fi
   rm -rf .snakemake/locks
   echo "runs.sh: stopped; commit data/runs to keep their progress"
