@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The benchmark (not a test): ms per step of both engines and of the peers YADE and LAMMPS on
 # the stored dense packings, on 1 and 2 threads (LAMMPS: MPI ranks), measured in the same run,
-# and their ratios; it rewrites docs/performance.md from the figures (validation/peers/ratios.py)
+# and their ratios; it rewrites docs/performance.md from the figures (validation/performance.py)
 # and the hand-written history (validation/performance_notes.md). Stop other jobs first: the
 # figures are of the machine as it is during the run.
 #   bash scripts/bench.sh [STEPS]
@@ -37,5 +37,5 @@ for packing in data/packings/*.h5; do
   ./build/app/interlock bench "$packing" --engines dem --threads 1 2 --adaptive --steps "$steps" --json | grep '"engine"' | tee -a "$out/under-load.jsonl"
 done
 kill "$competitor"
-/usr/bin/python3 validation/peers/ratios.py "$out/results.jsonl" --load "$out/under-load.jsonl" \
+/usr/bin/python3 validation/performance.py "$out/results.jsonl" --load "$out/under-load.jsonl" \
   --markdown docs/performance.md --notes validation/performance_notes.md
