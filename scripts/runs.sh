@@ -23,6 +23,7 @@ running() { pgrep -f "$bin run" > /dev/null; }
 case "${1:-status}" in
 start)
   shift
+  INTERLOCK_VALIDATION_DEPS=1 bash scripts/install-deps.sh  # Snakemake, on a fresh machine
   if pgrep -f "snakemake -s validation/Snakefile" > /dev/null; then
     echo "runs.sh: the runs are already going (bash scripts/runs.sh stop first)" >&2
     exit 2
