@@ -29,7 +29,7 @@ start)
     exit 2
   fi
   if ! running; then
-    [ -x build/app/interlock ] || bash scripts/build.sh
+    bash scripts/build.sh  # up to date: a second or two
     mkdir -p out/bin
     install -m 755 build/app/interlock "$bin.new" && mv "$bin.new" "$bin"
   fi
