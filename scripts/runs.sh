@@ -10,8 +10,8 @@
 #   bash scripts/runs.sh status            # each run: taps done, at rest, steps, hours, rate, left
 #
 # The runs use a copy of the binary (out/bin/interlock), so that a rebuild never changes the
-# program under a running job; `start` installs build/app/interlock there when it is missing or
-# when no run is going (a run resumed by another build continues with the same bits only if the
+# program under a running job; when no run is going, `start` builds the checkout and copies its
+# binary there (a run resumed by another build continues with the same bits only if the
 # engine's arithmetic is unchanged: docs/output.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
