@@ -18,7 +18,10 @@ cd "$(dirname "$0")/.."
 root=$PWD
 bin=$root/out/bin/interlock
 
-running() { pgrep -f "$bin run" > /dev/null; }
+# The grid's runs only (their output is under data/runs): other jobs on the same binary, such as
+# the sensitivity study's, are neither waited for nor stopped.
+pattern="$bin run .*$root/data/runs/"
+running() { pgrep -f "$pattern" > /dev/null; }
 
 case "${1:-status}" in
 start)
@@ -50,7 +53,7 @@ start)
 stop)
   pkill -TERM -f "snakemake -s validation/Snakefile" || true
   sleep 2
-  pkill -TERM -f "$bin run" || true  # each run finishes writing and exits (docs/output.md)
+  pkill -TERM -f "$pattern" || true  # each run finishes writing and exits (docs/output.md)
   for _ in $(seq 60); do
     running || pgrep -f "snakemake -s validation/Snakefile" > /dev/null || break
     sleep 1
