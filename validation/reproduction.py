@@ -24,7 +24,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import runfile  # noqa: E402
 from figures import BIN, PAPER, load, mean_se  # noqa: E402
 from runfile import ROOT  # noqa: E402
-MU_R_WINDOW = 50  # μr: the mean over the last 50 taps (the paper's "nearly a steady state")
+MU_R_WINDOW = 50  # μr: `interlock analyze`'s mean over the last 50 taps (the paper's "nearly a steady state")
 
 
 def fmt(values, digits=3):
@@ -114,7 +114,7 @@ def table_row(phi, engine, seeds, t):
     summaries = [as_of(r, t) for r in seeds]
     at = lambda name: [r["taps"][name][t] for r in seeds if name in r["taps"]]  # noqa: E731
     fit = lambda key: [s[key] if s.get("fit_converged") else np.nan for s in summaries]  # noqa: E731
-    mu = [np.nanmean(r["taps"]["mu_r"][max(1, t - MU_R_WINDOW + 1):t + 1]) if t > 0 else np.nan for r in seeds]
+    mu = [np.nan if s["mu_r_mean_last50"] is None else s["mu_r_mean_last50"] for s in summaries]
     return (f"| {phi} | {engine} | {len(seeds)} | {t} | {fmt([r['taps']['eta'][0] for r in seeds])} "
             f"| {fmt(at('eta'))} | {fmt(fit('eta_infinity'))} | {fmt(fit('tau'), 1)} | {fmt(at('Z'), 2)} "
             f"| {fmt(at('C'), 2)} | {fmt(mu)} | {fmt(at('C_over_lambda'), 1)} |")

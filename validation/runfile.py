@@ -178,12 +178,10 @@ def status(paths, recent=50):
             print(f"{name:28} unreadable now: {e}")
             continue
         taps = run["taps"]
-        planned = int(run["scene"].get("tapping", {}).get("taps", 0))
-        for item in str(run["overrides"]).split("\n"):
-            if item.replace(" ", "").startswith("tapping.taps="):
-                planned = int(item.split("=", 1)[1])
+        planned = int(run["scene"].get("tapping", {}).get("taps", 0))  # the recorded scene has the overrides in it
+        writer = holder(path)
         if "eta" not in taps or not len(taps["eta"]):
-            print(f"{name:28} {'fill':>9} {'':>9} {'':>9} {'':>6} {'':>6} {'':>8}  {'writing' if holder(path) else 'stopped'}")
+            print(f"{name:28} {'fill':>9} {'':>9} {'':>9} {'':>6} {'':>6} {'':>8}  {'writing' if writer else 'stopped'}")
             continue
         done = len(taps["eta"]) - 1
         wall = taps["wall_seconds"]
@@ -191,7 +189,7 @@ def status(paths, recent=50):
         pace = (wall[-1] - wall[-1 - k]) / k if k > 0 else float("nan")
         left = "done" if run["complete"] else f"{(planned - done) * pace / 3600:.1f}" if k > 0 else "?"
         rest = taps.get("relax_reached_rest", np.array([]))
-        state = "complete" if run["complete"] else f"writing (pid {holder(path)})" if holder(path) else "stopped"
+        state = "complete" if run["complete"] else f"writing (pid {writer})" if writer else "stopped"
         print(f"{name:28} {f'{done}/{planned}':>9} {f'{int(np.nansum(rest))}/{len(rest)}':>9} {taps['steps'][-1] / 1e6:9.2f}"
               f" {wall[-1] / 3600:6.2f} {pace:6.1f} {left:>8}  {state}")
 
