@@ -33,8 +33,12 @@ yes > /dev/null &
 competitor=$!
 trap 'kill $competitor 2>/dev/null || true' EXIT
 : > "$out/under-load.jsonl"
-for packing in data/packings/*.h5; do
-  ./build/app/interlock bench "$packing" --engines dem --threads 1 2 --adaptive --steps "$steps" --json | grep '"engine"' | tee -a "$out/under-load.jsonl"
+# Three rounds, the settings alternated within each: the medians are compared, and the spread
+# of the one-thread rounds shows how far the VM's noise alone moves a figure.
+for round in 1 2 3; do
+  for packing in data/packings/*.h5; do
+    ./build/app/interlock bench "$packing" --engines dem --threads 1 2 --adaptive --steps "$steps" --json | grep '"engine"' | tee -a "$out/under-load.jsonl"
+  done
 done
 kill "$competitor"
 /usr/bin/python3 validation/performance.py "$out/results.jsonl" --load "$out/under-load.jsonl" \

@@ -81,34 +81,77 @@ TEST_P(EnginePacking, TwoThreadsGiveTheSameBitsAsOne) {
 }
 
 // The choice fed with step times of a model machine: `oneThread` and `twoThreads` seconds a
-// step. Returns the share of `steps` steps it ran on one thread.
-double shareOnOne(engine::ThreadChoice& choice, long steps, double oneThread, double twoThreads) {
+// step. Returns the share of `steps` steps it ran on one thread; adds the time they took to
+// `*seconds` if given.
+double shareOnOne(engine::ThreadChoice& choice, long steps, double oneThread, double twoThreads,
+                  double* seconds = nullptr) {
   const long before = choice.stepsOnFewer();
-  for (long s = 0; s < steps; ++s) choice.record(choice.threads() == 1 ? oneThread : twoThreads);
+  for (long s = 0; s < steps; ++s) {
+    const double t = choice.threads() == 1 ? oneThread : twoThreads;
+    if (seconds) *seconds += t;
+    choice.record(t);
+  }
   return static_cast<double>(choice.stepsOnFewer() - before) / static_cast<double>(steps);
 }
 
+// The longest run between two trials, and so the longest the choice can stay on the slower
+// setting once the machine has changed (unit: steps).
+constexpr long kLongestRun = engine::ThreadChoice::kRun << engine::ThreadChoice::kMaxRunDoublings;
+
 TEST(AdaptiveThreads, KeepsTheFasterSettingAndFollowsTheLoad) {
+  // The bounds: a share of steps on the slower setting, or a cost over the faster setting held
+  // fixed, of 1% over 20 of the longest runs. What the trials cost is far below that once the
+  // runs between them have doubled (a trial is at most about one window of 128 steps, the runs
+  // 131,072); a trial that ran its whole window whatever it measured, or runs that never
+  // lengthened, cost 3% (one window in 34) and fail here.
   using engine::ThreadChoice;
-  const long cycle = 2 * ThreadChoice::kWindow + ThreadChoice::kRun;
-  // The trial windows of the slower setting are one of every cycle/kWindow windows.
-  const double trial = static_cast<double>(ThreadChoice::kWindow) / static_cast<double>(cycle);
+  const long span = 20 * kLongestRun;
   ThreadChoice choice(2, true);
+  EXPECT_EQ(choice.threads(), 1);  // it starts on one thread, the safe setting under load
   // A quiet machine (two threads 1.6x faster): two threads, but for the trials of one.
-  EXPECT_NEAR(shareOnOne(choice, 20 * cycle, 0.42, 0.26), trial, 1e-12);
-  EXPECT_EQ(choice.switches(), 0);
-  // Another process arrives: two threads now slower; within the next cycle it moves to one and
-  // stays there but for the trials of two.
-  EXPECT_NEAR(shareOnOne(choice, 20 * cycle, 0.43, 0.65), 1.0 - trial, 2.0 / 20.0);
-  EXPECT_EQ(choice.switches(), 1);
-  EXPECT_EQ(choice.threads(), 1);
-  // It leaves: back to two.
-  EXPECT_NEAR(shareOnOne(choice, 20 * cycle, 0.42, 0.26), trial, 2.0 / 20.0);
-  EXPECT_EQ(choice.switches(), 2);
+  double seconds = 0.0;
+  EXPECT_LT(shareOnOne(choice, span, 0.42, 0.26, &seconds), 0.01);
+  EXPECT_LT(seconds, 1.01 * 0.26 * static_cast<double>(span));
+  EXPECT_EQ(choice.switches(), 1);  // from one thread to two, once
   EXPECT_EQ(choice.threads(), 2);
-  // Within the margin the setting stays where it is.
-  EXPECT_NEAR(shareOnOne(choice, 20 * cycle, 0.42, 0.42 * (1.0 + 0.5 * ThreadChoice::kMargin)), trial, 1e-12);
+  // Another process arrives: two threads now slower. The first window of the run shows it,
+  // and the choice moves to one thread within a few windows, without waiting for the trial.
+  EXPECT_GT(shareOnOne(choice, 8 * ThreadChoice::kWindow, 0.43, 0.65), 0.5);
+  EXPECT_EQ(choice.threads(), 1);
+  seconds = 0.0;
+  EXPECT_GT(shareOnOne(choice, span, 0.43, 0.65, &seconds), 0.99);
+  EXPECT_LT(seconds, 1.01 * 0.43 * static_cast<double>(span));
   EXPECT_EQ(choice.switches(), 2);
+  // It leaves: back to two within one of the longest runs and a trial.
+  shareOnOne(choice, kLongestRun + 3 * ThreadChoice::kWindow, 0.42, 0.26);
+  EXPECT_EQ(choice.threads(), 2);
+  EXPECT_EQ(choice.switches(), 3);
+  // Within the margin the setting stays where it is.
+  EXPECT_LT(shareOnOne(choice, span, 0.42, 0.42 * (1.0 + 0.5 * ThreadChoice::kMargin)), 0.01);
+  EXPECT_EQ(choice.switches(), 3);
+}
+
+TEST(AdaptiveThreads, ATrialOfTheSlowerSettingEndsEarly) {
+  // Under load a two-thread step can take a hundred one-thread steps (a barrier waiting out
+  // time slices: docs/performance.md saw 44 steps a second against 18,000). A trial ends once it
+  // has taken longer than the window it is compared with, so even the first trial, before the
+  // runs lengthen, costs about a window of one-thread steps: 1,000 steps (a benchmark's) cost
+  // less than 1,000 + 2 windows of one thread. A trial that ran its whole window would cost 100
+  // windows here.
+  engine::ThreadChoice choice(2, true);
+  double seconds = 0.0;
+  EXPECT_GT(shareOnOne(choice, 1000, 0.4, 40.0, &seconds), 0.99);
+  EXPECT_LT(seconds, 0.4 * (1000.0 + 2.0 * engine::ThreadChoice::kWindow));
+  EXPECT_EQ(choice.threads(), 1);
+  EXPECT_EQ(choice.switches(), 0);
+  // Two threads 1.5x slower (a competing `yes`, measured): the trial stops after its first
+  // kFirstSteps steps, which cost half as much again, so 1,000 steps cost less than 1,000 +
+  // kFirstSteps of one thread. Run until it was certain to lose, it would cost 40 more.
+  engine::ThreadChoice again(2, true);
+  seconds = 0.0;
+  shareOnOne(again, 1000, 0.4, 0.6, &seconds);
+  EXPECT_LT(seconds, 0.4 * (1000.0 + engine::ThreadChoice::kFirstSteps));
+  EXPECT_EQ(again.threads(), 1);
 }
 
 TEST(AdaptiveThreads, OffOrOnOneThreadItNeverChanges) {
@@ -120,8 +163,8 @@ TEST(AdaptiveThreads, OffOrOnOneThreadItNeverChanges) {
 }
 
 TEST(AdaptiveThreads, ChangingTheCountMidRunKeepsTheBits) {
-  // The adaptive choice (engine/thread_choice.hpp) runs windows on one thread and on two
-  // whatever the timings say: 3000 steps hold at least one window of each. Its steps must be the
+  // The adaptive choice (engine/thread_choice.hpp) starts with a window on one thread and then
+  // tries two, whatever the timings say: 3000 steps hold both. Its steps must be the
   // bits of a run on one thread; a count read per parallel region instead of per step, or a
   // one-thread path that skipped a slot the next two-thread step sums, breaks them.
   engine::EngineCounters counters;

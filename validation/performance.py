@@ -12,6 +12,7 @@ figures as tables, then the hand-written history of what was tried (--notes)."""
 import argparse
 import json
 import os
+import statistics
 import time
 
 # The performance targets, as ratios of ms per step at equal threads.
@@ -138,18 +139,30 @@ def write_markdown(a, header, table, timed, load, check, peak):
         out += ["## The DEM under load", "",
                 "The same benchmark with one competing process (`yes > /dev/null`) on the two cores: the DEM fixed at"
                 " 1 and 2 threads, and with the adaptive choice between them (`integration.adaptive_threads`, the"
-                " default: it times both and keeps the faster, docs/scenes.md). Target: the adaptive choice never"
-                " slower than one thread.", "",
-                "| packing | 1 thread | 2 threads | adaptive | its steps on one thread | adaptive / 1 thread |",
-                "| --- | --- | --- | --- | --- | --- |"]
-        by = {(r["packing"], r["threads"], bool(r.get("adaptive"))): r for r in load if "ms_per_step" in r}
-        for packing in sorted({r["packing"] for r in load if "ms_per_step" in r}):
-            one, two = by.get((packing, 1, False)), by.get((packing, 2, False))
-            adaptive = next((r for (pk, _, ad), r in by.items() if pk == packing and ad), None)
-            get = lambda r: r["ms_per_step"] if r else None
-            share = f"{adaptive['percent_steps_on_fewer_threads']:.0f}%" if adaptive else "–"
-            out.append(f"| {short(packing)} | {fmt(get(one))} | {fmt(get(two))} | {fmt(get(adaptive))} | {share}"
-                       f" | {fmt(ratio(get(adaptive), get(one)), 2)} |")
+                " default: it times both and keeps the faster, engine/thread_choice.hpp), three rounds with the"
+                " settings alternated; each figure is the median of its rounds, and the spread of the one-thread"
+                " rounds (slowest over fastest) is how far the machine's noise alone moves a figure. Target: the"
+                " adaptive choice never slower than one thread (✓: its median at most the one-thread median, or"
+                " above it by less than that spread).", "",
+                "| packing | 1 thread | 2 threads | adaptive | its steps on one thread | adaptive / 1 thread"
+                " | spread of 1 thread |",
+                "| --- | --- | --- | --- | --- | --- | --- |"]
+        by = {}
+        for r in load:
+            if "ms_per_step" in r:
+                by.setdefault((r["packing"], r["threads"], bool(r.get("adaptive"))), []).append(r)
+        median = lambda rs: statistics.median(r["ms_per_step"] for r in rs) if rs else None
+        for packing in sorted({pk for pk, _, _ in by}):
+            one, two = by.get((packing, 1, False), []), by.get((packing, 2, False), [])
+            adaptive = next((rs for (pk, _, ad), rs in by.items() if pk == packing and ad), [])
+            share = (f"{statistics.median(r['percent_steps_on_fewer_threads'] for r in adaptive):.0f}%"
+                     if adaptive else "–")
+            times = [r["ms_per_step"] for r in one]
+            spread = max(times) / min(times) if len(times) > 1 else None
+            rel = ratio(median(adaptive), median(one))
+            mark = "" if rel is None else (" ✓" if rel <= max(1.0, spread or 1.0) else " ✗")
+            out.append(f"| {short(packing)} | {fmt(median(one))} | {fmt(median(two))} | {fmt(median(adaptive))}"
+                       f" | {share} | {fmt(rel, 2)}{mark} | {fmt(spread, 2)} |")
         out.append("")
 
     if check or peak:

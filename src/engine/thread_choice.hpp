@@ -6,10 +6,23 @@
 // is often descheduled for a whole time slice, and two threads take longer per step than one
 // (docs/performance.md, "Under load"). Spinning waits make that worse and sleeping waits cost
 // every quiet step a wake-up. Neither waiting policy is right for both machines, so the engine
-// measures instead: it times a window of steps on all its threads and one on a single thread,
-// keeps the faster, runs with it, and measures again. The choice changes only the speed: the
-// engine gives the same bits for every thread count (DemEngine's determinism note), so a run
-// is still a function of its scene and seed alone.
+// measures instead: it times a window of steps on the setting it runs with and one on the
+// other (all its threads, or one), keeps the faster, runs with it, and measures again. The
+// choice changes only the speed: the engine gives the same bits for every thread count
+// (DemEngine's determinism note), so a run is still a function of its scene and seed alone.
+//
+// What the measuring costs is bounded, so that the choice is never much slower than the better
+// setting held fixed:
+// - it starts on one thread, and a trial of the other setting ends as soon as it has taken
+//   longer than the window it is compared with (under load a two-thread step can take ten times
+//   a one-thread step; a whole window of them would cost ten windows), or when its first
+//   kFirstSteps steps are slower than the kept setting's by more than kDrift;
+// - after each trial the other setting lost, the run before the next trial doubles (up to
+//   kMaxRunDoublings), so that a machine whose state does not change pays for fewer trials;
+// - a run on all the threads is also cut short, and the two measured again, when a window of it
+//   is slower than the measured one by more than kDrift: another process starting shows there
+//   first, and costs most there (the barrier). A run on one thread that slows down would still
+//   not be faster on more; one that a departing process speeds up waits for its next trial.
 //
 // Rejected: a fixed wait policy (measured above, each loses on one machine); asking the OS for
 // the load average (it counts other machines' work on a shared VM and says nothing about the
@@ -20,15 +33,23 @@ namespace interlock::engine {
 
 class ThreadChoice {
  public:
-  /// Steps in each timed window, and between a decision and the next measurement. A window of
-  /// 128 steps is 30–60 ms of a 1000-grain step (long against a time slice, short against a
-  /// tap); the slower setting is tried in one window of about every 34, so it costs at most
-  /// about 3% of the steps when a setting is twice as slow. (unit: steps)
+  /// Steps in each timed window. A window of 128 steps is 30–60 ms of a 1000-grain step, long
+  /// against a time slice and short against a tap. (unit: steps)
   static constexpr long kWindow = 128;
+  /// Steps run with the kept setting before the first trial of the other, and after a switch
+  /// or a slowdown (unit: steps); doubled after each lost trial, at most kMaxRunDoublings times
+  /// (4096 · 2^5 steps: 30–60 s of a 1000-grain run between trials on a steady machine).
   static constexpr long kRun = 4096;
+  static constexpr int kMaxRunDoublings = 5;
   /// The other setting must be this much faster to be taken (dimensionless): two windows of
   /// the same setting differ by a few percent, and a switch on noise would cost a window each way.
   static constexpr double kMargin = 0.05;
+  /// A window of a run on all the threads this much slower than the measured one ends the run
+  /// (dimensionless): the pile's own changes within a tap move a window by less (the step's
+  /// cost follows the contacts and the rebuilds).
+  static constexpr double kDrift = 0.3;
+  /// Steps of a trial after which it ends if it is slower than the kept setting by kDrift.
+  static constexpr long kFirstSteps = kWindow / 8;
 
   /// `threads`: the most the engine may use; with `adaptive` false it always uses them all.
   ThreadChoice(int threads, bool adaptive);
@@ -38,21 +59,25 @@ class ThreadChoice {
   /// The step just taken with threads() lasted `seconds` (wall clock).
   void record(double seconds);
 
-  /// Steps taken with fewer threads than the most, and changes of the choice (for the run's log).
+  /// Steps taken with fewer threads than the most, and changes of the setting kept after a
+  /// trial (for the run's log).
   long stepsOnFewer() const { return stepsOnFewer_; }
   long switches() const { return switches_; }
 
  private:
   enum class Phase { kMeasureCurrent, kMeasureOther, kRun };
   int other() const { return current_ == most_ ? 1 : most_; }
+  void startPhase(Phase phase);
 
   int most_ = 1;
   bool adaptive_ = false;
   int current_ = 1;
   Phase phase_ = Phase::kMeasureCurrent;
   long stepsInPhase_ = 0;
-  double secondsInPhase_ = 0.0;
-  double currentSeconds_ = 0.0;  // of the last window with current_
+  double secondsInPhase_ = 0.0;  // of the phase so far
+  double windowSeconds_ = 0.0;   // of the run's current window so far
+  double currentSeconds_ = 0.0;  // of the last measured window with the kept setting
+  int doublings_ = 0;            // of the run length, since the last switch or slowdown
   long stepsOnFewer_ = 0;
   long switches_ = 0;
 };
