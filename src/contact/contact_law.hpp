@@ -290,8 +290,14 @@ inline ContactForce evaluate(const PairLaw& law, const ContactInput& c, double d
   if (!(normal.fraction > 0.0)) return out;
   out.normalForce = normal.force;
   out.damping = normal.damping;
-  out.tangential = law.tangential.kernel(law.tangential, normal.force, c.relativeVelocity, c.normal,
-                                         c.previousTangential, c.tangentialMobility, dt, normal.fraction);
+  // The paper's kernel called directly (inlined: a tenth of a DEM step went to the indirect
+  // call), any other through its pointer; the same function either way, so the same bits.
+  const TangentialKernel kernel = law.tangential.kernel;
+  out.tangential = kernel == &tangentialForce
+                       ? tangentialForce(law.tangential, normal.force, c.relativeVelocity, c.normal,
+                                         c.previousTangential, c.tangentialMobility, dt, normal.fraction)
+                       : kernel(law.tangential, normal.force, c.relativeVelocity, c.normal, c.previousTangential,
+                                c.tangentialMobility, dt, normal.fraction);
   return out;
 }
 
