@@ -44,6 +44,14 @@ def find_binary():
 BIN = find_binary()
 
 
+def campaign_binary():
+    """The campaign's engine (data/runs/ENGINE), which the long studies run and resume with:
+    built once by `bash scripts/runs.sh binary`, which prints its path."""
+    out = subprocess.run(["bash", os.path.join(ROOT, "scripts", "runs.sh"), "binary"], check=True,
+                         capture_output=True, text=True)
+    return out.stdout.strip().splitlines()[-1]
+
+
 def mean_se(values):
     """Mean and standard error of the finite values (one value: no error, nan)."""
     v = np.array([x for x in values if np.isfinite(x)])

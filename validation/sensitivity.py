@@ -304,11 +304,12 @@ def main():
     p.add_argument("--report-only", action="store_true")
     p.add_argument("--park", action="store_true",
                    help="copy the unfinished runs into data/<study>/unfinished/ (to commit before a machine stops)")
-    p.add_argument("--interlock", default=BIN, help="the binary (a copy keeps a long study safe from rebuilds)")
+    p.add_argument("--interlock", help="the binary (default: the campaign's engine, data/runs/ENGINE, so that a "
+                   "run resumed after later commits keeps its bits)")
     p.add_argument("--out", help="the report (default docs/<study>.md)")
     args = p.parse_args()
     select(args.study)
-    BIN = args.interlock
+    BIN = args.interlock or (BIN if args.report_only or args.park else runfile.campaign_binary())
     args.out = args.out or os.path.join(ROOT, "docs", args.study + ".md")
     if args.park:
         park()
