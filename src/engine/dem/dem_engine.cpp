@@ -37,6 +37,7 @@ DemEngine::DemEngine(const WorldSpec& spec) {
     bodyChildren_.push_back(axes.transpose() * shape.childCenters[c]);
     childRadius_.push_back(shape.childRadii[c]);
     boundingRadius_ = std::max(boundingRadius_, shape.childCenters[c].norm() + shape.childRadii[c]);
+    childOffset_ = std::max(childOffset_, shape.childCenters[c].norm());
   }
   mobility_ = contact::bodyMobility(mass_, principalInertia_.minCoeff(), shape.maxChildOffset, boundingRadius_, spec.law);
   laws_ = contact::StepLaws(mass_, mobility_.normal, spec.law);
@@ -264,12 +265,11 @@ void DemEngine::step(double dt) {
   if (drive_) pose_ = drive_(time_);
   // Kick, drift, rotate, place the children, extrapolate the velocities: all per grain, in one
   // parallel region (short regions cost more in fork/join than they compute). The same loop
-  // finds the largest child displacement since the neighbour list was built, and the fastest
+  // bounds the largest child displacement since the neighbour list was built, and finds the fastest
   // material point (for the reach of the contacts' impulse window).
   const long n = static_cast<long>(position_.size());
-  const std::size_t k = static_cast<std::size_t>(childrenPerGrain_);
-  double moved2 = 0.0, fastest = 0.0;
-#pragma omp parallel for schedule(static) num_threads(threads) reduction(max : moved2, fastest)
+  double moved = 0.0, fastest = 0.0;
+#pragma omp parallel for schedule(static) num_threads(threads) reduction(max : moved, fastest)
   for (long g = 0; g < n; ++g) {
     const std::size_t i = static_cast<std::size_t>(g);
     kick(i, 0.5 * dt);
@@ -279,7 +279,14 @@ void DemEngine::step(double dt) {
     placeChildren(i);
     predictVelocity(i, 0.5 * dt);
     fastest = std::max(fastest, predictedVelocity_[i].norm() + predictedAngularVelocity_[i].norm() * boundingRadius_);
-    for (std::size_t c = i * k; c < (i + 1) * k; ++c) moved2 = std::max(moved2, (childWorld_[c] - childAtBuild_[c]).squaredNorm());
+    // A child at c from the centre has moved by |Δx + (R(q) - R(q_build)) c| <= |Δx| + 2 sin(θ/2) |c|,
+    // θ the angle between the orientations, and 2 sin(θ/2) <= 2 |q - ±q_build| (unit quaternions,
+    // the sign that makes their dot product positive): nearly tight for the small turns between
+    // rebuilds.
+    const Quat& built = orientationAtBuild_[i];
+    const double sign = orientation_[i].dot(built) < 0.0 ? -1.0 : 1.0;
+    const double turn = (orientation_[i].coeffs() - sign * built.coeffs()).norm();
+    moved = std::max(moved, (position_[i] - positionAtBuild_[i]).norm() + 2.0 * turn * childOffset_);
   }
   // Two grains close at most at the sum of their fastest points; a wall adds its own speed.
   closingReach_ = contact::windowReach(2.0 * fastest + std::abs(pose_.velocity), dt);
@@ -289,7 +296,7 @@ void DemEngine::step(double dt) {
   // twice the largest displacement since: rebuild before the window could reach such a pair.
   // (A reach beyond the skin itself, closing speeds of skin/dt ~ 300 m/s, would outrun any
   // list; the run's overlap guard stops such a run first.)
-  if (2.0 * std::sqrt(moved2) + closingReach_ > skin_) {
+  if (2.0 * moved + closingReach_ > skin_) {
     start = Clock::now();
     rebuildNeighbourList();
     profile_.broadphase += secondsSince(start);
@@ -316,7 +323,8 @@ void DemEngine::updateChildPositions() {
 
 void DemEngine::rebuildNeighbourList() {
   ++counters_.neighbourRebuilds;
-  childAtBuild_ = childWorld_;
+  positionAtBuild_ = position_;
+  orientationAtBuild_ = orientation_;
   // The active pairs' tangential history moves to the new list (both sorted by (a, b)).
   struct History {
     ChildPair pair;

@@ -119,7 +119,13 @@ class DemEngine final : public Engine {
   std::vector<Vec3> position_, velocity_, angularMomentum_, angularVelocity_, force_, torque_;
   std::vector<Quat> orientation_;
   std::vector<Vec3> predictedVelocity_, predictedAngularVelocity_;  // at t + dt, for the dashpots
-  std::vector<Vec3> childWorld_, childAtBuild_;
+  std::vector<Vec3> childWorld_;
+  // Each grain's position and orientation when the neighbour list was built: its children have
+  // moved since by at most |Δx| + 2 |Δq| childOffset_ (step()), read at 56 bytes a grain
+  // instead of the children's 360.
+  std::vector<Vec3> positionAtBuild_;
+  std::vector<Quat> orientationAtBuild_;
+  double childOffset_ = 0.0;  // max |c| over the children's centres (unit: m)
   std::vector<double> worldChildRadius_;  // radius of every child (no index arithmetic in the pair pass)
 
   // Neighbour list and per-pair results; per-grain CSR of (pair << 1 | side).
