@@ -84,6 +84,7 @@ void DemEngine::setGrains(const std::vector<GrainState>& grains) {
   predictedAngularVelocity_ = angularVelocity_;
   childWorld_.resize(n * static_cast<std::size_t>(childrenPerGrain_));
   wallResults_.assign(childWorld_.size(), {});
+  wallActive_.assign(childWorld_.size(), {0, 0, 0});
   worldChildRadius_.resize(childWorld_.size());
   for (std::size_t c = 0; c < childWorld_.size(); ++c)
     worldChildRadius_[c] = childRadius_[c % static_cast<std::size_t>(childrenPerGrain_)];
@@ -130,7 +131,7 @@ std::vector<double> DemEngine::saveState() const {
   for (std::size_t c = 0; c < wallResults_.size(); ++c) {
     if (!nearWall_[c / k]) continue;
     for (int w = 0; w < 3; ++w) {
-      if (!wallResults_[c][w].active) continue;
+      if (!wallActive_[c][w]) continue;
       const Vec3& f = wallResults_[c][w].tangential;
       for (double v : {double(3 * c + static_cast<std::size_t>(w)), f.x(), f.y(), f.z(), wallResults_[c][w].damping})
         out.push_back(v);
@@ -190,15 +191,14 @@ void DemEngine::restoreState(const std::vector<double>& state) {
     pairResults_[p].tangential = Vec3(s[2], s[3], s[4]);
     pairResults_[p].damping = s[5];
   }
-  for (auto& entries : wallResults_)
-    for (PairResult& r : entries) r.active = false;
+  for (auto& active : wallActive_) active = {0, 0, 0};
   const std::size_t k = static_cast<std::size_t>(childrenPerGrain_);
   for (std::size_t e = 0; e < wallEntries; ++e) {
     const double* s = &state[wallAt + 1 + 5 * e];
     const std::size_t index = static_cast<std::size_t>(s[0]);
     if (index / 3 >= wallResults_.size()) corrupt();
     PairResult& r = wallResults_[index / 3][index % 3];
-    r.active = true;
+    wallActive_[index / 3][index % 3] = 1;
     r.tangential = Vec3(s[1], s[2], s[3]);
     r.damping = s[4];
     nearWall_[index / 3 / k] = 1;
@@ -466,7 +466,6 @@ bool DemEngine::applyLaw(const contact::PairLaw& law, const Vec3& relative, doub
   r.normalForce = f.normalForce;
   r.damping = f.damping;
   r.tangential = f.tangential;
-  r.force = r.normalForce * r.touch.normal + r.tangential;
   return true;
 }
 
@@ -535,9 +534,9 @@ long DemEngine::pairPass(double dt) {
     if (active && out.touch.overlap > mine.overlap) mine = {out.touch.overlap, p};
     if (serial && active) {
       // One thread: each grain's sum in pair order, as grainPass would add the slots.
-      const Vec3 fb(-out.force);
-      pairForce_[static_cast<std::size_t>(ga)] += out.force;
-      pairTorque_[static_cast<std::size_t>(ga)] += (point - position_[ga]).cross(out.force);
+      const Vec3 fa = force(out), fb(-fa);
+      pairForce_[static_cast<std::size_t>(ga)] += fa;
+      pairTorque_[static_cast<std::size_t>(ga)] += (point - position_[ga]).cross(fa);
       ++pairContacts_[static_cast<std::size_t>(ga)];
       pairForce_[static_cast<std::size_t>(gb)] += fb;
       pairTorque_[static_cast<std::size_t>(gb)] += (point - position_[gb]).cross(fb);
@@ -579,7 +578,7 @@ long DemEngine::grainPass(double dt) {
       const int entry = grainPairEntries_[e];
       if (!pairActive_[entry >> 1]) continue;
       const PairResult& r = pairResults_[entry >> 1];
-      const Vec3 fg = (entry & 1) ? Vec3(-r.force) : r.force;
+      const Vec3 fg = (entry & 1) ? Vec3(-force(r)) : force(r);
       f += fg;
       t += (r.touch.point - position_[g]).cross(fg);
       ++contacts;
@@ -589,7 +588,7 @@ long DemEngine::grainPass(double dt) {
     const bool near = walls && contact::nearWalls(position_[g], boundingRadius_, reach, wallsNow);
     if (!near && nearWall_[g]) {
       for (int c = 0; c < k; ++c)
-        for (PairResult& r : wallResults_[static_cast<std::size_t>(g * k + c)]) r.active = false;
+        wallActive_[static_cast<std::size_t>(g * k + c)] = {0, 0, 0};
     }
     nearWall_[g] = near ? 1 : 0;
     if (near) {
@@ -600,25 +599,28 @@ long DemEngine::grainPass(double dt) {
         const Vec3& p = childWorld_[child];
         const double radius = childRadius_[c];
         std::array<PairResult, 3>& out = wallResults_[child];
+        std::array<unsigned char, 3>& active = wallActive_[child];
         // Overlap and inward normal for each wall, exactly (no faceting).
         const contact::WallOverlaps overlaps = contact::wallOverlaps(p, radius, wallsNow);
         for (int w = 0; w < 3; ++w) {
           PairResult& r = out[w];
-          const bool wasActive = r.active;
+          const bool wasActive = active[static_cast<std::size_t>(w)] != 0;
           if (!(overlaps.overlap[static_cast<std::size_t>(w)] > -reach)) {
-            r.active = false;
+            active[static_cast<std::size_t>(w)] = 0;
             continue;
           }
           r.touch = contact::wallTouch(p, radius, overlaps, w);
           const Vec3 relative =
               predictedVelocity_[g] + predictedAngularVelocity_[g].cross(r.touch.point - position_[g]) - wallVelocity;
-          r.active = applyLaw(laws_.wall(), relative, wallContacts, wasActive, dt, r);
-          if (!r.active) continue;
+          const bool touching = applyLaw(laws_.wall(), relative, wallContacts, wasActive, dt, r);
+          active[static_cast<std::size_t>(w)] = touching ? 1 : 0;
+          if (!touching) continue;
           ++wallCalls;
           ThreadDeepest& mine = deepestWall[static_cast<std::size_t>(omp_get_thread_num())];
           if (r.touch.overlap > mine.overlap) mine = {r.touch.overlap, static_cast<long>(child) * 3 + w};
-          f += r.force;
-          t += (r.touch.point - position_[g]).cross(r.force);
+          const Vec3 fw = force(r);
+          f += fw;
+          t += (r.touch.point - position_[g]).cross(fw);
           ++contacts;
         }
       }
@@ -676,7 +678,7 @@ void DemEngine::forEachContact(const std::function<void(const ContactRecord&)>& 
     if (!nearWall_[child / static_cast<std::size_t>(k)]) continue;
     for (int w = 0; w < 3; ++w) {
       const PairResult& r = wallResults_[child][w];
-      if (!r.active || !(r.touch.overlap > 0.0)) continue;
+      if (!wallActive_[child][w] || !(r.touch.overlap > 0.0)) continue;
       visit(toRecord(r, static_cast<int>(child) / k, static_cast<int>(child) % k, kWall[w], -1));
     }
   }

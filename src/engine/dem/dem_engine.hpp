@@ -65,13 +65,14 @@ class DemEngine final : public Engine {
   };
   struct PairResult {
     contact::Touch touch;       // overlap, normal (from b or the wall to a), point
-    Vec3 force = Vec3::Zero();  // on the grain of child a
-    Vec3 tangential = Vec3::Zero();
+    Vec3 tangential = Vec3::Zero();  // on the grain of child a
     double normalForce = 0.0;
     double damping = 0.0;  // the dashpot part of normalForce (history of the implicit dashpot)
-    bool active = false;  // wall results only; pairs keep theirs in pairActive_
   };
 
+  // The contact's force on the grain of child a (or the grain at the wall), from its parts:
+  // computed where it is summed rather than stored, so that a slot stays 96 bytes.
+  static Vec3 force(const PairResult& r) { return r.normalForce * r.touch.normal + r.tangential; }
   static ContactRecord toRecord(const PairResult& r, int grainA, int childA, int grainB, int childB);
   void updateChildPositions();
   void placeChildren(std::size_t grain);
@@ -141,6 +142,9 @@ class DemEngine final : public Engine {
   // Wall contacts per child and wall (cylinder, floor, lid); a grain whose bounding sphere
   // clears every wall (nearWall_ = 0) has none and its children's entries are not touched.
   std::vector<std::array<PairResult, 3>> wallResults_;
+  // 1 if the entry had a force in the last evaluation (as pairActive_ for pairs): a grain by a
+  // wall tests its children's flags every step, and only a contact touches its 120-byte result.
+  std::vector<std::array<unsigned char, 3>> wallActive_;
   std::vector<unsigned char> nearWall_;
 
   // Per-thread deepest contact of the last force evaluation (scratch, reused every step).
