@@ -5,7 +5,8 @@
 // Step (velocity Verlet, forces from the previous step):
 //   1. kick    v += (F/m + g) dt/2,  L += T dt/2           (L: world angular momentum)
 //   2. drift   x += v dt;  free-rotor rotation of q by dt   (DLM splitting, below)
-//   3. collide child positions; rebuild the child-pair Verlet list if a child moved > skin/2
+//   3. collide child positions; rebuild the child-pair Verlet list if a child may have moved
+//      more than (skin - window reach)/2 (a bound per grain: its shift and turn)
 //   4. forces  the contact law on every child pair and child-wall pair, summed per grain;
 //              velocities in the dashpots are extrapolated to t + dt with the old forces
 //   5. kick    v += (F/m + g) dt/2,  L += T dt/2
