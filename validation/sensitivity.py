@@ -219,14 +219,16 @@ def cell(values, digits):
 
 
 def delta(group, reference, name, index):
-    """Δ = mean(group) - mean(reference) of one column, with its combined standard error."""
-    if not reference:
+    """Δ of one column: the difference to the reference run of the same seed (the same fill
+    placement), averaged over the seeds both rows have, with the standard error of those
+    differences. Pairing by seed keeps a row of one seed from being compared with a reference
+    averaged over more, and takes the seeds' common scatter out of the difference."""
+    base = {g["seed"]: g["taps"][name][index] for g in reference}
+    differences = [g["taps"][name][index] - base[g["seed"]] for g in group if g["seed"] in base]
+    if not differences:
         return "–"
-    a = [g["taps"][name][index] for g in group]
-    b = [g["taps"][name][index] for g in reference]
-    (ma, ea), (mb, eb) = mean_se(a), mean_se(b)
-    d, e = ma - mb, float(np.hypot(np.nan_to_num(ea), np.nan_to_num(eb)))
-    return f"{d:+.3f} ({abs(d) / e:.1f})" if e > 0 else f"{d:+.3f}"
+    d, e = mean_se(differences)
+    return f"{d:+.3f} ({abs(d) / e:.1f})" if np.isfinite(e) and e > 0 else f"{d:+.3f}"
 
 
 def report(out_path):
@@ -241,7 +243,8 @@ def report(out_path):
              f"data/{os.path.basename(SUMMARIES)}/*.json (one per run): {STUDY['setup']}. Mean ± standard error over "
              f"the seeds present (one seed: no error). Index 0 is after the fill, {t} after the last tap. Δ is the "
              f"difference to the reference row ({STUDY['reference'][0]}: {STUDY['reference'][1]}) of the same φ after "
-             f"the last tap, with |Δ| in combined standard errors in brackets. Cost: wall time of one run on one thread "
+             f"the last tap, seed by seed (the same fill placement), averaged over the seeds both rows have, with |Δ| "
+             f"in standard errors of those differences in brackets (two seeds or more). Cost: wall time of one run on one thread "
              f"(other jobs sharing the machine) and its steps.", "",
              f"| factor | level | φ | seeds | η0 | Z0 | C0 | C0/Z0 | η{t} | Z{t} | C{t} | C{t}/Z{t} | Δη{t} | ΔZ{t} | ΔC{t} "
              "| at rest | wall (min) | steps (M) |",
