@@ -15,8 +15,9 @@
 // setting held fixed:
 // - it starts on one thread, and a trial of the other setting ends as soon as it has taken
 //   longer than the window it is compared with (under load a two-thread step can take ten times
-//   a one-thread step; a whole window of them would cost ten windows), or when its first
-//   kFirstSteps steps are slower than the kept setting's by more than kDrift;
+//   a one-thread step; a whole window of them would cost ten windows), or, from its
+//   kFirstSteps-th step on, as soon as its steps so far average slower than the kept setting's
+//   by more than kDrift;
 // - after each trial the other setting lost, the run before the next trial doubles (up to
 //   kMaxRunDoublings), so that a machine whose state does not change pays for fewer trials;
 // - a run on all the threads is also cut short, and the two measured again, when a window of it
@@ -48,7 +49,7 @@ class ThreadChoice {
   /// (dimensionless): the pile's own changes within a tap move a window by less (the step's
   /// cost follows the contacts and the rebuilds).
   static constexpr double kDrift = 0.3;
-  /// Steps of a trial after which it ends if it is slower than the kept setting by kDrift.
+  /// Steps of a trial before its mean step is compared with the kept setting's (kDrift).
   static constexpr long kFirstSteps = kWindow / 8;
 
   /// `threads`: the most the engine may use; with `adaptive` false it always uses them all.

@@ -37,8 +37,8 @@ DemEngine::DemEngine(const WorldSpec& spec) {
     bodyChildren_.push_back(axes.transpose() * shape.childCenters[c]);
     childRadius_.push_back(shape.childRadii[c]);
     boundingRadius_ = std::max(boundingRadius_, shape.childCenters[c].norm() + shape.childRadii[c]);
-    childOffset_ = std::max(childOffset_, shape.childCenters[c].norm());
   }
+  childOffset_ = shape.maxChildOffset;
   mobility_ = contact::bodyMobility(mass_, principalInertia_.minCoeff(), shape.maxChildOffset, boundingRadius_, spec.law);
   laws_ = contact::StepLaws(mass_, mobility_.normal, spec.law);
   skin_ = spec.verletSkin * *std::min_element(childRadius_.begin(), childRadius_.end());

@@ -127,7 +127,7 @@ class DemEngine final : public Engine {
   // instead of the children's 360.
   std::vector<Vec3> positionAtBuild_;
   std::vector<Quat> orientationAtBuild_;
-  double childOffset_ = 0.0;  // max |c| over the children's centres (unit: m)
+  double childOffset_ = 0.0;  // the shape's maxChildOffset: max |c| over the children's centres (unit: m)
   std::vector<double> worldChildRadius_;  // radius of every child (no index arithmetic in the pair pass)
 
   // Neighbour list and per-pair results; per-grain CSR of (pair << 1 | side).
