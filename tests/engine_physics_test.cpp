@@ -238,6 +238,25 @@ TEST_P(EnginePhysics, FreelySpinningGrainKeepsItsAngularMomentum) {
   EXPECT_LT(e->grain(0).orientation.angularDistance(expected), 1e-9);
 }
 
+// One step of the isotropic free rotation (engine::rotateFreely, both engines) is the exact
+// rotation by |ω| dt about ω, on both sides of the angle (0.063 rad) where the Taylor series of
+// cos x and sin(x)/x give way to sincos: within 1e-15 in the quaternion's coefficients, a few
+// rounding errors of the two products compared. A coefficient of the series up to x⁶ off by
+// 20% misses by 1e-13 or more at the largest series angle (checked: 1/30 made 1/25 fails).
+TEST(FreeRotation, IsotropicStepIsTheExactRotationAtEveryAngle) {
+  const Vec3 moments(2.0e-6, 2.0e-6, 2.0e-6);
+  const Vec3 axis = Vec3(1.0, 2.0, -0.5).normalized();
+  const engine::Quat q0(Eigen::AngleAxisd(0.7, Vec3(0.3, -1.0, 0.2).normalized()));
+  const double dt = 1e-5;
+  for (double angle : {1e-9, 1e-5, 1e-3, 0.02, 0.0632, 0.0633, 0.3, 2.0}) {
+    const Vec3 angularMomentum = axis * (angle / dt) * moments.x();
+    const engine::Quat got = engine::rotateFreely(q0, angularMomentum, moments, true, dt);
+    engine::Quat expected = (engine::Quat(Eigen::AngleAxisd(angle, axis)) * q0).normalized();
+    if (expected.dot(got) < 0.0) expected.coeffs() *= -1.0;
+    EXPECT_LT((got.coeffs() - expected.coeffs()).norm(), 1e-15) << "angle " << angle;
+  }
+}
+
 TEST_P(EnginePhysics, FreelySpinningAnisotropicClumpKeepsItsAngularMomentum) {
   // Both engines rotate with engine::rotateFreely. Bullet's own update (ω += I⁻¹T dt, then the
   // exponential map, with or without its gyroscopic step) gave |ΔL|/|L| = 2.7e-4 here.

@@ -1,10 +1,13 @@
 // The golden regression test: a small deterministic run per engine (the 60-grain test scene, a
 // fill and 2 taps) against η, Z and C per rest state stored in tests/golden/. Same scene, seed
 // and thread count give the same bits, so today the values match to the last digit; the
-// tolerances (η 0.1%, Z and C 0.5%, relative) let rounding-level changes of an optimisation pass
-// only if they do not move the packing, and fail any 1% shift of η. An intentional physics
-// change regenerates the files (INTERLOCK_UPDATE_GOLDEN=1 ./build/tests/test_golden) in the
-// same commit, with a sentence in the commit message saying why.
+// tolerances (η 0.1%, Z and C 0.5%, relative) fail any 1% shift of η. A fill is chaotic: a
+// change of the arithmetic at the last bit moves this 60-grain packing by more than that
+// (measured: the free rotation's series for sincos, accurate to 1e-22, moved η by 0.5% and C by
+// 2%), so an optimisation that changes the bits, like an intentional physics change,
+// regenerates the files (INTERLOCK_UPDATE_GOLDEN=1 ./build/tests/test_golden) in the same
+// commit, with a sentence in the commit message saying why; only a change of the same bits
+// passes untouched.
 #include <gtest/gtest.h>
 
 #include <cmath>

@@ -174,15 +174,19 @@ TEST(WorkingWithRuns, EveryDatasetCarriesItsUnits) {
   H5Fclose(file);
 }
 
-// --from: the new run's rest state 0 is the source's last rest state (same positions and
-// orientations bit for bit, velocities zero), so its η and Z are the source's; a scene with
-// another grain count is refused (2).
+// --from: the new run's rest state 0 is the source's last rest state (positions bit for bit,
+// orientations to rounding, velocities zero), so its Z and C are the source's and its η too, to
+// rounding: η integrates the child spheres' volume over height slabs, and each child's position
+// carries its orientation's last bits (the engine renormalises the quaternion it loads in its
+// principal frame, then again when it reports it). 1e-12 relative is a thousand times that
+// rounding and a millionth of any η a different packing could have. A scene with another grain
+// count is refused (2).
 TEST(WorkingWithRuns, FromStartsAtTheSourcesLastRestState) {
   const std::string next = tempFile("working-with-runs-from.h5");
   ASSERT_EQ(run(next, {"tapping.taps=1"}, shortRun()), 0);
   const io::RunRecord a = io::readRun(shortRun()), b = io::readRun(next);
   ASSERT_EQ(b.tapCount(), 2u);
-  EXPECT_EQ(b.taps.at("eta")[0], a.taps.at("eta").back());
+  EXPECT_NEAR(b.taps.at("eta")[0], a.taps.at("eta").back(), 1e-12 * a.taps.at("eta").back());
   EXPECT_EQ(b.taps.at("Z")[0], a.taps.at("Z").back());
   EXPECT_EQ(b.taps.at("C")[0], a.taps.at("C").back());
   EXPECT_EQ(b.taps.at("steps")[0], 0.0) << "rest state 0 is measured before any step";

@@ -1,4 +1,5 @@
 #include <Eigen/Eigenvalues>
+#include <cmath>
 #include <stdexcept>
 
 #include "engine/engine.hpp"
@@ -17,9 +18,23 @@ PrincipalFrame principalFrame(const geometry::GrainShape& shape, double mass) {
 Quat rotateFreely(const Quat& q0, const Vec3& angularMomentum, const Vec3& principalMoments, bool isotropic, double dt) {
   if (isotropic) {
     // ω = L/I is constant and the free rotor is an exact rotation about it.
-    const Vec3 omega = angularMomentum * (3.0 / principalMoments.sum());
-    const double angle = omega.norm() * dt;
-    return angle > 0.0 ? (Quat(Eigen::AngleAxisd(angle, omega / omega.norm())) * q0).normalized() : q0;
+    // The rotation by the angle 2x = |ω| dt about ω is the quaternion (cos x, (sin x / x) h),
+    // h = ω dt / 2, x = |h|. Between two kicks x is far below 0.03 (|ω| dt < 0.06 rad), where
+    // the Taylor series of both to x⁸ leave less than 1e-22 (below the last bit): no square
+    // root, no division and no sincos (a DEM step 3-4% cheaper, docs/performance.md). Beyond, sincos.
+    const Vec3 half = angularMomentum * (1.5 * dt / principalMoments.sum());
+    const double x2 = half.squaredNorm();
+    if (!(x2 > 0.0)) return q0;
+    double c = 0.0, s = 0.0;  // cos x, sin x / x
+    if (x2 < 1e-3) {
+      c = 1.0 - x2 * (1.0 / 2.0) * (1.0 - x2 * (1.0 / 12.0) * (1.0 - x2 * (1.0 / 30.0) * (1.0 - x2 * (1.0 / 56.0))));
+      s = 1.0 - x2 * (1.0 / 6.0) * (1.0 - x2 * (1.0 / 20.0) * (1.0 - x2 * (1.0 / 42.0) * (1.0 - x2 * (1.0 / 72.0))));
+    } else {
+      const double x = std::sqrt(x2);
+      c = std::cos(x);
+      s = std::sin(x) / x;
+    }
+    return (Quat(c, s * half.x(), s * half.y(), s * half.z()) * q0).normalized();
   }
   Quat q = q0;
   Vec3 lb = q.conjugate() * angularMomentum;
