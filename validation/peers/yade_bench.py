@@ -11,7 +11,10 @@ a floor. The material is ViscElMat with ks = 0 and cs > 0, i.e. a viscous tangen
 bounded by Coulomb, like the paper's eq. (3) (docs/performance.md). kn and cn of two ViscElMat materials
 combine in series, so each material gets twice the pair values. YADE computes clump inertia by
 summing the member spheres (overlaps counted twice); that changes the dynamics slightly but not
-the cost per step, which is all this script measures. It prints one JSON line.
+the cost per step, which is all this script measures. The collider's bounds are enlarged by 0.1
+times the smallest sphere radius (YADE's verletDist; its default 0.5 made YADE 1.7-1.8 times
+slower per step here, for the same dynamics to rounding: validation/peers/yade_run.py). It
+prints one JSON line.
 """
 import json
 import math
@@ -60,7 +63,7 @@ O.bodies.append(geom.facetCylinder(center=(0, 0, floor_z + height / 2), radius=r
 
 O.engines = [
     ForceResetter(),
-    InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Facet_Aabb()]),
+    InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Facet_Aabb()], verletDist=-0.1),
     InteractionLoop([Ig2_Sphere_Sphere_ScGeom(), Ig2_Facet_Sphere_ScGeom()],
                     [Ip2_ViscElMat_ViscElMat_ViscElPhys()],
                     [Law2_ScGeom_ViscElPhys_Basic()]),

@@ -4,7 +4,7 @@
 Run with YADE's interpreter (Debian package `yade`), one thread:
 
     yade -n -j 1 -x validation/peers/yade_run.py SCENE OUT.h5 [--seed S] [--taps K] [--set KEY=VALUE ...]
-        [--dt-fraction N] [--segments N] [--check-every N] [--checkpoint-every STEPS]
+        [--dt-fraction N] [--segments N] [--verlet-dist F] [--check-every N] [--checkpoint-every STEPS]
 
 A run stopped at any moment resumes when the same command is given again: every
 --checkpoint-every steps of a relaxation, and after each rest state, the script saves YADE's
@@ -24,7 +24,13 @@ What it shares with interlock, and what it does not:
   number to 17 digits, so YADE starts from the very positions and orientations interlock's fill
   starts from).
 - YADE's own: contact detection (InsertionSortCollider, sphere-sphere, sphere-facet and
-  sphere-wall geometry), the law's evaluation (ViscElMat: a spring and a dashpot in the normal
+  sphere-wall geometry; the collider's bounds enlarged by --verlet-dist times the smallest
+  sphere radius, default 0.1 as interlock's neighbour lists, against YADE's own 0.5: a cost knob
+  only, measured on the stored 1000-grain packings at 1.7-1.8x fewer seconds per step, since
+  YADE evaluates every pair of overlapping bounds each step, 58,000 at 0.5 against 22,000 at 0.1
+  for phi = 0.494; after 3,200 steps the grains' positions at 0.1 and 0.5 agree to 2e-11 m,
+  closer than either does to a run at 0.3, i.e. to rounding: the interactions are created in
+  another order), the law's evaluation (ViscElMat: a spring and a dashpot in the normal
   direction; ks = 0, cs = k_t in the tangential one), the
   integration of the clumps (NewtonIntegrator), and the moving container.
 - Not the same law, measured: with ks = 0 YADE's ViscEl tangential force cs v_t is not bounded by
@@ -83,13 +89,18 @@ def arguments():
     p.add_argument("--set", action="append", default=[], dest="sets")
     p.add_argument("--dt-fraction", type=float, default=20.0, help="dt = t_c / N (t_c of the plan's m_min)")
     p.add_argument("--segments", type=int, default=128, help="facets around the cylinder")
+    p.add_argument("--verlet-dist", type=float, default=0.1,
+                   help="the collider's bound enlargement in smallest sphere radii (YADE's verletDist; cost only)")
     p.add_argument("--check-every", type=int, default=50, help="steps between checks of the rest criterion")
     p.add_argument("--checkpoint-every", type=int, default=50000,
                    help="steps between checkpoints within a relaxation (and one after each rest state)")
     p.add_argument("--allow-unbounded-tangential", action="store_true",
                    help="run a scene with a tangential force although YADE's is not Coulomb-bounded")
     p.add_argument("--interlock", default=runfile.BIN)
-    return p.parse_args(sys.argv[1:])
+    a = p.parse_args(sys.argv[1:])
+    if not a.verlet_dist > 0.0:
+        p.error(f"--verlet-dist {a.verlet_dist}: must be positive (smallest sphere radii)")
+    return a
 
 
 def fail(message):
@@ -185,7 +196,7 @@ class Run:
         self.container_home = [Vector3(O.bodies[i].state.pos) for i in self.container]
         O.engines = [
             ForceResetter(),
-            InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Facet_Aabb(), Bo1_Wall_Aabb()]),
+            InsertionSortCollider([Bo1_Sphere_Aabb(), Bo1_Facet_Aabb(), Bo1_Wall_Aabb()], verletDist=-a.verlet_dist),
             InteractionLoop([Ig2_Sphere_Sphere_ScGeom(), Ig2_Facet_Sphere_ScGeom(), Ig2_Wall_Sphere_ScGeom()],
                             [Ip2_ViscElMat_ViscElMat_ViscElPhys()], [Law2_ScGeom_ViscElPhys_Basic()]),
             HarmonicMotionEngine(ids=self.container, A=Vector3(0, 0, 0), f=Vector3(0, 0, 0), dead=True, label="drive"),
@@ -293,7 +304,8 @@ class Run:
         with h5py.File(tmp, "w") as f:
             # Strings as interlock writes them: variable-length, ASCII character set (UTF-8 bytes).
             text = {"scene": plan["scene_text"], "scene_file": self.a.scene, "engine": "yade",
-                    "version": f"yade {yade_version()}, validation/peers/yade_run.py, constants from {version}",
+                    "version": f"yade {yade_version()}, validation/peers/yade_run.py (verlet_dist {self.a.verlet_dist:g}), "
+                               f"constants from {version}",
                     "effects": " ".join(plan["effects"]),
                     "overrides": "\n".join(self.a.sets + ([f"run.seed={self.a.seed}"] if self.a.seed is not None else []))}
             for key, value in text.items():
@@ -332,6 +344,7 @@ class Run:
         a = self.a
         return {"scene": os.path.abspath(a.scene), "scene_text": self.plan["scene_text"], "seed": a.seed,
                 "taps": a.taps, "sets": a.sets, "dt_fraction": a.dt_fraction, "segments": a.segments,
+                "verlet_dist": a.verlet_dist,
                 "check_every": a.check_every, "checkpoint_every": a.checkpoint_every}
 
     def checkpoint(self, tap, phase, cursor=None):
