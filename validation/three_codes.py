@@ -149,7 +149,10 @@ def section():
          "rate times dt 1.25; at t_c/20 1.0003, stable: `validation/step_stability.py "
          "data/packings/settled-phi0.798-n1000.h5 --n 10 20 --tangential-damping 0`); the engines run their "
          "implicit dashpots at t_c/10.",
-         "- The neighbour search: YADE's InsertionSortCollider (sweep and prune with Verlet distance).",
+         "- The neighbour search: YADE's InsertionSortCollider (sweep and prune over bounds enlarged by a Verlet "
+         "distance; 0.1 times the smallest sphere radius from 2026-12-20, as interlock's skin, instead of YADE's "
+         "0.5, which made YADE 1.7-1.8 times slower per step for the same dynamics to rounding: "
+         "validation/peers/yade_run.py `--verlet-dist`; the φ = 0.798 seed 1 fill ran at 0.5).",
          "- The container's motion: YADE's HarmonicMotionEngine sets its velocity each step and integrates "
          "its position (z = A at T/4 to 2e-4 relative), and the script puts it back where it started after "
          "each tap; the engines place it exactly.",
