@@ -44,6 +44,14 @@ execute_process(COMMAND git rev-parse --short=12 HEAD
 if(NOT INTERLOCK_GIT_HASH)
   set(INTERLOCK_GIT_HASH "unknown")
 endif()
+# CMake configures again when HEAD moves (a commit, a checkout: git appends to logs/HEAD), so a
+# build made after a commit records that commit, not the one the build directory was set up at.
+execute_process(COMMAND git rev-parse --absolute-git-dir
+  WORKING_DIRECTORY ${CMAKE_SOURCE_DIR} OUTPUT_VARIABLE INTERLOCK_GIT_DIR
+  OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(INTERLOCK_GIT_DIR AND EXISTS "${INTERLOCK_GIT_DIR}/logs/HEAD")
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS "${INTERLOCK_GIT_DIR}/logs/HEAD")
+endif()
 
 add_subdirectory(src)
 add_subdirectory(app)
