@@ -107,8 +107,11 @@ TEST(WorkingWithRuns, PerTapCsvHasAHeaderAndOneRowPerRestState) {
 
 // --up-to T: the run as it stood after tap T. The values "at the last tap" are the file's at T
 // (printed with 8 digits), and the eq. (4) fit is the fit of rest states 0..T, not of the whole
-// run; beyond the file's last tap it is refused (2). Checked against a 5-tap run cut at tap 3,
-// where the fit over 0..3 and over 0..5 differ.
+// run; beyond the file's last tap it is refused (2). Checked on a 5-tap run cut at every tap
+// from 2 to 5: each cut reports the fit of its own rest states, converged or not (a short
+// series that compacts faster and faster has no inverse-logarithmic fit, and which series this
+// small chaotic run gives changes with the engines' last bits), and the cuts must not all report
+// the same fit, or the test could not tell a cut's fit from the whole run's.
 TEST(WorkingWithRuns, UpToIsTheRunAsItStoodAfterThatTap) {
   const std::string path = tempFile("working-with-runs-up-to-" + std::to_string(getpid()) + ".h5");
   ASSERT_EQ(run(path, {"tapping.taps=5"}), 0);
@@ -128,12 +131,25 @@ TEST(WorkingWithRuns, UpToIsTheRunAsItStoodAfterThatTap) {
   for (const auto& [key, column] : {std::pair<std::string, std::string>{"eta_last", "eta"}, {"Z", "Z"}, {"C", "C"}})
     EXPECT_NEAR(jsonField(cut, key), r.taps.at(column)[3], 1e-7 * std::abs(r.taps.at(column)[3])) << key;
   const std::vector<double>& eta = r.taps.at("eta");
-  const analysis::CompactionFit first = analysis::fitCompaction({eta.begin(), eta.begin() + 4});
-  const analysis::CompactionFit all = analysis::fitCompaction(eta);
-  ASSERT_TRUE(first.converged && all.converged);
-  ASSERT_GT(std::abs(first.tau - all.tau), 1e-3 * all.tau) << "the two fits must differ for this test to tell them apart";
-  EXPECT_NEAR(jsonField(cut, "tau"), first.tau, 1e-6 * first.tau);
-  EXPECT_NEAR(jsonField(whole, "tau"), all.tau, 1e-6 * all.tau);
+  ASSERT_EQ(eta.size(), 6u);
+  std::vector<std::pair<bool, double>> fits;  // (converged, tau) of each cut
+  for (long t = 2; t <= 5; ++t) {
+    const analysis::CompactionFit expected = analysis::fitCompaction({eta.begin(), eta.begin() + t + 1});
+    const std::string json = t == 5 ? whole : analyze(t, 0);
+    const bool converged = json.find("\"fit_converged\": true") != std::string::npos;
+    EXPECT_EQ(converged, expected.converged) << "up to tap " << t;
+    if (converged && expected.converged) {
+      EXPECT_NEAR(jsonField(json, "tau"), expected.tau, 1e-6 * expected.tau) << "up to tap " << t;
+    }
+    if (!converged) {
+      EXPECT_TRUE(std::isnan(jsonField(json, "tau"))) << "up to tap " << t;
+    }
+    fits.emplace_back(expected.converged, expected.converged ? expected.tau : 0.0);
+  }
+  bool differ = false;
+  for (const auto& f : fits)
+    differ = differ || f.first != fits.back().first || std::abs(f.second - fits.back().second) > 1e-3 * std::abs(fits.back().second);
+  ASSERT_TRUE(differ) << "every cut gave the whole run's fit: this run cannot tell them apart";
   EXPECT_NE(analyze(6, 2).find("holds taps 0-5"), std::string::npos);
 }
 

@@ -34,7 +34,11 @@ Quat rotateFreely(const Quat& q0, const Vec3& angularMomentum, const Vec3& princ
       c = std::cos(x);
       s = std::sin(x) / x;
     }
-    return (Quat(c, s * half.x(), s * half.y(), s * half.z()) * q0).normalized();
+    // Renormalised by one Newton step for 1/|q| (q0 is a unit quaternion, so |q|² = 1 + ε with ε
+    // of the order of the rounding, and the step leaves |q| = 1 to O(ε²)): no root, no division.
+    Quat q = Quat(c, s * half.x(), s * half.y(), s * half.z()) * q0;
+    q.coeffs() *= 1.5 - 0.5 * q.squaredNorm();
+    return q;
   }
   Quat q = q0;
   Vec3 lb = q.conjugate() * angularMomentum;
