@@ -194,7 +194,7 @@ TEST(WorkingWithRuns, EveryDatasetCarriesItsUnits) {
 // orientations to rounding, velocities zero), so its Z and C are the source's and its η too, to
 // rounding: η integrates the child spheres' volume over height slabs, and each child's position
 // carries its orientation's last bits (the engine renormalises the quaternion it loads in its
-// principal frame, then again when it reports it). 1e-12 relative is a thousand times that
+// principal frame, then again when it reports it). 1e-12 relative is ten thousand times that
 // rounding and a millionth of any η a different packing could have. A scene with another grain
 // count is refused (2).
 TEST(WorkingWithRuns, FromStartsAtTheSourcesLastRestState) {

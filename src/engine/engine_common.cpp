@@ -21,7 +21,7 @@ Quat rotateFreely(const Quat& q0, const Vec3& angularMomentum, const Vec3& princ
     // The rotation by the angle 2x = |ω| dt about ω is the quaternion (cos x, (sin x / x) h),
     // h = ω dt / 2, x = |h|. Between two kicks x is far below 0.03 (|ω| dt < 0.06 rad), where
     // the Taylor series of both to x⁸ leave less than 1e-22 (below the last bit): no square
-    // root, no division and no sincos (a DEM step 3-4% cheaper, docs/performance.md). Beyond, sincos.
+    // root and no sincos (a DEM step 3-4% cheaper, docs/performance.md). Beyond, sincos.
     const Vec3 half = angularMomentum * (1.5 * dt / principalMoments.sum());
     const double x2 = half.squaredNorm();
     if (!(x2 > 0.0)) return q0;
