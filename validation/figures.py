@@ -178,17 +178,25 @@ def main():
     fig.tight_layout()
     fig.savefig(os.path.join(args.out, "fig3_coordination.png"), dpi=110)
 
-    # Figs. 4, 5, 6 (bottom): Z, C, mu_r, C/lambda against phi, first and last rest state.
+    # Figs. 4, 5, 6 (bottom): Z, C and C/lambda after the fill and after the last tap, against phi;
+    # mu_r (no value after the fill) as Table I gives it: the mean over the last 50 taps (all of a
+    # shorter run's taps).
+    def last50(values):
+        return float(np.mean(values[max(1, len(values) - 50):]))
+
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.2))
+    shown = {"Z": "Z", "C": "C", "mu_r": "μr", "C_over_lambda": "C/λ"}
     for engine in engines:
         for index, marker in [(0, "o"), (-1, "s")]:
             label = "after the fill" if index == 0 else "last tap"
             for ax, name in [(axes[0], "Z"), (axes[0], "C"), (axes[1], "mu_r"), (axes[2], "C_over_lambda")]:
                 if name == "mu_r" and index == 0:
                     continue
+                value = (lambda r: last50(r["taps"][name])) if name == "mu_r" else (lambda r: r["taps"][name][index])
+                tag = "mean of the last 50 taps" if name == "mu_r" else label
                 against_phi(ax, phis, groups, engine,
-                            lambda g: [r["taps"][name][index] for r in g] if name in g[0]["taps"] else None,
-                            marker=marker, linestyle=styles.get(engine, "-"), label=f"{engine} {name}, {label}")
+                            lambda g: [value(r) for r in g] if name in g[0]["taps"] else None,
+                            marker=marker, linestyle=styles.get(engine, "-"), label=f"{engine} {shown[name]}, {tag}")
     axes[0].plot(list(PAPER), [v["Z500"] for v in PAPER.values()], "k*", label="paper Z500")
     axes[0].plot(list(PAPER), [v["C500"] for v in PAPER.values()], "kX", label="paper C500")
     for ax, title in zip(axes, ["Fig. 4: Z and C", "Fig. 5: rotational mobility μr (rad)", "Fig. 6 (bottom): C/λ (mg)"]):
