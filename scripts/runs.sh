@@ -9,6 +9,16 @@
 #   bash scripts/runs.sh stop              # stop them: each keeps every completed tap
 #   bash scripts/runs.sh status            # each run: taps done, at rest, steps, hours, rate, left
 #   bash scripts/runs.sh binary            # build the campaign's engine; prints its path
+#   bash scripts/runs.sh sensitivity [ARG ...]  # the sensitivity study's missing runs in the
+#                                          # background (validation/sensitivity.py --jobs 1 ARG ...,
+#                                          # niced like the grid); log in out/sensitivity.log
+#   bash scripts/runs.sh three-codes       # the three-code comparison's missing runs in the
+#                                          # background, one at a time, below the others' priority;
+#                                          # log in out/three-codes.log
+#
+# `stop` stops all three and parks the sensitivity study's unfinished runs in data/sensitivity/
+# unfinished/ (commit them: a new machine resumes them); a stopped three-code run resumes only
+# on this machine (its files stay in out/), so start those early in a session.
 #
 # The runs use the campaign's engine, not the checkout's: the build of the commit named in
 # data/runs/ENGINE (out/pinned/<commit>/interlock, built once from this clone's history), so
@@ -44,6 +54,10 @@ binary() {
 # the sensitivity study's, are neither waited for nor stopped.
 pattern="interlock run .*$root/data/runs/"
 running() { pgrep -f "$pattern" > /dev/null; }
+# The side studies: the sensitivity driver and its runs (out/sensitivity), the three-code runs
+# (out/validation/three-codes: interlock's and YADE's; their Snakemake stops with the grid's).
+side_drivers="validation/sensitivity.py --study sensitivity"
+side_runs="interlock run .*$root/out/sensitivity/|$root/out/validation/three-codes/"
 
 case "${1:-status}" in
 start)
@@ -69,19 +83,60 @@ start)
   echo "runs.sh: started (Snakemake pid $!); progress: bash scripts/runs.sh status, log out/full.log"
   ;;
 stop)
+  pkill -TERM -f "$side_drivers" || true  # no new side run starts
   pkill -TERM -f "snakemake -s validation/Snakefile" || true
   sleep 2
   pkill -TERM -f "$pattern" || true  # each run finishes writing and exits (docs/output.md)
+  pkill -TERM -f "$side_runs" || true
   for _ in $(seq 60); do
-    running || pgrep -f "snakemake -s validation/Snakefile" > /dev/null || break
+    running || pgrep -f "$side_runs" > /dev/null || pgrep -f "snakemake -s validation/Snakefile" > /dev/null || break
     sleep 1
   done
-  if running; then echo "runs.sh: a run is still writing after 60 s" >&2; exit 1; fi
+  if running || pgrep -f "$side_runs" > /dev/null; then echo "runs.sh: a run is still writing after 60 s" >&2; exit 1; fi
   rm -rf .snakemake/locks
+  /usr/bin/python3 validation/sensitivity.py --study sensitivity --park
   echo "runs.sh: stopped; commit data/runs to keep their progress"
   ;;
 status)
   /usr/bin/python3 validation/runfile.py status data/runs/*.h5
+  echo
+  /usr/bin/python3 validation/sensitivity.py --study sensitivity --status
+  echo
+  # The three-code runs Snakemake would still run, from its dry run (the list lives in the Snakefile).
+  missing=$(snakemake -s validation/Snakefile -n --nolock three_codes 2>/dev/null |
+    sed -n 's|^ *output: .*/three-codes/\(.*\)\.json$|\1|p' | sort)
+  present=$(ls data/validation/three-codes/*.json 2> /dev/null | wc -l)
+  echo "three codes: $present of $((present + $(echo -n "$missing" | grep -c .))) runs summarised"
+  waiting=0
+  for run in $missing; do
+    if pgrep -f "out/validation/three-codes/$run.h5" > /dev/null; then echo "  $run: running"
+    elif ls out/validation/three-codes/"$run".h5* > /dev/null 2>&1; then echo "  $run: stopped (resumes on this machine)"
+    else waiting=$((waiting + 1)); fi
+  done
+  [ "$waiting" -eq 0 ] || echo "  $waiting not begun"
+  ;;
+sensitivity)
+  shift
+  if pgrep -f "validation/sensitivity.py --study sensitivity" > /dev/null; then
+    echo "runs.sh: the sensitivity study is already going (bash scripts/runs.sh stop first)" >&2
+    exit 2
+  fi
+  binary
+  nohup /usr/bin/python3 validation/sensitivity.py --study sensitivity --jobs 1 "$@" >> out/sensitivity.log 2>&1 &
+  echo "runs.sh: sensitivity study started (pid $!); progress: bash scripts/runs.sh status, log out/sensitivity.log"
+  ;;
+three-codes)
+  INTERLOCK_VALIDATION_DEPS=1 INTERLOCK_BENCH_DEPS=1 bash scripts/install-deps.sh  # Snakemake, YADE
+  if pgrep -f "three_codes" > /dev/null; then
+    echo "runs.sh: the three-code runs are already going (bash scripts/runs.sh stop first)" >&2
+    exit 2
+  fi
+  binary
+  # Niced once more than the grid and the sensitivity runs (the rule's own nice on top): they
+  # take what those leave.
+  nohup nice -n 9 snakemake -s validation/Snakefile --cores 1 three_codes --rerun-incomplete --keep-going \
+    >> out/three-codes.log 2>&1 &
+  echo "runs.sh: three-code runs started (Snakemake pid $!); progress: bash scripts/runs.sh status, log out/three-codes.log"
   ;;
 binary)
   INTERLOCK_VALIDATION_DEPS=1 bash scripts/install-deps.sh > /dev/null
@@ -89,7 +144,7 @@ binary)
   echo "$bin"
   ;;
 *)
-  echo "usage: bash scripts/runs.sh start [RUN ...] | stop | status | binary" >&2
+  echo "usage: bash scripts/runs.sh start [RUN ...] | sensitivity [ARG ...] | three-codes | stop | status | binary" >&2
   exit 2
   ;;
 esac

@@ -211,6 +211,28 @@ def park():
             print(f"parked {fn}", file=sys.stderr)
 
 
+def print_status(seeds):
+    """The grid's runs for these seeds: how many are summarised, and each one that is not, with
+    its state (running, stopped in out/<study>/ with its last completed tap, parked, or not begun)."""
+    names = [name_of(f, l, phi, seed) for seed in seeds for f, l, _s, shapes in GRID for phi in shapes]
+    left = [n for n in names if not os.path.exists(os.path.join(SUMMARIES, n + ".json"))]
+    print(f"{os.path.basename(SUMMARIES)}: {len(names) - len(left)} of {len(names)} runs summarised (seeds "
+          f"{', '.join(map(str, seeds))})")
+    for name in left:
+        out = os.path.join(RUNS, name + ".h5")
+        parked = os.path.join(SUMMARIES, "unfinished", name + ".h5")
+        if os.path.exists(out):
+            try:
+                done = len(runfile.read_run(out)["taps"].get("eta", [])) - 1
+                where = "the fill" if done < 0 else f"tap {done} of {TAPS}"
+            except (OSError, KeyError):
+                where = "unreadable now"
+            state = f"running (pid {runfile.holder(out)})" if runfile.holder(out) else "stopped"
+            print(f"  {name}: {state}, at {where}")
+        else:
+            print(f"  {name}: {'parked (resumes from data/)' if os.path.exists(parked) else 'not begun'}")
+
+
 def cell(values, digits):
     m, e = mean_se(values)
     if not np.isfinite(m):
@@ -305,6 +327,8 @@ def main():
                    '("explicit dashpots:t_c/40"), in the order given (default: the whole grid)')
     p.add_argument("--seeds", type=int, nargs="*", help="seeds to run (default: the study's)")
     p.add_argument("--report-only", action="store_true")
+    p.add_argument("--status", action="store_true",
+                   help="each run of the grid not yet summarised: running, stopped (resumable here) or parked")
     p.add_argument("--park", action="store_true",
                    help="copy the unfinished runs into data/<study>/unfinished/ (to commit before a machine stops)")
     p.add_argument("--interlock", help="the binary (default: the campaign's engine, data/runs/ENGINE, so that a "
@@ -316,6 +340,9 @@ def main():
     args.out = args.out or os.path.join(ROOT, "docs", args.study + ".md")
     if args.park:
         park()
+        return
+    if args.status:
+        print_status(args.seeds or SEEDS)
         return
     if not args.report_only:
         # Seed 1 of every setting first, then seed 2: a stopped session leaves a whole grid of one seed.
