@@ -12,9 +12,9 @@
 #   bash scripts/runs.sh sensitivity [ARG ...]  # the sensitivity study's missing runs in the
 #                                          # background (validation/sensitivity.py --jobs 1 ARG ...,
 #                                          # niced like the grid); log in out/sensitivity.log
-#   bash scripts/runs.sh three-codes       # the three-code comparison's missing runs in the
-#                                          # background, one at a time, below the others' priority;
-#                                          # log in out/three-codes.log
+#   bash scripts/runs.sh three-codes [--cores N]  # the three-code comparison's missing runs
+#                                          # in the background, N at a time (default 1), below the
+#                                          # others' priority; log in out/three-codes.log
 #
 # `stop` stops all three and parks the sensitivity study's unfinished runs in data/sensitivity/
 # unfinished/ (commit them: a new machine resumes them); a stopped three-code run resumes only
@@ -126,6 +126,9 @@ sensitivity)
   echo "runs.sh: sensitivity study started (pid $!); progress: bash scripts/runs.sh status, log out/sensitivity.log"
   ;;
 three-codes)
+  cores=1
+  if [ "${2:-}" = "--cores" ]; then cores=${3:-}; fi
+  [[ "$cores" =~ ^[1-9][0-9]*$ ]] || { echo "runs.sh: three-codes --cores takes a positive whole number, not '$cores'" >&2; exit 2; }
   INTERLOCK_VALIDATION_DEPS=1 INTERLOCK_BENCH_DEPS=1 bash scripts/install-deps.sh  # Snakemake, YADE
   if pgrep -f "three_codes" > /dev/null; then
     echo "runs.sh: the three-code runs are already going (bash scripts/runs.sh stop first)" >&2
@@ -134,7 +137,7 @@ three-codes)
   binary
   # Niced once more than the grid and the sensitivity runs (the rule's own nice on top): they
   # take what those leave.
-  nohup nice -n 9 snakemake -s validation/Snakefile --cores 1 three_codes --rerun-incomplete --keep-going \
+  nohup nice -n 9 snakemake -s validation/Snakefile --cores "$cores" three_codes --rerun-incomplete --keep-going \
     >> out/three-codes.log 2>&1 &
   echo "runs.sh: three-code runs started (Snakemake pid $!); progress: bash scripts/runs.sh status, log out/three-codes.log"
   ;;
