@@ -138,15 +138,17 @@ def main():
         if "eta" not in group[0]["taps"]:
             continue
         t, eta = curve(group, "eta")
-        a.semilogx(t[1:], eta[1:], styles.get(engine, "-"), color=colors[phi], label=f"{engine}, φ = {phi}")
-        fit = group[0]["analysis"]
-        if fit["fit_converged"]:
+        seeds = f" ({len(group)} seeds)" if len(group) > 1 else ""
+        a.semilogx(t[1:], eta[1:], styles.get(engine, "-"), color=colors[phi], label=f"{engine}, φ = {phi}{seeds}")
+        # Eq. (4) as fitted per seed, averaged over the seeds whose fit converged (as the curve is).
+        fits = [r["analysis"] for r in group if r["analysis"]["fit_converged"]]
+        if fits:
             tt = np.logspace(0, np.log10(max(t[-1], 2)), 100)
-            eta0, inf, tau = fit["eta0"], fit["eta_infinity"], fit["tau"]
-            a.semilogx(tt, inf - (inf - eta0) / (1 + np.log(1 + tt / tau)), ":", color=colors[phi], lw=1)
+            law = [f["eta_infinity"] - (f["eta_infinity"] - f["eta0"]) / (1 + np.log(1 + tt / f["tau"])) for f in fits]
+            a.semilogx(tt, np.mean(law, axis=0), ":", color=colors[phi], lw=1)
     a.set_xlabel("tap t")
     a.set_ylabel("η")
-    a.set_title("Fig. 2 (left): compaction, dotted: eq. (4) fit")
+    a.set_title("Fig. 2 (left): compaction (mean over seeds), dotted: eq. (4) fits")
     a.legend(fontsize=7)
     for engine in engines:
         for key, marker, label in [("eta0", "o", "η0"), ("eta_last", "s", "η last"), ("eta_infinity", "^", "η∞ (fit)")]:
