@@ -109,8 +109,13 @@ status)
   echo "three codes: $present of $((present + $(echo -n "$missing" | grep -c .))) runs summarised"
   waiting=0
   for run in $missing; do
-    if pgrep -f "out/validation/three-codes/$run.h5" > /dev/null; then echo "  $run: running"
-    elif ls out/validation/three-codes/"$run".h5* > /dev/null 2>&1; then echo "  $run: stopped (resumes on this machine)"
+    f=out/validation/three-codes/$run.h5
+    if pgrep -f "$f" > /dev/null; then
+      # interlock's runs: taps done from the file; YADE's: the last line of its log
+      if [ -f "$f.part.lock" ]; then where=$(/usr/bin/python3 validation/runfile.py status "$f.part" | tail -1 | awk '{print ($2 == "fill") ? "in the fill" : $2 " taps"}')
+      else where=$(tail -1 "$f.log" 2> /dev/null | sed 's/^ *//' | cut -c1-90); fi
+      echo "  $run: running, $where"
+    elif ls "$f"* > /dev/null 2>&1; then echo "  $run: stopped (resumes on this machine)"
     else waiting=$((waiting + 1)); fi
   done
   [ "$waiting" -eq 0 ] || echo "  $waiting not begun"
