@@ -50,8 +50,8 @@ binary() {
   git worktree remove --force "$tree"
 }
 
-# The grid's runs only (their output is under data/runs): other jobs on the same binary, such as
-# the sensitivity study's, are neither waited for nor stopped.
+# The grid's runs only (their output is under data/runs); the side studies' runs, on the same
+# binary, have patterns of their own below (`start` neither waits for nor stops them).
 pattern="interlock run .*$root/data/runs/"
 running() { pgrep -f "$pattern" > /dev/null; }
 # The side studies: the sensitivity driver and its runs (out/sensitivity), the three-code runs
@@ -122,7 +122,7 @@ status)
   ;;
 sensitivity)
   shift
-  if pgrep -f "validation/sensitivity.py --study sensitivity" > /dev/null; then
+  if pgrep -f "$side_drivers" > /dev/null; then
     echo "runs.sh: the sensitivity study is already going (bash scripts/runs.sh stop first)" >&2
     exit 2
   fi
@@ -152,7 +152,7 @@ binary)
   echo "$bin"
   ;;
 *)
-  echo "usage: bash scripts/runs.sh start [RUN ...] | sensitivity [ARG ...] | three-codes | stop | status | binary" >&2
+  echo "usage: bash scripts/runs.sh start [RUN ...] | sensitivity [ARG ...] | three-codes [--cores N] | stop | status | binary" >&2
   exit 2
   ;;
 esac

@@ -227,7 +227,8 @@ def print_status(seeds):
                 where = "the fill" if done < 0 else f"tap {done} of {TAPS}"
             except (OSError, KeyError):
                 where = "unreadable now"
-            state = f"running (pid {runfile.holder(out)})" if runfile.holder(out) else "stopped"
+            writer = runfile.holder(out)
+            state = f"running (pid {writer})" if writer else "stopped"
             print(f"  {name}: {state}, at {where}")
         else:
             print(f"  {name}: {'parked (resumes from data/)' if os.path.exists(parked) else 'not begun'}")
