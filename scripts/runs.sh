@@ -12,9 +12,11 @@
 #   bash scripts/runs.sh sensitivity [ARG ...]  # the sensitivity study's missing runs in the
 #                                          # background (validation/sensitivity.py --jobs 1 ARG ...,
 #                                          # niced like the grid); log in out/sensitivity.log
-#   bash scripts/runs.sh three-codes [--cores N]  # the three-code comparison's missing runs
-#                                          # in the background, N at a time (default 1), below the
-#                                          # others' priority; log in out/three-codes.log
+#   bash scripts/runs.sh three-codes [--cores N] [RUN ...]  # the three-code comparison's
+#                                          # missing runs in the background, N at a time (default
+#                                          # 1), below the others' priority; RUN (e.g.
+#                                          # fill-phi0.494-yade-seed1) goes first; log in
+#                                          # out/three-codes.log
 #
 # `stop` stops all three and parks the sensitivity study's unfinished runs in data/sensitivity/
 # unfinished/ (commit them: a new machine resumes them); a stopped three-code run resumes only
@@ -59,6 +61,12 @@ running() { pgrep -f "$pattern" > /dev/null; }
 side_drivers="validation/sensitivity.py --study sensitivity"
 side_runs="interlock run .*$root/out/sensitivity/|$root/out/validation/three-codes/"
 
+# The three-code runs Snakemake would still run, from its dry run (the list lives in the Snakefile).
+three_missing() {
+  snakemake -s validation/Snakefile -n --nolock three_codes 2>/dev/null |
+    sed -n 's|^ *output: .*/three-codes/\(.*\)\.json$|\1|p' | sort
+}
+
 case "${1:-status}" in
 start)
   shift
@@ -102,9 +110,7 @@ status)
   echo
   /usr/bin/python3 validation/sensitivity.py --study sensitivity --status
   echo
-  # The three-code runs Snakemake would still run, from its dry run (the list lives in the Snakefile).
-  missing=$(snakemake -s validation/Snakefile -n --nolock three_codes 2>/dev/null |
-    sed -n 's|^ *output: .*/three-codes/\(.*\)\.json$|\1|p' | sort)
+  missing=$(three_missing)
   present=$(ls data/validation/three-codes/*.json 2> /dev/null | wc -l)
   echo "three codes: $present of $((present + $(echo -n "$missing" | grep -c .))) runs summarised"
   waiting=0
@@ -131,18 +137,30 @@ sensitivity)
   echo "runs.sh: sensitivity study started (pid $!); progress: bash scripts/runs.sh status, log out/sensitivity.log"
   ;;
 three-codes)
+  shift
   cores=1
-  if [ "${2:-}" = "--cores" ]; then cores=${3:-}; fi
+  if [ "${1:-}" = "--cores" ]; then cores=${2:-}; shift 2 || shift; fi
   [[ "$cores" =~ ^[1-9][0-9]*$ ]] || { echo "runs.sh: three-codes --cores takes a positive whole number, not '$cores'" >&2; exit 2; }
   INTERLOCK_VALIDATION_DEPS=1 INTERLOCK_BENCH_DEPS=1 bash scripts/install-deps.sh  # Snakemake, YADE
-  if pgrep -f "three_codes" > /dev/null; then
+  first=()
+  if [ $# -gt 0 ]; then missing=$(three_missing); fi
+  for run in "$@"; do
+    [ -f "data/validation/three-codes/$run.json" ] || grep -qx -- "$run" <<< "$missing" || {
+      echo "runs.sh: $run is not a missing run of the three-code comparison (KIND-phiX-CODE-seedN, e.g." \
+        "fill-phi0.494-yade-seed1; the list is THREE in validation/Snakefile, bash scripts/runs.sh status)" >&2
+      exit 2
+    }
+    first+=("$root/data/validation/three-codes/$run.json")
+  done
+  if pgrep -f "three_codes|$root/out/validation/three-codes/" > /dev/null; then
     echo "runs.sh: the three-code runs are already going (bash scripts/runs.sh stop first)" >&2
     exit 2
   fi
   binary
   # Niced once more than the grid and the sensitivity runs (the rule's own nice on top): they
   # take what those leave.
-  nohup nice -n 9 snakemake -s validation/Snakefile --cores "$cores" three_codes --rerun-incomplete --keep-going \
+  nohup nice -n 9 snakemake -s validation/Snakefile --cores "$cores" --rerun-incomplete --keep-going \
+    ${first[@]+--prioritize "${first[@]}"} -- ${first[@]+"${first[@]}"} three_codes \
     >> out/three-codes.log 2>&1 &
   echo "runs.sh: three-code runs started (Snakemake pid $!); progress: bash scripts/runs.sh status, log out/three-codes.log"
   ;;
@@ -152,7 +170,7 @@ binary)
   echo "$bin"
   ;;
 *)
-  echo "usage: bash scripts/runs.sh start [RUN ...] | sensitivity [ARG ...] | three-codes [--cores N] | stop | status | binary" >&2
+  echo "usage: bash scripts/runs.sh start [RUN ...] | sensitivity [ARG ...] | three-codes [--cores N] [RUN ...] | stop | status | binary" >&2
   exit 2
   ;;
 esac
