@@ -63,7 +63,7 @@ def table(runs, kind, shapes, columns):
     three pairwise |diff|/err."""
     lines = ["| φ | observable | DEM | Bullet | YADE | YADE−DEM | YADE−Bullet | DEM−Bullet | seeds (D/B/Y) |",
              "| --- " * 9 + "|"]
-    beyond = []
+    beyond, judged, unjudged = [], 0, 0
     for phi in shapes:
         group = {c: [r for r in runs if r["kind"] == kind and abs(r["phi"] - float(phi)) < 1e-6 and r["code"] == c
                      and r["complete"]] for c in CODES}
@@ -76,9 +76,11 @@ def table(runs, kind, shapes, columns):
             for (text, bad), who in zip(pairs, ["YADE−DEM", "YADE−Bullet", "DEM−Bullet"]):
                 if bad:
                     beyond.append(f"φ = {phi} {label} ({who})")
+                judged += text != "–"
+                unjudged += text == "–"
             lines.append(f"| {phi} | {label} | " + " | ".join(cell(*s[c], digits) for c in CODES) + " | "
                          + " | ".join(p[0] for p in pairs) + " | " + "/".join(str(len(group[c])) for c in CODES) + " |")
-    return lines, beyond
+    return lines, (beyond, judged, unjudged)
 
 
 def cost(runs):
@@ -173,8 +175,12 @@ def section():
           "container.radius = 0.03)", ""]
     L += taps + [""]
     L += ["### Cost (wall time on a shared machine: indicative; the steps are exact)", ""] + cost(runs) + [""]
-    beyond = beyond_f + beyond_t
-    L.append("Beyond " + f"{THRESHOLD:g} combined standard errors: " + (", ".join(beyond) if beyond else "none") + ".")
+    # A pair of codes is judged only where both have two seeds or more (a standard error each).
+    beyond = beyond_f[0] + beyond_t[0]
+    judged, unjudged = beyond_f[1] + beyond_t[1], beyond_f[2] + beyond_t[2]
+    L.append(f"Pairwise comparisons judged (both codes with two seeds or more): {judged} of {judged + unjudged} "
+             f"(fills {beyond_f[1]} of {beyond_f[1] + beyond_f[2]}). Beyond {THRESHOLD:g} combined standard errors: "
+             + (", ".join(beyond) if beyond else "none") + ".")
     L.append("")
     notes = os.path.join(ROOT, "validation", "three_codes_notes.md")
     if os.path.exists(notes):
