@@ -33,9 +33,17 @@ def load():
     return runs
 
 
+def value(run, key, index):
+    """One run's value of `key` at tap `index`, or its mean over the taps of a slice."""
+    series = run["taps"].get(key)
+    if series is None:
+        return math.nan
+    taken = [x for x in (series[index] if isinstance(index, slice) else [series[index]]) if x is not None]
+    return sum(taken) / len(taken) if taken else math.nan
+
+
 def stat(runs, key, index):
-    return mean_se([r["taps"][key][index] if key in r["taps"] and r["taps"][key][index] is not None else math.nan
-                    for r in runs])
+    return mean_se([value(r, key, index) for r in runs])
 
 
 def cell(m, e, digits):
@@ -170,7 +178,10 @@ def section():
     L += fills + [""]
     taps, beyond_t = table(runs, "taps", ["0.798", "0.494"],
                            [("eta", 0, "η0", 3), ("Z", 0, "Z0", 2), ("C", 0, "C0", 2),
-                            ("eta", -1, "η10", 3), ("Z", -1, "Z10", 2), ("C", -1, "C10", 2)])
+                            ("eta", -1, "η10", 3), ("Z", -1, "Z10", 2), ("C", -1, "C10", 2),
+                            # tap to tap Z moves by about 0.1 in every code: the mean of taps 6-10
+                            # is a steadier measure of where each code's packing has gone
+                            ("Z", slice(6, 11), "⟨Z⟩ taps 6–10", 2), ("C", slice(6, 11), "⟨C⟩ taps 6–10", 2)])
     L += ["### 200 grains in a 6 D cylinder, fill + 10 taps (data/scenes/paper.toml with fill.count = 200, "
           "container.radius = 0.03)", ""]
     L += taps + [""]
