@@ -62,6 +62,11 @@ gtest_discover_tests(test_hard_cases DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT
 add_test(NAME StepStability.SelfTestReproducesTheOneDegreeOfFreedomLimits
   COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/validation/step_stability.py --self-test)
 
+# The three-code report's judging (validation/three_codes.py): one seed is not judged, two give
+# |diff| / hypot(se_a, se_b), beyond 3 is flagged; on made-up summaries with hand-worked answers.
+add_test(NAME ThreeCodes.SelfTestJudgesOnlyWhatHasStandardErrors
+  COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/validation/three_codes.py --self-test)
+
 # Data safety through the binary: a full disk (a tmpfs, root only; skipped otherwise), a second
 # writer, a damaged checkpoint.
 add_executable(test_data_safety data_safety_test.cpp)

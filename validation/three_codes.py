@@ -2,6 +2,7 @@
 """Section 4 of docs/validation.md: DEM, Bullet and YADE on the same scenes from the same start.
 
     /usr/bin/python3 validation/three_codes.py            # rewrite the section in docs/validation.md
+    /usr/bin/python3 validation/three_codes.py --self-test  # the judging on made-up summaries (a test)
 
 It reads the committed run summaries in data/validation/three-codes (written by the Snakemake
 target three_codes: `snakemake -s validation/Snakefile --cores 2 three_codes`), so it takes
@@ -216,5 +217,32 @@ def main():
     print("wrote section 4 of", page)
 
 
+def self_test():
+    """The judging on made-up summaries whose answers are known by hand: a code with one seed is
+    not judged, two seeds each give |diff| / hypot(se_a, se_b), a pair beyond 3 is flagged, and
+    the mean over taps 6-10 skips a missing value."""
+    def run(code, seed, C, Z=5.0):
+        return {"kind": "fill", "phi": 0.798, "code": code, "seed": seed, "complete": True,
+                "taps": {"eta": [0.56], "Z": [Z], "C": [C]}}
+    cols = [("C", 0, "C0", 2)]
+    # DEM 10.0, 10.2 (mean 10.1, se 0.1); Bullet 10.4, 10.6 (10.5, 0.1): 0.4 / hypot(0.1, 0.1) = 2.83.
+    runs = [run("dem", 1, 10.0), run("dem", 2, 10.2), run("bullet", 1, 10.4), run("bullet", 2, 10.6),
+            run("yade", 1, 13.0)]
+    lines, (beyond, judged, unjudged) = table(runs, "fill", ["0.798"], cols)
+    row = lines[2].split(" | ")
+    assert row[5:8] == ["–", "–", "2.8"], row  # YADE has one seed: its two pairs are not judged
+    assert (beyond, judged, unjudged) == ([], 1, 2), (beyond, judged, unjudged)
+    # Bullet 10.7, 10.9 (10.8, 0.1): 0.7 / 0.1414 = 4.95, beyond 3.
+    runs[2:4] = [run("bullet", 1, 10.7), run("bullet", 2, 10.9)]
+    lines, (beyond, judged, _) = table(runs, "fill", ["0.798"], cols)
+    assert beyond == ["φ = 0.798 C0 (DEM−Bullet)"] and "4.9 ⚠" in lines[2], (beyond, lines[2])
+    r = {"taps": {"Z": [5.0] * 6 + [5.2, None, 5.4, 5.6, 5.8]}}
+    assert abs(value(r, "Z", slice(6, 11)) - 5.5) < 1e-12
+    print("three_codes self-test: passed")
+
+
 if __name__ == "__main__":
-    main()
+    if sys.argv[1:] == ["--self-test"]:
+        self_test()
+    else:
+        main()
