@@ -92,6 +92,22 @@ def table(runs, kind, shapes, columns):
     return lines, (beyond, judged, unjudged)
 
 
+def rest_split(runs):
+    """The fills' C0 and Z0 grouped by whether the pile met the rest criterion before max_time,
+    every code and seed pooled: how much of the seed spread is the moment the pile was read."""
+    lines = ["| φ | met the criterion: runs (D/B/Y) | Z0 | C0 | read at max_time: runs (D/B/Y) | Z0 | C0 |",
+             "| --- " * 7 + "|"]
+    for phi in SHAPES:
+        g = [r for r in runs if r["kind"] == "fill" and abs(r["phi"] - float(phi)) < 1e-6 and r["complete"]]
+        row = [f"{phi}"]
+        for rested in [True, False]:
+            h = [r for r in g if bool(r["taps"]["relax_reached_rest"][0]) == rested]
+            row.append(f"{len(h)} (" + "/".join(str(sum(r['code'] == c for r in h)) for c in CODES) + ")")
+            row += [cell(*stat(h, "Z", 0), 2), cell(*stat(h, "C", 0), 2)] if h else ["–", "–"]
+        lines.append("| " + " | ".join(row) + " |")
+    return lines
+
+
 def cost(runs):
     lines = ["| runs | code | steps per run | wall s per run | dt (s) |", "| --- | --- | --- | --- | --- |"]
     for kind in ["fill", "taps"]:
@@ -177,6 +193,8 @@ def section():
     fills, beyond_f = table(runs, "fill", SHAPES, [("eta", 0, "η0", 3), ("Z", 0, "Z0", 2), ("C", 0, "C0", 2)])
     L += ["### 500-grain fills (data/scenes/fill500.toml), mean ± s.e. over seeds; |diff|/err in combined s.e.", ""]
     L += fills + [""]
+    L += ["The same fills by whether the pile met the rest criterion before max_time (2 s), every code and "
+          "seed pooled (mean ± s.e. over runs):", ""] + rest_split(runs) + [""]
     taps, beyond_t = table(runs, "taps", ["0.798", "0.494"],
                            [("eta", 0, "η0", 3), ("Z", 0, "Z0", 2), ("C", 0, "C0", 2),
                             ("eta", -1, "η10", 3), ("Z", -1, "Z10", 2), ("C", -1, "C10", 2),
