@@ -202,15 +202,41 @@ def status(paths, recent=50):
               f" {wall[-1] / 3600:6.2f} {pace:6.1f} {left:>8}  {state}")
 
 
+def motion(paths, binary=None):
+    """Which grains still move in each run file's last snapshot: those whose fastest point,
+    |v| + |omega| r_reach (r_reach the farthest child surface from the centre), is above the rest
+    criterion's speed (the run's own relax.max_speed, from its recorded scene); their number, how
+    many are in the top fifth of the pile, the fastest translation and spin, and the mean contacts
+    per grain of the moving and of the still grains (a grain's own count, grain-grain only)."""
+    print(f"{'run':30} {'at rest':>7} {'moving':>6} {'in top 1/5':>10} {'max |v| m/s':>11} {'max |w| rad/s':>13}"
+          f" {'C moving':>8} {'C still':>7}")
+    for path in paths:
+        run = open_run(path)
+        f, speed = run["file"], plan_of_run(path, binary)["relax"]["max_speed"]
+        snap = f["snapshots"][sorted(f["snapshots"])[-1]]
+        reach = np.max(np.linalg.norm(f["grain/child_centers"][:], axis=1) + f["grain/child_radii"][:])
+        v = np.linalg.norm(snap["velocity"][:], axis=1)
+        w = np.linalg.norm(snap["angular_velocity"][:], axis=1)
+        z, c = snap["position"][:, 2], snap["contacts"][:]
+        moving = v + w * reach > speed
+        top = z > z.min() + 0.8 * (z.max() - z.min())
+        rest = run["taps"].get("relax_reached_rest", [np.nan])[-1]
+        mean_c = lambda m: f"{c[m].mean():.2f}" if m.any() else "–"  # noqa: E731
+        print(f"{os.path.basename(path).removesuffix('.h5'):30} {'yes' if rest == 1 else 'no':>7} {int(moving.sum()):6d}"
+              f" {int((moving & top).sum()):10d} {v.max():11.1e} {w.max():13.2f} {mean_c(moving):>8} {mean_c(~moving):>7}")
+        f.close()
+
+
 if __name__ == "__main__":
     #   python3 validation/runfile.py summary RUN.h5 OUT.json
     #   python3 validation/runfile.py status RUN.h5 ...
+    #   python3 validation/runfile.py motion RUN.h5 ...
     import sys
-    if len(sys.argv) >= 3 and sys.argv[1] == "status":
-        status(sys.argv[2:])
+    if len(sys.argv) >= 3 and sys.argv[1] in ("status", "motion"):
+        {"status": status, "motion": motion}[sys.argv[1]](sys.argv[2:])
         sys.exit(0)
     if len(sys.argv) != 4 or sys.argv[1] != "summary":
-        sys.exit("usage: runfile.py summary RUN.h5 OUT.json | runfile.py status RUN.h5 ...")
+        sys.exit("usage: runfile.py summary RUN.h5 OUT.json | runfile.py status RUN.h5 ... | runfile.py motion RUN.h5 ...")
     data = summary(sys.argv[2])
     with open(sys.argv[3] + ".tmp", "w") as fh:
         json.dump(data, fh, indent=1)
