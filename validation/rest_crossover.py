@@ -45,17 +45,21 @@ def main():
     rows = []
     for pile in a.piles:
         source = runfile.read_run(pile)
+        # The pile's own grain, unless the command names one (interlock refuses a pile of another shape).
+        shape = [] if any(x.startswith("grain.sphericity=") for x in a.sets) else \
+            [f"grain.sphericity={source['scene']['grain']['sphericity']}"]
         for engine in a.engines:
             name = f"{os.path.splitext(os.path.basename(pile))[0]}-by-{engine}"
             h5 = os.path.join(OUT, name + ".h5")
             cmd = [a.interlock, "run", a.scene, "--from", pile, "--engine", engine, "--no-progress", "--force",
-                   "-o", h5] + [x for s in a.sets + never for x in ("--set", s)]
+                   "-o", h5] + [x for s in a.sets + shape + never for x in ("--set", s)]
             sys.stderr.write(f"rest_crossover: {name}\n")
             with open(h5 + ".log", "w") as log:
                 subprocess.run(cmd, check=True, stdout=log, stderr=subprocess.STDOUT)
             t = runfile.read_run(h5)["taps"]
             rows.append(dict(pile=os.path.basename(pile), pile_engine=source["engine"], engine=engine,
                              pile_relax_time=float(source["taps"]["relax_time"][-1]),
+                             pile_reached_rest=bool(source["taps"]["relax_reached_rest"][-1] == 1),
                              time=[float(x) for x in t["time"] - t["time"][0]], Z=[float(x) for x in t["Z"]],
                              C=[float(x) for x in t["C"]], max_speed=[float(x) for x in t["relax_max_speed"]]))
     with open(a.out + ".tmp", "w") as f:

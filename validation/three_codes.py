@@ -123,21 +123,28 @@ def cost(runs):
 def crossover():
     """The continued relaxation of piles called at rest by the default criterion
     (validation/rest_crossover.py), if its summaries are committed."""
+    titles = {"fill-phi0.798-seed1.json": "Piles called at rest by the default criterion, continued by each engine",
+              "fills-stricter-criterion.json": "Fills read at max_time or at rest under the stricter criterion, "
+                                               "continued by each engine"}
     out = []
     for path in sorted(glob.glob(os.path.join(ROOT, "data", "validation", "rest-crossover", "*.json"))):
         d = json.load(open(path))
-        if not out:
-            out += ["### Piles called at rest by the default criterion, continued by each engine", "",
-                    f"`validation/rest_crossover.py` ({os.path.relpath(path, ROOT)}): each pile's last rest state "
-                    f"restarted with zero velocities and relaxed in {d['segments']} segments of "
-                    f"{d['segment_time']:g} s (plus a vanishing tap), C and Z at the end of each; with "
-                    + ", ".join(f"`{x}`" for x in d["sets"]) + ".", "",
-                    "| pile (its code, s at rest) | continued by | C: pile, then each segment | Z: pile, then each segment |",
-                    "| --- | --- | --- | --- |"]
+        out += [f"### {titles.get(os.path.basename(path), 'Piles continued by each engine')}", "",
+                f"`validation/rest_crossover.py` ({os.path.relpath(path, ROOT)}): each pile's last rest state "
+                f"restarted with zero velocities and relaxed in {d['segments']} segments of "
+                f"{d['segment_time']:g} s (plus a vanishing tap), C and Z at the end of each; with "
+                + ", ".join(f"`{x}`" for x in d["sets"]) + ".", "",
+                "| pile (its code, s after release; at rest or read at max_time) | continued by "
+                "| C: pile, then each segment | Z: pile, then each segment |",
+                "| --- | --- | --- | --- |"]
         for r in d["rows"]:
-            out.append(f"| {r['pile']} ({NAMES[r['pile_engine']]}, {r['pile_relax_time']:.2f} s) | {NAMES[r['engine']]} | "
-                       + " → ".join(f"{c:.2f}" for c in r["C"]) + " | " + " → ".join(f"{z:.2f}" for z in r["Z"]) + " |")
-    return out + [""] if out else []
+            # Summaries written before pile_reached_rest was recorded hold piles called at rest.
+            how = "at rest" if r.get("pile_reached_rest", True) else "max_time"
+            out.append(f"| {r['pile']} ({NAMES[r['pile_engine']]}, {r['pile_relax_time']:.2f} s, {how}) | "
+                       f"{NAMES[r['engine']]} | " + " → ".join(f"{c:.2f}" for c in r["C"]) + " | "
+                       + " → ".join(f"{z:.2f}" for z in r["Z"]) + " |")
+        out.append("")
+    return out
 
 
 def section():
