@@ -23,6 +23,7 @@ CODES = ["dem", "bullet", "yade"]
 NAMES = {"dem": "DEM", "bullet": "Bullet", "yade": "YADE"}
 BEGIN, END = "<!-- three codes: begin -->", "<!-- three codes: end -->"
 THRESHOLD = 3.0  # combined standard errors, as interlock compare
+SEEDS = [1, 2, 3]  # the comparison's seeds (THREE in validation/Snakefile); more go to the table by rest only
 
 
 def load():
@@ -75,7 +76,7 @@ def table(runs, kind, shapes, columns):
     beyond, judged, unjudged = [], 0, 0
     for phi in shapes:
         group = {c: [r for r in runs if r["kind"] == kind and abs(r["phi"] - float(phi)) < 1e-6 and r["code"] == c
-                     and r["complete"]] for c in CODES}
+                     and r["complete"] and r["seed"] in SEEDS] for c in CODES}
         if not any(group.values()):
             lines.append(f"| {phi} | not run yet | | | | | | | 0/0/0 |")
             continue
@@ -201,7 +202,9 @@ def section():
     L += ["### 500-grain fills (data/scenes/fill500.toml), mean ± s.e. over seeds; |diff|/err in combined s.e.", ""]
     L += fills + [""]
     L += ["The same fills by whether the pile met the rest criterion before max_time (2 s), every code and "
-          "seed pooled (mean ± s.e. over runs):", ""] + rest_split(runs) + [""]
+          "seed pooled (mean ± s.e. over runs), with the engines' seeds 4-6 at φ = 0.494 (`snakemake -s "
+          "validation/Snakefile --cores 2 three_codes_rest`: none of the DEM's three piles met the criterion there, "
+          "every other code's did):", ""] + rest_split(runs) + [""]
     taps, beyond_t = table(runs, "taps", ["0.798", "0.494"],
                            [("eta", 0, "η0", 3), ("Z", 0, "Z0", 2), ("C", 0, "C0", 2),
                             ("eta", -1, "η10", 3), ("Z", -1, "Z10", 2), ("C", -1, "C10", 2),
