@@ -63,7 +63,7 @@ side_runs="interlock run .*$root/out/sensitivity/|$root/out/validation/three-cod
 
 # The three-code runs Snakemake would still run, from its dry run (the list lives in the Snakefile).
 three_missing() {
-  snakemake -s validation/Snakefile -n --nolock three_codes 2>/dev/null |
+  snakemake -s validation/Snakefile -n --nolock three_codes three_codes_rest 2>/dev/null |
     sed -n 's|^ *output: .*/three-codes/\(.*\)\.json$|\1|p' | sort
 }
 
@@ -160,7 +160,7 @@ three-codes)
   # Niced once more than the grid and the sensitivity runs (the rule's own nice on top): they
   # take what those leave.
   nohup nice -n 9 snakemake -s validation/Snakefile --cores "$cores" --rerun-incomplete --keep-going \
-    ${first[@]+--prioritize "${first[@]}"} -- ${first[@]+"${first[@]}"} three_codes \
+    ${first[@]+--prioritize "${first[@]}"} -- ${first[@]+"${first[@]}"} three_codes three_codes_rest \
     >> out/three-codes.log 2>&1 &
   echo "runs.sh: three-code runs started (Snakemake pid $!); progress: bash scripts/runs.sh status, log out/three-codes.log"
   ;;
