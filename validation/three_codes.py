@@ -177,7 +177,12 @@ def section():
          "(γ_n of m_eff = m and the grains' k_n); the pair and wall kn and cn were read back from YADE's "
          "interactions and equal interlock's.",
          "- The cylinder: 128 facets whose faces touch the true radius (interlock's cylinder is exact); "
-         "the floor is an exact plane in both.",
+         "the floor is an exact plane in both. The facets' corners lie R (1/cos(π/128) − 1) = 15 µm outside the "
+         "true radius: in YADE's φ = 0.494 seed-1 pile 129 child spheres reach beyond it by more than 1 µm (up "
+         "to 14.5 µm, where the engines' own resting piles press into their wall by at most 0.2 µm). The "
+         "polygon's area exceeds the circle's by (π/128)²/3 = 2e-4, so YADE's η of the same packing reads about "
+         "1e-4 high (its pile spreads over the larger area and η takes the true one), far below the seeds' spread; but a YADE pile restarted in an engine's exact cylinder (the crossover "
+         "tables) starts with those overlaps and is kicked by them in its first segment.",
          "- The integrator: YADE's leapfrog with an explicit normal dashpot, at dt = t_c/20: without a tangential "
          "force the explicit normal dashpots alone make a resting pile unstable at interlock's t_c/10 (the stored "
          "1000-grain φ = 0.798 pile linearised with k_t = 0: growth 1.51 per step, the network's fastest damping "
