@@ -208,8 +208,8 @@ def section():
     L += fills + [""]
     L += ["The same fills by whether the pile met the rest criterion before max_time (2 s), every code and "
           "seed pooled (mean ± s.e. over runs), with the engines' seeds 4-6 at φ = 0.494 (`snakemake -s "
-          "validation/Snakefile --cores 2 three_codes_rest`: none of the DEM's three piles met the criterion there, "
-          "every other code's did):", ""] + rest_split(runs) + [""]
+          "validation/Snakefile --cores 2 three_codes_rest`, added when the DEM's seeds 1-3 had 0 "
+          "of 3 piles meeting the criterion there, Bullet's 2 of 2 and YADE's 1 of 1):", ""] + rest_split(runs) + [""]
     taps, beyond_t = table(runs, "taps", ["0.798", "0.494"],
                            [("eta", 0, "η0", 3), ("Z", 0, "Z0", 2), ("C", 0, "C0", 2),
                             ("eta", -1, "η10", 3), ("Z", -1, "Z10", 2), ("C", -1, "C10", 2),
