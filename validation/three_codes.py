@@ -110,14 +110,16 @@ def rest_split(runs):
 
 
 def cost(runs):
-    lines = ["| runs | code | steps per run | wall s per run | dt (s) |", "| --- | --- | --- | --- | --- |"]
+    lines = ["| kind | code | runs | steps per run | wall s per run | dt (s) |", "| --- | --- | --- | --- | --- | --- |"]
     for kind in ["fill", "taps"]:
         for c in CODES:
             g = [r for r in runs if r["kind"] == kind and r["code"] == c and r["complete"]]
             if g:
                 steps = sum(r["taps"]["steps"][-1] for r in g) / len(g)
                 wall = sum(r["taps"]["wall_seconds"][-1] for r in g) / len(g)
-                lines.append(f"| {kind} | {NAMES[c]} | {steps:,.0f} | {wall:,.0f} | {g[0]['dt']:.3g} |")
+                dts = sorted({f"{r['dt']:.3g}" for r in g}, key=float)  # t_c/10 or t_c/20 of each shape
+                lines.append(f"| {kind} | {NAMES[c]} | {len(g)} | {steps:,.0f} | {wall:,.0f} | {dts[0]}"
+                             + (f" – {dts[-1]}" if len(dts) > 1 else "") + " |")
     return lines
 
 
