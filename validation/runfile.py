@@ -204,21 +204,20 @@ def status(paths, recent=50):
 
 def motion(paths, binary=None):
     """Which grains still move in each run file's last snapshot: those whose fastest point,
-    |v| + |omega| r_reach (r_reach the farthest child surface from the centre), is above the rest
-    criterion's speed (the run's own relax.max_speed, from its recorded scene); their number, how
+    |v| + |omega| r_b (r_b the grain's bounding radius, as the rest criterion takes it), is above the
+    rest criterion's speed (the run's own relax.max_speed, from its recorded scene); their number, how
     many are in the top fifth of the pile, the fastest translation and spin, and the mean contacts
     per grain of the moving and of the still grains (a grain's own count, grain-grain only)."""
     print(f"{'run':30} {'at rest':>7} {'moving':>6} {'in top 1/5':>10} {'max |v| m/s':>11} {'max |w| rad/s':>13}"
           f" {'C moving':>8} {'C still':>7}")
     for path in paths:
         run = open_run(path)
-        f, speed = run["file"], plan_of_run(path, binary)["relax"]["max_speed"]
+        f, plan = run["file"], plan_of_run(path, binary)
         snap = f["snapshots"][sorted(f["snapshots"])[-1]]
-        reach = np.max(np.linalg.norm(f["grain/child_centers"][:], axis=1) + f["grain/child_radii"][:])
         v = np.linalg.norm(snap["velocity"][:], axis=1)
         w = np.linalg.norm(snap["angular_velocity"][:], axis=1)
         z, c = snap["position"][:, 2], snap["contacts"][:]
-        moving = v + w * reach > speed
+        moving = v + w * plan["bounding_radius"] > plan["relax"]["max_speed"]
         top = z > z.min() + 0.8 * (z.max() - z.min())
         rest = run["taps"].get("relax_reached_rest", [np.nan])[-1]
         mean_c = lambda m: f"{c[m].mean():.2f}" if m.any() else "–"  # noqa: E731

@@ -68,6 +68,11 @@ def z(a, b):
     return f"{v:.1f}" + (" ⚠" if v > THRESHOLD else ""), v > THRESHOLD
 
 
+def of_shape(runs, kind, phi):
+    """The complete runs of one kind and shape, every code and seed."""
+    return [r for r in runs if r["kind"] == kind and abs(r["phi"] - float(phi)) < 1e-6 and r["complete"]]
+
+
 def table(runs, kind, shapes, columns):
     """One row per shape, observable and rest state: mean ± s.e. over seeds per code, and the
     three pairwise |diff|/err."""
@@ -75,8 +80,7 @@ def table(runs, kind, shapes, columns):
              "| --- " * 9 + "|"]
     beyond, judged, unjudged = [], 0, 0
     for phi in shapes:
-        group = {c: [r for r in runs if r["kind"] == kind and abs(r["phi"] - float(phi)) < 1e-6 and r["code"] == c
-                     and r["complete"] and r["seed"] in SEEDS] for c in CODES}
+        group = {c: [r for r in of_shape(runs, kind, phi) if r["code"] == c and r["seed"] in SEEDS] for c in CODES}
         if not any(group.values()):
             lines.append(f"| {phi} | not run yet | | | | | | | 0/0/0 |")
             continue
@@ -99,7 +103,7 @@ def rest_split(runs):
     lines = ["| φ | met the criterion: runs (D/B/Y) | Z0 | C0 | read at max_time: runs (D/B/Y) | Z0 | C0 |",
              "| --- " * 7 + "|"]
     for phi in SHAPES:
-        g = [r for r in runs if r["kind"] == "fill" and abs(r["phi"] - float(phi)) < 1e-6 and r["complete"]]
+        g = of_shape(runs, "fill", phi)
         row = [f"{phi}"]
         for rested in [True, False]:
             h = [r for r in g if bool(r["taps"]["relax_reached_rest"][0]) == rested]
@@ -205,14 +209,14 @@ def section():
          "that does not meet it by max_time (2 s) is compared at that moment, the same in every code.",
          ""]
     L += crossover()
-    fills, beyond_f = table(runs, "fill", SHAPES, [("eta", 0, "η0", 3), ("Z", 0, "Z0", 2), ("C", 0, "C0", 2)])
+    fills, verdict_f = table(runs, "fill", SHAPES, [("eta", 0, "η0", 3), ("Z", 0, "Z0", 2), ("C", 0, "C0", 2)])
     L += ["### 500-grain fills (data/scenes/fill500.toml), mean ± s.e. over seeds; |diff|/err in combined s.e.", ""]
     L += fills + [""]
     L += ["The same fills by whether the pile met the rest criterion before max_time (2 s), every code and "
           "seed pooled (mean ± s.e. over runs), with the engines' seeds 4-6 at φ = 0.494 (`snakemake -s "
           "validation/Snakefile --cores 2 three_codes_rest`, added when the DEM's seeds 1-3 had 0 "
           "of 3 piles meeting the criterion there, Bullet's 2 of 2 and YADE's 1 of 1):", ""] + rest_split(runs) + [""]
-    taps, beyond_t = table(runs, "taps", ["0.798", "0.494"],
+    taps, verdict_t = table(runs, "taps", ["0.798", "0.494"],
                            [("eta", 0, "η0", 3), ("Z", 0, "Z0", 2), ("C", 0, "C0", 2),
                             ("eta", -1, "η10", 3), ("Z", -1, "Z10", 2), ("C", -1, "C10", 2),
                             # tap to tap Z moves by about 0.1 in every code: the mean of taps 6-10
@@ -223,10 +227,10 @@ def section():
     L += taps + [""]
     L += ["### Cost (wall time on a shared machine: indicative; the steps are exact)", ""] + cost(runs) + [""]
     # A pair of codes is judged only where both have two seeds or more (a standard error each).
-    beyond = beyond_f[0] + beyond_t[0]
-    judged, unjudged = beyond_f[1] + beyond_t[1], beyond_f[2] + beyond_t[2]
+    beyond = verdict_f[0] + verdict_t[0]
+    judged, unjudged = verdict_f[1] + verdict_t[1], verdict_f[2] + verdict_t[2]
     L.append(f"Pairwise comparisons judged (both codes with two seeds or more): {judged} of {judged + unjudged} "
-             f"(fills {beyond_f[1]} of {beyond_f[1] + beyond_f[2]}). Beyond {THRESHOLD:g} combined standard errors: "
+             f"(fills {verdict_f[1]} of {verdict_f[1] + verdict_f[2]}). Beyond {THRESHOLD:g} combined standard errors: "
              + (", ".join(beyond) if beyond else "none") + ".")
     L.append("")
     notes = os.path.join(ROOT, "validation", "three_codes_notes.md")
