@@ -51,7 +51,11 @@ def stat(runs, key, index):
 def cell(m, e, digits):
     if not math.isfinite(m):
         return "–"
-    return f"{m:.{digits}f}" + (f" ± {e:.{digits}f}" if math.isfinite(e) else "")
+    if not math.isfinite(e):
+        return f"{m:.{digits}f}"
+    # an error that rounds to zero at the table's digits is printed as a bound, not as 0
+    err = f"{e:.{digits}f}" if e >= 0.5 * 10 ** -digits else f"< {10 ** -digits:.{digits}f}"
+    return f"{m:.{digits}f} ± {err}"
 
 
 def z(a, b):
@@ -110,6 +114,23 @@ def rest_split(runs):
             row.append(f"{len(h)} (" + "/".join(str(sum(r['code'] == c for r in h)) for c in CODES) + ")")
             row += [cell(*stat(h, "Z", 0), 2), cell(*stat(h, "C", 0), 2)] if h else ["–", "–"]
         lines.append("| " + " | ".join(row) + " |")
+    return lines
+
+
+def rest_by_code(runs):
+    """The split of rest_split, each code apart: whether the codes agree once the piles are
+    compared with piles in the same state."""
+    lines = ["| φ | pile | " + " | ".join(f"{NAMES[c]} Z0" for c in CODES) + " | "
+             + " | ".join(f"{NAMES[c]} C0" for c in CODES) + " |", "| --- " * (2 + 2 * len(CODES)) + "|"]
+    for phi in SHAPES:
+        g = of_shape(runs, "fill", phi)
+        for rested, label in [(True, "met the criterion"), (False, "read at max_time")]:
+            h = {c: [r for r in g if r["code"] == c and bool(r["taps"]["relax_reached_rest"][0]) == rested]
+                 for c in CODES}
+            row = [f"{phi}", label]
+            for key in ["Z", "C"]:
+                row += [cell(*stat(h[c], key, 0), 2) + f" ({len(h[c])})" if h[c] else "–" for c in CODES]
+            lines.append("| " + " | ".join(row) + " |")
     return lines
 
 
@@ -216,6 +237,8 @@ def section():
           "seed pooled (mean ± s.e. over runs), with the engines' seeds 4-6 at φ = 0.494 (`snakemake -s "
           "validation/Snakefile --cores 2 three_codes_rest`, added when the DEM's seeds 1-3 had 0 "
           "of 3 piles meeting the criterion there, Bullet's 2 of 2 and YADE's 1 of 1):", ""] + rest_split(runs) + [""]
+    L += ["Each code apart (mean ± s.e. over its piles in that state, the number of piles in brackets):", ""]
+    L += rest_by_code(runs) + [""]
     taps, verdict_t = table(runs, "taps", ["0.798", "0.494"],
                            [("eta", 0, "η0", 3), ("Z", 0, "Z0", 2), ("C", 0, "C0", 2),
                             ("eta", -1, "η10", 3), ("Z", -1, "Z10", 2), ("C", -1, "C10", 2),
