@@ -282,10 +282,11 @@ def main():
 def self_test():
     """The judging on made-up summaries whose answers are known by hand: a code with one seed is
     not judged, two seeds each give |diff| / hypot(se_a, se_b), a pair beyond 3 is flagged, and
-    the mean over taps 6-10 skips a missing value."""
-    def run(code, seed, C, Z=5.0):
+    the mean over taps 6-10 skips a missing value; the rest split per code puts each pile in
+    its own code's row of its state."""
+    def run(code, seed, C, Z=5.0, rest=1.0):
         return {"kind": "fill", "phi": 0.798, "code": code, "seed": seed, "complete": True,
-                "taps": {"eta": [0.56], "Z": [Z], "C": [C]}}
+                "taps": {"eta": [0.56], "Z": [Z], "C": [C], "relax_reached_rest": [rest]}}
     cols = [("C", 0, "C0", 2)]
     # DEM 10.0, 10.2 (mean 10.1, se 0.1); Bullet 10.4, 10.6 (10.5, 0.1): 0.4 / hypot(0.1, 0.1) = 2.83.
     runs = [run("dem", 1, 10.0), run("dem", 2, 10.2), run("bullet", 1, 10.4), run("bullet", 2, 10.6),
@@ -298,6 +299,14 @@ def self_test():
     runs[2:4] = [run("bullet", 1, 10.7), run("bullet", 2, 10.9)]
     lines, (beyond, judged, _) = table(runs, "fill", ["0.798"], cols)
     assert beyond == ["φ = 0.798 C0 (DEM−Bullet)"] and "4.9 ⚠" in lines[2], (beyond, lines[2])
+    # The rest split per code: DEM seeds 1, 2 at rest (C 10.0, 10.2), seed 3 read at max_time
+    # (9.0); YADE's one pile at max_time. An error below the table's digits prints as a bound.
+    runs = [run("dem", 1, 10.0), run("dem", 2, 10.2), run("dem", 3, 9.0, rest=0.0),
+            run("bullet", 1, 11.0), run("bullet", 2, 11.002), run("yade", 1, 8.5, rest=0.0)]
+    rows = {tuple(x.split(" | ")[:2]): x.split(" | ") for x in rest_by_code(runs)[2:]}
+    met, moving = rows[("| 0.798", "met the criterion")], rows[("| 0.798", "read at max_time")]
+    assert met[5:8] == ["10.10 ± 0.10 (2)", "11.00 ± < 0.01 (2)", "– |"], met
+    assert moving[5:8] == ["9.00 (1)", "–", "8.50 (1) |"], moving
     r = {"taps": {"Z": [5.0] * 6 + [5.2, None, 5.4, 5.6, 5.8]}}
     assert abs(value(r, "Z", slice(6, 11)) - 5.5) < 1e-12
     print("three_codes self-test: passed")
