@@ -206,10 +206,11 @@ def motion(paths, binary=None):
     """Which grains still move in each run file's last snapshot: those whose fastest point,
     |v| + |omega| r_b (r_b the grain's bounding radius, as the rest criterion takes it), is above the
     rest criterion's speed (the run's own relax.max_speed, from its recorded scene); their number, how
-    many are in the top fifth of the pile, the fastest translation and spin, and the mean contacts
-    per grain of the moving and of the still grains (a grain's own count, grain-grain only)."""
-    print(f"{'run':30} {'at rest':>7} {'moving':>6} {'in top 1/5':>10} {'max |v| m/s':>11} {'max |w| rad/s':>13}"
-          f" {'C moving':>8} {'C still':>7}")
+    many are in the top fifth of the pile, how many of the grains that can reach the cylinder wall
+    (centre within r_b of it) move, the fastest translation and spin, and the mean contacts per
+    grain of the moving and of the still grains (a grain's own count, grain-grain only)."""
+    print(f"{'run':30} {'at rest':>7} {'moving':>6} {'in top 1/5':>10} {'at wall':>9} {'max |v| m/s':>11}"
+          f" {'max |w| rad/s':>13} {'C moving':>8} {'C still':>7}")
     for path in paths:
         run = open_run(path)
         f, plan = run["file"], plan_of_run(path, binary)
@@ -219,10 +220,12 @@ def motion(paths, binary=None):
         z, c = snap["position"][:, 2], snap["contacts"][:]
         moving = v + w * plan["bounding_radius"] > plan["relax"]["max_speed"]
         top = z > z.min() + 0.8 * (z.max() - z.min())
+        radial = np.hypot(snap["position"][:, 0], snap["position"][:, 1])
+        wall = radial > f["container"]["radius"][()] - plan["bounding_radius"]  # can touch the cylinder
         rest = run["taps"].get("relax_reached_rest", [np.nan])[-1]
         mean_c = lambda m: f"{c[m].mean():.2f}" if m.any() else "–"  # noqa: E731
         print(f"{os.path.basename(path).removesuffix('.h5'):30} {'yes' if rest == 1 else 'no':>7} {int(moving.sum()):6d}"
-              f" {int((moving & top).sum()):10d} {v.max():11.1e} {w.max():13.2f} {mean_c(moving):>8} {mean_c(~moving):>7}")
+              f" {int((moving & top).sum()):10d} {f'{int((moving & wall).sum())}/{int(wall.sum())}':>9} {v.max():11.1e} {w.max():13.2f} {mean_c(moving):>8} {mean_c(~moving):>7}")
         f.close()
 
 
