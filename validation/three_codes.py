@@ -101,6 +101,14 @@ def table(runs, kind, shapes, columns):
     return lines, (beyond, judged, unjudged)
 
 
+# A fill's two states at max_time: it met the rest criterion before it, or it was read then.
+REST_STATES = [(True, "met the criterion"), (False, "read at max_time")]
+
+
+def met_rest(run):
+    return bool(run["taps"]["relax_reached_rest"][0])
+
+
 def rest_split(runs):
     """The fills' C0 and Z0 grouped by whether the pile met the rest criterion before max_time,
     every code and seed pooled: how much of the seed spread is the moment the pile was read."""
@@ -109,8 +117,8 @@ def rest_split(runs):
     for phi in SHAPES:
         g = of_shape(runs, "fill", phi)
         row = [f"{phi}"]
-        for rested in [True, False]:
-            h = [r for r in g if bool(r["taps"]["relax_reached_rest"][0]) == rested]
+        for rested, _ in REST_STATES:
+            h = [r for r in g if met_rest(r) == rested]
             row.append(f"{len(h)} (" + "/".join(str(sum(r['code'] == c for r in h)) for c in CODES) + ")")
             row += [cell(*stat(h, "Z", 0), 2), cell(*stat(h, "C", 0), 2)] if h else ["–", "–"]
         lines.append("| " + " | ".join(row) + " |")
@@ -124,9 +132,8 @@ def rest_by_code(runs):
              + " | ".join(f"{NAMES[c]} C0" for c in CODES) + " |", "| --- " * (2 + 2 * len(CODES)) + "|"]
     for phi in SHAPES:
         g = of_shape(runs, "fill", phi)
-        for rested, label in [(True, "met the criterion"), (False, "read at max_time")]:
-            h = {c: [r for r in g if r["code"] == c and bool(r["taps"]["relax_reached_rest"][0]) == rested]
-                 for c in CODES}
+        for rested, label in REST_STATES:
+            h = {c: [r for r in g if r["code"] == c and met_rest(r) == rested] for c in CODES}
             row = [f"{phi}", label]
             for key in ["Z", "C"]:
                 row += [cell(*stat(h[c], key, 0), 2) + f" ({len(h[c])})" if h[c] else "–" for c in CODES]
