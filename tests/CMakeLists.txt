@@ -63,8 +63,9 @@ add_test(NAME StepStability.SelfTestReproducesTheOneDegreeOfFreedomLimits
   COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/validation/step_stability.py --self-test)
 
 # The three-code report's judging (validation/three_codes.py): one seed is not judged, two give
-# |diff| / hypot(se_a, se_b), beyond 3 is flagged, each pile lands in its own code's row of its
-# rest state; on made-up summaries with hand-worked answers.
+# |diff| / hypot(se_a, se_b), beyond 3 is flagged and judged again with the scatter pooled over
+# the codes, each pile lands in its own code's row of its rest state; on made-up summaries with
+# hand-worked answers.
 add_test(NAME ThreeCodes.SelfTestJudgesOnlyWhatHasStandardErrors
   COMMAND /usr/bin/python3 ${CMAKE_SOURCE_DIR}/validation/three_codes.py --self-test)
 

@@ -72,17 +72,32 @@ def z(a, b):
     return f"{v:.1f}" + (" ⚠" if v > THRESHOLD else ""), v > THRESHOLD
 
 
+def pooled(groups, a, b):
+    """|mean_a - mean_b| in standard errors of the pile-to-pile scatter pooled over every code with
+    two values or more (s_p^2 = sum (n-1) s^2 / sum (n-1)), and that sum's degrees of freedom.
+    If the codes agree the scatter is the same physics in each (a random pile), and two or three
+    seeds per code estimate it poorly: two that happen to agree give a standard error near zero."""
+    vals = {c: [x for x in v if math.isfinite(x)] for c, v in groups.items()}
+    ss = sum(sum((x - sum(v) / len(v)) ** 2 for x in v) for v in vals.values() if len(v) > 1)
+    dof = sum(len(v) - 1 for v in vals.values() if len(v) > 1)
+    na, nb = len(vals[a]), len(vals[b])
+    if dof == 0 or ss == 0.0 or na == 0 or nb == 0:
+        return math.nan, dof
+    diff = abs(sum(vals[a]) / na - sum(vals[b]) / nb)
+    return diff / (math.sqrt(ss / dof) * math.sqrt(1 / na + 1 / nb)), dof
+
+
 def of_shape(runs, kind, phi):
     """The complete runs of one kind and shape, every code and seed."""
     return [r for r in runs if r["kind"] == kind and abs(r["phi"] - float(phi)) < 1e-6 and r["complete"]]
 
 
-def table(runs, kind, shapes, columns):
+def table(runs, kind, shapes, columns, explain=True):
     """One row per shape, observable and rest state: mean ± s.e. over seeds per code, and the
     three pairwise |diff|/err."""
     lines = ["| φ | observable | DEM | Bullet | YADE | YADE−DEM | YADE−Bullet | DEM−Bullet | seeds (D/B/Y) |",
              "| --- " * 9 + "|"]
-    beyond, judged, unjudged = [], 0, 0
+    beyond, judged, unjudged, repooled = [], 0, 0, []
     for phi in shapes:
         group = {c: [r for r in of_shape(runs, kind, phi) if r["code"] == c and r["seed"] in SEEDS] for c in CODES}
         if not any(group.values()):
@@ -91,13 +106,26 @@ def table(runs, kind, shapes, columns):
         for key, index, label, digits in columns:
             s = {c: stat(group[c], key, index) for c in CODES}
             pairs = [z(s["yade"], s["dem"]), z(s["yade"], s["bullet"]), z(s["dem"], s["bullet"])]
-            for (text, bad), who in zip(pairs, ["YADE−DEM", "YADE−Bullet", "DEM−Bullet"]):
+            values = {c: [value(r, key, index) for r in group[c]] for c in CODES}
+            for (text, bad), who, (a, b) in zip(pairs, ["YADE−DEM", "YADE−Bullet", "DEM−Bullet"],
+                                                [("yade", "dem"), ("yade", "bullet"), ("dem", "bullet")]):
                 if bad:
                     beyond.append(f"φ = {phi} {label} ({who})")
+                    v, dof = pooled(values, a, b)
+                    repooled.append(f"| {phi} | {label} | {who} | {text.split()[0]} | {v:.1f}"
+                                    + (" ⚠" if v > THRESHOLD else "") + f" | {dof} |")
                 judged += text != "–"
                 unjudged += text == "–"
             lines.append(f"| {phi} | {label} | " + " | ".join(cell(*s[c], digits) for c in CODES) + " | "
                          + " | ".join(p[0] for p in pairs) + " | " + "/".join(str(len(group[c])) for c in CODES) + " |")
+    if repooled:
+        lines += ["", (f"The pairs beyond {THRESHOLD:g}, judged again with the pile-to-pile scatter pooled over "
+                       "the three codes' seeds of that shape (the scatter is the same physics in every code if they "
+                       "agree; two seeds that happen to agree give a standard error near zero). The verdict above "
+                       "stays the comparison's; this says how much of it is the error estimate:") if explain else
+                  f"The pairs beyond {THRESHOLD:g}, judged again with the scatter pooled over the codes, as for the fills:", "",
+                  "| φ | observable | pair | combined s.e. | pooled s.e. | degrees of freedom |",
+                  "| --- " * 6 + "|"] + repooled
     return lines, (beyond, judged, unjudged)
 
 
@@ -251,7 +279,8 @@ def section():
                             ("eta", -1, "η10", 3), ("Z", -1, "Z10", 2), ("C", -1, "C10", 2),
                             # tap to tap Z moves by about 0.1 in every code: the mean of taps 6-10
                             # is a steadier measure of where each code's packing has gone
-                            ("Z", slice(6, 11), "⟨Z⟩ taps 6–10", 2), ("C", slice(6, 11), "⟨C⟩ taps 6–10", 2)])
+                            ("Z", slice(6, 11), "⟨Z⟩ taps 6–10", 2), ("C", slice(6, 11), "⟨C⟩ taps 6–10", 2)],
+                           explain=False)
     L += ["### 200 grains in a 6 D cylinder, fill + 10 taps (data/scenes/paper.toml with fill.count = 200, "
           "container.radius = 0.03)", ""]
     L += taps + [""]
@@ -288,9 +317,9 @@ def main():
 
 def self_test():
     """The judging on made-up summaries whose answers are known by hand: a code with one seed is
-    not judged, two seeds each give |diff| / hypot(se_a, se_b), a pair beyond 3 is flagged, and
-    the mean over taps 6-10 skips a missing value; the rest split per code puts each pile in
-    its own code's row of its state."""
+    not judged, two seeds each give |diff| / hypot(se_a, se_b), a pair beyond 3 is flagged and
+    judged again with the pooled scatter, the mean over taps 6-10 skips a missing value; the
+    rest split per code puts each pile in its own code's row of its state."""
     def run(code, seed, C, Z=5.0, rest=1.0):
         return {"kind": "fill", "phi": 0.798, "code": code, "seed": seed, "complete": True,
                 "taps": {"eta": [0.56], "Z": [Z], "C": [C], "relax_reached_rest": [rest]}}
@@ -306,6 +335,14 @@ def self_test():
     runs[2:4] = [run("bullet", 1, 10.7), run("bullet", 2, 10.9)]
     lines, (beyond, judged, _) = table(runs, "fill", ["0.798"], cols)
     assert beyond == ["φ = 0.798 C0 (DEM−Bullet)"] and "4.9 ⚠" in lines[2], (beyond, lines[2])
+    # Re-judged with the pooled scatter. DEM 10.0, 10.002 (se 0.001); Bullet 10.2, 10.4, 10.6
+    # (10.4, se 0.1155): 0.399 / 0.1155 = 3.46, flagged. Pooled: s_p^2 = (2e-6 + 0.08) / 3,
+    # s_p = 0.16330, times sqrt(1/2 + 1/3): 0.14907; 0.399 / 0.14907 = 2.68 on 3 degrees of freedom.
+    runs = [run("dem", 1, 10.0), run("dem", 2, 10.002), run("bullet", 1, 10.2), run("bullet", 2, 10.4),
+            run("bullet", 3, 10.6), run("yade", 1, 13.0)]
+    lines, (beyond, _, _) = table(runs, "fill", ["0.798"], cols)
+    assert beyond == ["φ = 0.798 C0 (DEM−Bullet)"] and "3.5 ⚠" in lines[2], (beyond, lines[2])
+    assert lines[-1] == "| 0.798 | C0 | DEM−Bullet | 3.5 | 2.7 | 3 |", lines[-1]
     # The rest split per code: DEM seeds 1, 2 at rest (C 10.0, 10.2), seed 3 read at max_time
     # (9.0); YADE's one pile at max_time. An error below the table's digits prints as a bound.
     runs = [run("dem", 1, 10.0), run("dem", 2, 10.2), run("dem", 3, 9.0, rest=0.0),
