@@ -279,7 +279,9 @@ def section():
                             ("eta", -1, "η10", 3), ("Z", -1, "Z10", 2), ("C", -1, "C10", 2),
                             # tap to tap Z moves by about 0.1 in every code: the mean of taps 6-10
                             # is a steadier measure of where each code's packing has gone
-                            ("Z", slice(6, 11), "⟨Z⟩ taps 6–10", 2), ("C", slice(6, 11), "⟨C⟩ taps 6–10", 2)],
+                            ("Z", slice(6, 11), "⟨Z⟩ taps 6–10", 2), ("C", slice(6, 11), "⟨C⟩ taps 6–10", 2),
+                            # how long a pile takes to meet the rest criterion after a tap (max_time if never)
+                            ("relax_time", slice(1, 11), "relaxation per tap (s)", 2)],
                            explain=False)
     L += ["### 200 grains in a 6 D cylinder, fill + 10 taps (data/scenes/paper.toml with fill.count = 200, "
           "container.radius = 0.03)", ""]
