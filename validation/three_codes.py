@@ -21,6 +21,7 @@ from runfile import ROOT, SHAPES, mean_se  # noqa: E402
 DATA = os.path.join(ROOT, "data", "validation", "three-codes")
 CODES = ["dem", "bullet", "yade"]
 NAMES = {"dem": "DEM", "bullet": "Bullet", "yade": "YADE"}
+PAIRS = [("yade", "dem"), ("yade", "bullet"), ("dem", "bullet")]  # the tables' three pair columns
 BEGIN, END = "<!-- three codes: begin -->", "<!-- three codes: end -->"
 THRESHOLD = 3.0  # combined standard errors, as interlock compare
 SEEDS = [1, 2, 3]  # the comparison's seeds (THREE in validation/Snakefile); more go to the table by rest only
@@ -104,11 +105,11 @@ def table(runs, kind, shapes, columns, explain=True):
             lines.append(f"| {phi} | not run yet | | | | | | | 0/0/0 |")
             continue
         for key, index, label, digits in columns:
-            s = {c: stat(group[c], key, index) for c in CODES}
-            pairs = [z(s["yade"], s["dem"]), z(s["yade"], s["bullet"]), z(s["dem"], s["bullet"])]
             values = {c: [value(r, key, index) for r in group[c]] for c in CODES}
-            for (text, bad), who, (a, b) in zip(pairs, ["YADE−DEM", "YADE−Bullet", "DEM−Bullet"],
-                                                [("yade", "dem"), ("yade", "bullet"), ("dem", "bullet")]):
+            s = {c: mean_se(values[c]) for c in CODES}
+            pairs = [z(s[a], s[b]) for a, b in PAIRS]
+            for (text, bad), (a, b) in zip(pairs, PAIRS):
+                who = f"{NAMES[a]}−{NAMES[b]}"
                 if bad:
                     beyond.append(f"φ = {phi} {label} ({who})")
                     v, dof = pooled(values, a, b)
