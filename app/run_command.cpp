@@ -31,7 +31,7 @@ void registerRun(CLI::App& app) {
   cmd->add_option("scene", options->scenePath,
                   "Scene file (TOML), e.g. data/scenes/quick.toml; with --resume it may be left out (the run's "
                   "recorded scene is used)");
-  cmd->add_option("--engine", options->engine, "Engine: dem or bullet (overrides [run] engine)");
+  cmd->add_option("--engine", options->engine, "Engine: bullet (the default) or dem, the validation reference (overrides [run] engine)");
   cmd->add_option("--taps", options->taps, "Number of taps (overrides [tapping] taps)");
   addSeedOption(cmd, options);
   cmd->add_option("--set", options->overrides, "Override a scene key: section.key=value (TOML value); repeatable");

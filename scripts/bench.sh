@@ -25,10 +25,10 @@ done
 # LAMMPS multiplies its damping by the pair's effective mass: the conversion, checked by a
 # head-on collision (its restitution must be the scene's, up to LAMMPS's explicit stepping).
 /usr/bin/python3 validation/peers/lammps_bench.py data/packings/settled-phi0.798-n1000.h5 0 1 --check --interlock build/app/interlock | tee -a "$out/results.jsonl"
-# Under load: the DEM on 1 and 2 threads, and with the adaptive choice between them ("2a",
+# Under load: each engine on 1 and 2 threads, and with the adaptive choice between them ("2a",
 # integration.adaptive_threads, the default), while one competing process (`yes`) shares the
 # cores. Fixed at 2 threads it is slower than on one; the adaptive choice must not be.
-echo "# DEM under load (one competing process on the cores):"
+echo "# the engines under load (one competing process on the cores):"
 yes > /dev/null &
 competitor=$!
 trap 'kill $competitor 2>/dev/null || true' EXIT
@@ -37,7 +37,7 @@ trap 'kill $competitor 2>/dev/null || true' EXIT
 # of the one-thread rounds shows how far the VM's noise alone moves a figure.
 for round in 1 2 3; do
   for packing in data/packings/*.h5; do
-    ./build/app/interlock bench "$packing" --engines dem --threads 1 2 --adaptive --steps "$steps" --json | grep '"engine"' | tee -a "$out/under-load.jsonl"
+    ./build/app/interlock bench "$packing" --engines dem bullet --threads 1 2 --adaptive --steps "$steps" --json | grep '"engine"' | tee -a "$out/under-load.jsonl"
   done
 done
 kill "$competitor"

@@ -19,8 +19,9 @@ target_link_libraries(interlock_types INTERFACE Eigen3::Eigen)
 # The engine interface and what every engine shares (time-step estimate).
 add_library(interlock_engine_core
   engine/engine_common.cpp
-  engine/thread_choice.cpp)
-target_link_libraries(interlock_engine_core PUBLIC interlock_types interlock_geometry interlock_contact PRIVATE interlock_flags)
+  engine/thread_choice.cpp
+  engine/step_team.cpp)
+target_link_libraries(interlock_engine_core PUBLIC interlock_types interlock_geometry interlock_contact PRIVATE OpenMP::OpenMP_CXX interlock_flags)
 
 add_library(interlock_engine_dem
   engine/dem/dem_engine.cpp)
@@ -30,7 +31,7 @@ add_library(interlock_engine_bullet
   engine/bullet/container_shape.cpp
   engine/bullet/clump_algorithms.cpp
   engine/bullet/bullet_engine.cpp)
-target_link_libraries(interlock_engine_bullet PUBLIC interlock_engine_core PkgConfig::BULLET PRIVATE interlock_flags)
+target_link_libraries(interlock_engine_bullet PUBLIC interlock_engine_core PkgConfig::BULLET PRIVATE OpenMP::OpenMP_CXX interlock_flags)
 
 # The factory: the one place that knows every engine.
 add_library(interlock_engines

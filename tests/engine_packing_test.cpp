@@ -74,9 +74,27 @@ TEST_P(EnginePacking, SameSceneSameThreadsGivesSameBits) {
 
 TEST_P(EnginePacking, TwoThreadsGiveTheSameBitsAsOne) {
   // Stronger than the requirement (same bits for the same thread count): each contact's force
-  // is written to its own slot and summed per grain in a fixed order.
-  const auto one = runPile(GetParam(), 1, 3000);
-  const auto two = runPile(GetParam(), 2, 3000);
+  // is evaluated alone and summed per grain in one fixed order, whichever thread holds it. Only
+  // a pile with many contacts tests the sums: 200 grains thrown down at 2 m/s in a narrow column
+  // collide, land and stack within the 12,000 steps (150-200 contacts at the end); the test
+  // checks that they did. Each engine's own thread split is exercised: adding the contacts of
+  // another thread's grains after the thread's own (Bullet's outgoing sums moved past its wall
+  // contacts) makes the two runs differ here, and not in 3000 steps of a sparser pile.
+  const auto run = [&](int threads, long* contacts) {
+    WorldSpec w = pileWorld(0.621, 200, threads, 0.03, 2.0);
+    auto e = engine::makeEngine(GetParam(), w);
+    const double dt = engine::stableTimeStep(w, 20);
+    for (int s = 0; s < 12000; ++s) e->step(dt);
+    e->refreshContacts();
+    *contacts = 0;
+    e->forEachContact([&](const engine::ContactRecord&) { ++*contacts; });
+    return flatState(*e);
+  };
+  long contactsOne = 0, contactsTwo = 0;
+  const auto one = run(1, &contactsOne);
+  const auto two = run(2, &contactsTwo);
+  EXPECT_GT(contactsOne, 100);
+  EXPECT_EQ(contactsOne, contactsTwo);
   EXPECT_TRUE(bitIdentical(one, two));
 }
 

@@ -15,9 +15,13 @@ import os
 import statistics
 import time
 
-# The performance targets, as ratios of ms per step at equal threads.
-TARGETS = {"bullet/dem": 2.0, "bullet/lammps": 1.0, "dem/lammps": 0.25}
+# The performance targets, as ratios of ms per step at equal threads, and the thread count a
+# target is judged at (None: every count): Bullet/DEM <= 1.5 and Bullet/LAMMPS <= 0.6 on two
+# threads against two MPI ranks (issue 37); DEM/LAMMPS <= 0.25 (issue 16). And Bullet's second
+# thread: its one-thread time over its two-thread time at least 1.4.
+TARGETS = {"bullet/dem": (1.5, None), "bullet/lammps": (0.6, 2), "dem/lammps": (0.25, None)}
 LABELS = {"bullet/dem": "Bullet/DEM", "bullet/lammps": "Bullet/LAMMPS", "dem/lammps": "DEM/LAMMPS"}
+SPEEDUP = 1.4
 
 
 def read(path):
@@ -90,31 +94,42 @@ def write_markdown(a, header, table, timed, load, check, peak):
             f" from one run of it{': ' + when if when else ''}, {'/'.join(map(str, steps)) or '?'} timed steps"
             " per configuration, on the packings of data/packings (1000 grains settled after a free-fall fill). This VM's"
             " speed drifts by up to 1.5× within an hour, so absolute times say little; the ratios compare codes timed"
-            " seconds apart in that run. A code's 2 threads are OpenMP threads (the DEM; Bullet steps on one, docs/bullet.md),"
+            " seconds apart in that run. A code's 2 threads are OpenMP threads (the DEM and Bullet, docs/bullet.md \"Threads\"),"
             " 2 worker threads (YADE) or 2 MPI ranks (LAMMPS). What each code computes, and where it is not the same"
             " physics, is in the history below (\"LAMMPS as a peer\").", ""]
     out += ["## Per step, and the targets", "",
             "ms per step; a ratio is the first code's time over the second's at the same thread count."
-            f" Targets: Bullet/DEM ≤ {TARGETS['bullet/dem']:g}, Bullet/LAMMPS ≤ {TARGETS['bullet/lammps']:g},"
-            f" DEM/LAMMPS ≤ {TARGETS['dem/lammps']:g} (✓ met, ✗ not met).", "",
+            f" Targets: Bullet/DEM ≤ {TARGETS['bullet/dem'][0]:g} at equal threads, Bullet/LAMMPS ≤"
+            f" {TARGETS['bullet/lammps'][0]:g} on two threads against two MPI ranks, DEM/LAMMPS ≤"
+            f" {TARGETS['dem/lammps'][0]:g} (✓ met, ✗ not met; a ratio without a mark is not judged at that count).", "",
             "| packing | threads | DEM | Bullet | YADE | LAMMPS | Bullet/DEM | Bullet/LAMMPS | DEM/LAMMPS | DEM/YADE |",
             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
 
     def judged(t, key):
         v = t[key]
-        return "–" if v is None else f"{v:.2f} {'✓' if v <= TARGETS[key] else '✗'}"
+        limit, threads = TARGETS[key]
+        if v is None:
+            return "–"
+        return f"{v:.2f}" if threads not in (None, t["threads"]) else f"{v:.2f} {'✓' if v <= limit else '✗'}"
 
     for t in table:
         out.append(f"| {short(t['packing'])} | {t['threads']} | {fmt(t['dem'])} | {fmt(t['bullet'])} | {fmt(t['yade'], 2)}"
                    f" | {fmt(t['lammps'])} | {judged(t, 'bullet/dem')} | {judged(t, 'bullet/lammps')}"
                    f" | {judged(t, 'dem/lammps')} | {fmt(t['dem/yade'])} |")
     out.append("")
-    for key in TARGETS:
-        values = [t[key] for t in table if t[key] is not None]
+    for key, (limit, threads) in TARGETS.items():
+        values = [t[key] for t in table if t[key] is not None and threads in (None, t["threads"])]
         if values:
-            met = sum(v <= TARGETS[key] for v in values)
-            out.append(f"- {LABELS[key]} ≤ {TARGETS[key]:g}: met in {met} of {len(values)} configurations"
+            met = sum(v <= limit for v in values)
+            where = "" if threads is None else f" on {threads} threads"
+            out.append(f"- {LABELS[key]} ≤ {limit:g}{where}: met in {met} of {len(values)} configurations"
                        f" ({min(values):.2f}–{max(values):.2f}).")
+    for t1 in (t for t in table if t["threads"] == 1):
+        t2 = next((t for t in table if t["packing"] == t1["packing"] and t["threads"] == 2), None)
+        gain = ratio(t1["bullet"], t2["bullet"] if t2 else None)
+        if gain is not None:
+            out.append(f"- Bullet's second thread, {short(t1['packing'])}: one thread over two {gain:.2f}"
+                       f" (target ≥ {SPEEDUP:g} {'✓' if gain >= SPEEDUP else '✗'}).")
     out.append("")
 
     phases = [r for r in timed if "engine" in r and not r.get("adaptive")]
@@ -136,32 +151,32 @@ def write_markdown(a, header, table, timed, load, check, peak):
         out.append("")
 
     if load:
-        out += ["## The DEM under load", "",
-                "The same benchmark with one competing process (`yes > /dev/null`) on the two cores: the DEM fixed at"
+        out += ["## The engines under load", "",
+                "The same benchmark with one competing process (`yes > /dev/null`) on the two cores: each engine fixed at"
                 " 1 and 2 threads, and with the adaptive choice between them (`integration.adaptive_threads`, the"
                 " default: it times both and keeps the faster, engine/thread_choice.hpp), three rounds with the"
                 " settings alternated; each figure is the median of its rounds, and the spread of the one-thread"
                 " rounds (slowest over fastest) is how far the machine's noise alone moves a figure. Target: the"
                 " adaptive choice never slower than one thread (✓: its median at most the one-thread median, or"
                 " above it by less than that spread).", "",
-                "| packing | 1 thread | 2 threads | adaptive | its steps on one thread | adaptive / 1 thread"
+                "| packing | engine | 1 thread | 2 threads | adaptive | its steps on one thread | adaptive / 1 thread"
                 " | spread of 1 thread |",
-                "| --- | --- | --- | --- | --- | --- | --- |"]
+                "| --- | --- | --- | --- | --- | --- | --- | --- |"]
         by = {}
         for r in load:
             if "ms_per_step" in r:
-                by.setdefault((r["packing"], r["threads"], bool(r.get("adaptive"))), []).append(r)
+                by.setdefault((r["packing"], r.get("engine", "dem"), r["threads"], bool(r.get("adaptive"))), []).append(r)
         median = lambda rs: statistics.median(r["ms_per_step"] for r in rs) if rs else None
-        for packing in sorted({pk for pk, _, _ in by}):
-            one, two = by.get((packing, 1, False), []), by.get((packing, 2, False), [])
-            adaptive = next((rs for (pk, _, ad), rs in by.items() if pk == packing and ad), [])
+        for packing, engine in sorted({(pk, en) for pk, en, _, _ in by}, key=lambda k: (k[0], k[1] != "dem")):
+            one, two = by.get((packing, engine, 1, False), []), by.get((packing, engine, 2, False), [])
+            adaptive = next((rs for (pk, en, _, ad), rs in by.items() if pk == packing and en == engine and ad), [])
             share = (f"{statistics.median(r['percent_steps_on_fewer_threads'] for r in adaptive):.0f}%"
                      if adaptive else "–")
             times = [r["ms_per_step"] for r in one]
             spread = max(times) / min(times) if len(times) > 1 else None
             rel = ratio(median(adaptive), median(one))
             mark = "" if rel is None else (" ✓" if rel <= max(1.0, spread or 1.0) else " ✗")
-            out.append(f"| {short(packing)} | {fmt(median(one))} | {fmt(median(two))} | {fmt(median(adaptive))}"
+            out.append(f"| {short(packing)} | {engine} | {fmt(median(one))} | {fmt(median(two))} | {fmt(median(adaptive))}"
                        f" | {share} | {fmt(rel, 2)}{mark} | {fmt(spread, 2)} |")
         out.append("")
 

@@ -8,7 +8,7 @@ namespace interlock::engine {
 
 std::vector<std::string> engineNames() { return {"dem", "bullet"}; }
 
-int engineThreads(const std::string& name, int asked) { return name == "bullet" ? 1 : asked; }
+int engineThreads(const std::string&, int asked) { return asked; }
 
 std::unique_ptr<Engine> makeEngine(const std::string& name, const WorldSpec& spec) {
   if (name == "dem") return std::make_unique<DemEngine>(spec);

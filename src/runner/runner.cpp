@@ -335,9 +335,7 @@ void identify(io::RunRecord& record, const scene::Scene& scene, const protocol::
 std::string threadsNote(const std::string& engine, long threads) {
   const int used = engine::engineThreads(engine, static_cast<int>(threads));
   std::string note = std::to_string(used) + (used == 1 ? " thread" : " threads");
-  if (used < threads)
-    note += " (" + std::string(engine == "bullet" ? "Bullet" : engine) + " steps on " + std::to_string(used) +
-            "; integration.threads = " + std::to_string(threads) + " is the DEM's)";
+  if (used < threads) note += " (" + engine + " steps on " + std::to_string(used) + " of integration.threads = " + std::to_string(threads) + ")";
   return note;
 }
 

@@ -81,7 +81,7 @@ struct RelaxSection {
 /// [integration]: time step and engine knobs.
 struct IntegrationSection {
   double dtFraction = 10.0;   ///< n in dt = t_c / n (docs/dashpots.md) (dimensionless), t_c of the smallest effective mass
-  std::int64_t threads = 1;   ///< worker threads, the most a DEM step uses (Bullet steps on one: engine::engineThreads)
+  std::int64_t threads = 1;   ///< worker threads, the most a step uses
   /// Use the faster of all the threads and one, timed while the run goes on (engine/thread_choice.hpp).
   bool adaptiveThreads = true;
   double verletSkin = 0.1;    ///< units of the smallest child radius (dimensionless); docs/performance.md
@@ -91,7 +91,7 @@ struct IntegrationSection {
 
 /// [run]
 struct RunSection {
-  std::string engine = "dem";    ///< "dem" or "bullet"
+  std::string engine = "bullet";  ///< "bullet" (the main engine) or "dem" (the validation reference)
   std::uint64_t seed = 1;
   std::optional<double> duration;  ///< for scenes without a protocol: simulated time (unit: s)
   std::optional<double> dt;        ///< explicit time step (unit: s) instead of dt_fraction

@@ -2,6 +2,7 @@
 
 #include <BulletCollision/BroadphaseCollision/btDbvtBroadphase.h>
 #include <BulletCollision/NarrowPhaseCollision/btPersistentManifold.h>
+#include <LinearMath/btPoolAllocator.h>
 #include <btBulletDynamicsCommon.h>
 
 #include <Eigen/Eigenvalues>
@@ -39,24 +40,62 @@ std::uint64_t canonicalKey(const ContactRecord& c) {
 
 }  // namespace
 
-/// Bullet's world with the three hooks the engine needs: forces where manifolds are fresh, a
-/// timed collision phase, and the rotation integrated by the DEM's free-rotor code.
+/// Bullet's world with the hooks the engine needs: forces where manifolds are fresh, timed
+/// phases, the rotation integrated by the DEM's free-rotor code, and every per-body pass on the
+/// step's threads, each thread on its own block of grains (BulletEngine::grainBlock), so that a
+/// grain's body, children and contacts stay on one core from step to step.
 class World final : public btDiscreteDynamicsWorld {
  public:
   World(btDispatcher* d, btBroadphaseInterface* b, btConstraintSolver* s, btCollisionConfiguration* c,
         BulletEngine& owner, StepProfile& profile, ChildCache& cache)
       : btDiscreteDynamicsWorld(d, b, s, c), owner_(owner), profile_(profile), cache_(cache) {}
 
+  /// The grains' bodies in grain order, and the container's (or null): set by the engine.
+  std::vector<btRigidBody*> grains;
+  btRigidBody* container = nullptr;
+
+  // Collision detection at the current positions: Bullet's broadphase (the boxes computed on
+  // the threads, the tree updated on one), algorithms for new pairs, the child cache, and the
+  // engine's pass over every algorithm, which also turns their manifold points into contacts.
   void performDiscreteCollisionDetection() override {
     auto start = Clock::now();
     updateAabbs();
     computeOverlappingPairs();
+    static_cast<ClumpDispatcher*>(getDispatcher())->createAlgorithms(getBroadphase()->getOverlappingPairCache());
     profile_.broadphase += secondsSince(start);
     start = Clock::now();
     fillChildCache();
-    getDispatcher()->dispatchAllCollisionPairs(getBroadphase()->getOverlappingPairCache(), getDispatchInfo(),
-                                               getDispatcher());
+    owner_.processPairs(getDispatchInfo());
     profile_.contactParts[0].seconds += secondsSince(start);
+  }
+
+  // btCollisionWorld::updateAabbs and updateSingleAabb, with the grains' boxes (their bounding
+  // spheres, ClumpShape::getAabb) computed on the threads; the broadphase's tree, which is not
+  // thread safe, takes them on one, in the same order. Continuous detection is off (the
+  // constructor), so a box is that of the current transform only.
+  void updateAabbs() override {
+    const btVector3 threshold(gContactBreakingThreshold, gContactBreakingThreshold, gContactBreakingThreshold);
+    const long n = static_cast<long>(grains.size());
+    boxes_.resize(grains.size());
+    owner_.team().forEach(owner_.stepThreads(), [&](int thread, int threads) {
+      const auto [begin, end] = owner_.grainBlock(thread, threads);
+      for (std::size_t g = begin; g < end; ++g) {
+        btVector3 lo, hi;
+        grains[g]->getCollisionShape()->getAabb(grains[g]->getWorldTransform(), lo, hi);
+        boxes_[g] = {lo - threshold, hi + threshold};
+      }
+    });
+    if (container) updateSingleAabb(container);
+    btBroadphaseInterface* broadphase = getBroadphase();
+    for (long g = 0; g < n; ++g) {
+      const auto& [lo, hi] = boxes_[static_cast<std::size_t>(g)];
+      btRigidBody* body = grains[static_cast<std::size_t>(g)];
+      if ((hi - lo).length2() < btScalar(1e12)) {
+        broadphase->setAabb(body->getBroadphaseHandle(), lo, hi, getDispatcher());
+      } else {
+        body->setActivationState(DISABLE_SIMULATION);  // as Bullet does; the run's overlap guard stops it
+      }
+    }
   }
 
  protected:
@@ -65,14 +104,18 @@ class World final : public btDiscreteDynamicsWorld {
   // constraint solver and update the activation states, none of which acts here: every body has
   // CF_NO_CONTACT_RESPONSE and DISABLE_DEACTIVATION, no damping, no CCD, and no constraint
   // exists. What is left (stepSimulation still saves the kinematic state, applies gravity and
-  // clears the forces around it): collision detection at this step's positions, the contact
-  // law on its manifolds, the velocity kick the solver would give, and the transforms.
+  // clears the forces around it): the kinematics the law sees, collision detection at this step's
+  // positions, the contact law on its manifolds, the velocity kick the solver would give, and the
+  // transforms.
   void internalSingleStepSimulation(btScalar timeStep) override {
     btDispatcherInfo& dispatchInfo = getDispatchInfo();
     dispatchInfo.m_timeStep = timeStep;
     dispatchInfo.m_stepCount = 0;
-    performDiscreteCollisionDetection();
     auto start = Clock::now();
+    owner_.contactKinematics(timeStep, /*extrapolate=*/true);
+    profile_.contactParts[1].seconds += secondsSince(start);
+    performDiscreteCollisionDetection();
+    start = Clock::now();
     owner_.applyContactForces(timeStep);
     profile_.contactParts[1].seconds += secondsSince(start);
     start = Clock::now();
@@ -81,19 +124,33 @@ class World final : public btDiscreteDynamicsWorld {
     integrateTransforms(timeStep);
   }
 
+  // Bullet's stepSimulation passes over every body, here over the grains on the threads: only
+  // the container is kinematic (saveKinematicState), a grain's gravity and its cleared forces
+  // are Bullet's own btRigidBody calls, and no grain has a motion state to synchronize.
+  void saveKinematicState(btScalar timeStep) override {
+    if (container) container->saveKinematicState(timeStep);
+  }
+  void applyGravity() override {
+    forEachGrain([](btRigidBody* body) { body->applyGravity(); });
+  }
+  void clearForces() override {
+    forEachGrain([](btRigidBody* body) { body->clearForces(); });
+    if (container) container->clearForces();
+  }
+  void synchronizeMotionStates() override {}
+
   // v += F/m dt and ω += I⁻¹T dt for every grain, with gravity in F (applyGravity): the
   // expressions of btSequentialImpulseConstraintSolver::initSolverBody and writeBackBodies
   // (and writebackVelocity's zero delta), so that the bits are those its solver gave.
   void kickVelocities(btScalar timeStep) {
     const btVector3 zero(0, 0, 0);
-    for (int i = 0; i < m_nonStaticRigidBodies.size(); ++i) {
-      btRigidBody* body = m_nonStaticRigidBodies[i];
-      if (body->isStaticOrKinematicObject() || !body->getInvMass()) continue;
+    forEachGrain([&](btRigidBody* body) {
+      if (!body->getInvMass()) return;
       const btVector3 linear = body->getTotalForce() * body->getInvMass() * timeStep;
       const btVector3 angular = body->getTotalTorque() * body->getInvInertiaTensorWorld() * timeStep;
       body->setLinearVelocity((body->getLinearVelocity() + zero) + linear);
       body->setAngularVelocity((body->getAngularVelocity() + zero) + angular);
-    }
+    });
   }
 
   // Bullet's own update (x += v dt, rotation by the exponential map of ω dt, an implicit
@@ -105,9 +162,7 @@ class World final : public btDiscreteDynamicsWorld {
   // engine, not here.
   void integrateTransforms(btScalar timeStep) override {
     auto start = Clock::now();
-    for (int i = 0; i < m_nonStaticRigidBodies.size(); ++i) {
-      btRigidBody* body = m_nonStaticRigidBodies[i];
-      if (body->isKinematicObject() || body->getUserIndex() < 0) continue;
+    forEachGrain([&](btRigidBody* body) {
       const btTransform& t = body->getWorldTransform();
       const btVector3 local = body->getLocalInertia();
       const Vec3 moments(local.x(), local.y(), local.z());
@@ -118,34 +173,44 @@ class World final : public btDiscreteDynamicsWorld {
       body->proceedToTransform(btTransform(toBt(q), t.getOrigin() + body->getLinearVelocity() * timeStep));
       // Isotropic: ω = L/I is unchanged by the free rotation (and not round-tripped through L).
       if (!isotropic) body->setAngularVelocity(toBt(q * (q.conjugate() * angularMomentum).cwiseQuotient(moments)));
-    }
+    });
     profile_.integration += secondsSince(start);
   }
 
  private:
+  // `visit` on every grain's body, each thread on its block of grains.
+  template <class Visit>
+  void forEachGrain(Visit&& visit) {
+    owner_.team().forEach(owner_.stepThreads(), [&](int thread, int threads) {
+      const auto [begin, end] = owner_.grainBlock(thread, threads);
+      for (std::size_t g = begin; g < end; ++g) visit(grains[g]);
+    });
+  }
+
   // Child centres of every grain at the current positions, for the clump algorithms.
   void fillChildCache() {
     const int k = cache_.childrenPerGrain;
-    const btCollisionObjectArray& objects = getCollisionObjectArray();
-    for (int o = 0; o < objects.size(); ++o) {
-      const int grain = objects[o]->getUserIndex();
-      if (grain < 0) continue;
-      const auto* compound = static_cast<const btCompoundShape*>(objects[o]->getCollisionShape());
-      const btTransform& t = objects[o]->getWorldTransform();
-      btVector3* out = &cache_.centres[static_cast<std::size_t>(grain * k)];
-      for (int c = 0; c < k; ++c) out[c] = t * compound->getChildTransform(c).getOrigin();
-      cache_.track(grain, t);
-    }
+    owner_.team().forEach(owner_.stepThreads(), [&](int thread, int threads) {
+      const auto [begin, end] = owner_.grainBlock(thread, threads);
+      for (std::size_t g = begin; g < end; ++g) {
+        const auto* compound = static_cast<const btCompoundShape*>(grains[g]->getCollisionShape());
+        const btTransform& t = grains[g]->getWorldTransform();
+        btVector3* out = &cache_.centres[g * static_cast<std::size_t>(k)];
+        for (int c = 0; c < k; ++c) out[c] = t * compound->getChildTransform(c).getOrigin();
+        cache_.track(static_cast<int>(g), t);
+      }
+    });
   }
 
   BulletEngine& owner_;
   StepProfile& profile_;
   ChildCache& cache_;
+  std::vector<std::pair<btVector3, btVector3>> boxes_;  // per grain: its broadphase box this step
 };
 
 struct Infrastructure {
   btDefaultCollisionConfiguration configuration;
-  btCollisionDispatcher dispatcher{&configuration};
+  ClumpDispatcher dispatcher{&configuration};
   btDbvtBroadphase broadphase;
   btSequentialImpulseConstraintSolver solver;
   SphereClumpPairAlgorithm::CreateFunc pairCreate;
@@ -162,6 +227,7 @@ BulletEngine::BulletEngine(const WorldSpec& spec) {
 
   const geometry::GrainShape& shape = spec.shape;
   mass_ = spec.density * shape.volume;
+  threads_ = ThreadChoice(spec.threads, spec.adaptiveThreads);
   if (!(mass_ > 0.0)) throw std::invalid_argument("bullet: grain mass must be positive (density, volume)");
   infra_ = std::make_unique<Infrastructure>();
   // Grain pairs and grain-container pairs go to our algorithms (clump_algorithms.hpp); they
@@ -169,7 +235,6 @@ BulletEngine::BulletEngine(const WorldSpec& spec) {
   infra_->dispatcher.registerCollisionCreateFunc(COMPOUND_SHAPE_PROXYTYPE, COMPOUND_SHAPE_PROXYTYPE, &infra_->pairCreate);
   infra_->dispatcher.registerCollisionCreateFunc(COMPOUND_SHAPE_PROXYTYPE, kContainerShapeType, &infra_->containerCreate);
   infra_->dispatcher.registerCollisionCreateFunc(kContainerShapeType, COMPOUND_SHAPE_PROXYTYPE, &infra_->containerCreate);
-  infra_->dispatcher.setNearCallback(&clumpNearCallback);
   infra_->pairCreate.cache = &infra_->childCache;
   infra_->containerCreate.cache = &infra_->childCache;
   infra_->world = std::make_unique<World>(&infra_->dispatcher, &infra_->broadphase, &infra_->solver,
@@ -216,6 +281,12 @@ BulletEngine::BulletEngine(const WorldSpec& spec) {
   cache.reference.assign(spec.grains.size(), btTransform::getIdentity());
   cache.moved.assign(spec.grains.size(), 0.0);
   cache.epoch.assign(spec.grains.size(), 0);
+  cache.byGrain.assign(spec.grains.size(), {});
+  // The dispatcher's pool gives every algorithm one fixed block (the size of Bullet's largest own
+  // algorithm) and, in a release build, does not check the size asked for.
+  const int block = infra_->configuration.getCollisionAlgorithmPool()->getElementSize();
+  if (static_cast<int>(std::max(sizeof(SphereClumpPairAlgorithm), sizeof(SphereClumpContainerAlgorithm))) > block)
+    throw std::logic_error("bullet: a clump algorithm is larger than the dispatcher's pool block");
 
   mobility_ = contact::bodyMobility(mass_, principalInertia_.minCoeff(), shape.maxChildOffset, shape.boundingRadius, spec.law);
   laws_ = contact::StepLaws(mass_, mobility_.normal, spec.law);
@@ -246,8 +317,10 @@ BulletEngine::BulletEngine(const WorldSpec& spec) {
     body->setFlags(0);  // no gyroscopic term: the free rotation is ours (World::integrateTransforms)
     body->setUserIndex(static_cast<int>(i));
     infra_->world->addRigidBody(body.get());
+    infra_->world->grains.push_back(body.get());
     bodies_.push_back(std::move(body));
   }
+  infra_->world->container = containerBody_.get();
   setGrains(spec.grains);
 }
 
@@ -372,13 +445,28 @@ void BulletEngine::placeContainer() {
   containerBody_->setWorldTransform(t);
 }
 
+EngineCounters BulletEngine::counters() const {
+  EngineCounters c = counters_;
+  c.stepsOnFewerThreads = threads_.stepsOnFewer();
+  c.threadSwitches = threads_.switches();
+  return c;
+}
+
 void BulletEngine::step(double dt) {
+  const auto stepStart = Clock::now();
+  team_.hold(stepThreads(), [&] { takeStep(dt); });
+  ++counters_.steps;
+  threads_.record(secondsSince(stepStart));
+}
+
+void BulletEngine::takeStep(double dt) {
   // The container at the time of this step's collision detection (the start of the step,
   // where the grains are). Its velocity for the dashpots is the drive's, not Bullet's
   // finite difference of the motion state.
   if (drive_) pose_ = drive_(time_);
   placeContainer();
   lastDt_ = dt;
+  balanceBlocks();
   infra_->childCache.reach = closingReach(dt);
   infra_->world->stepSimulation(dt, 0);  // exactly one internal step of dt (docs/bullet.md)
   time_ += dt;
@@ -389,7 +477,30 @@ void BulletEngine::step(double dt) {
     placeContainer();
   }
   recordsFresh_ = false;
-  ++counters_.steps;
+}
+
+// The threads' blocks of grains for this step. A grain pair belongs to its lower-indexed grain, so
+// equal blocks of grains would give the first block three quarters of the pairs (of two random
+// indices, the lower is in the first half with probability 3/4); the blocks are cut instead so
+// that each holds the same work: per grain its own passes (kick, rotation, child centres, box,
+// about the cost of kGrainWork pair algorithms) and the algorithms it owns. Any contiguous
+// blocks give the same bits (evaluatePoints), so the cut changes only the speed.
+void BulletEngine::balanceBlocks() {
+  constexpr double kGrainWork = 2.5;  // a grain's own passes against one pair's (0.13 ms over 1000 grains, 0.55 ms over 10,000 pairs)
+  const int threads = stepThreads();
+  const std::size_t n = bodies_.size();
+  bounds_.assign(static_cast<std::size_t>(threads) + 1, n);
+  bounds_[0] = 0;
+  if (threads == 1) return;
+  const auto& byGrain = infra_->childCache.byGrain;
+  double total = 0.0;
+  for (std::size_t g = 0; g < n; ++g) total += kGrainWork + static_cast<double>(byGrain[g].size());
+  double done = 0.0;
+  int next = 1;
+  for (std::size_t g = 0; g < n && next < threads; ++g) {
+    done += kGrainWork + static_cast<double>(byGrain[g].size());
+    while (next < threads && done >= total * next / threads) bounds_[static_cast<std::size_t>(next++)] = g + 1;
+  }
 }
 
 // The fastest material point at the time of the collision detection, with the velocities the
@@ -397,34 +508,38 @@ void BulletEngine::step(double dt) {
 // two grains close at most at twice it, a wall adds its own speed.
 double BulletEngine::closingReach(double dt) const {
   double fastest = 0.0;
-  for (std::size_t i = 0; i < bodies_.size(); ++i) {
-    const btRigidBody& b = *bodies_[i];
-    const Vec3 v = fromBt(b.getLinearVelocity()) + (force_[i] / mass_ + gravity_) * (0.5 * dt);
-    const Vec3 w = fromBt(b.getAngularVelocity()) + fromBt(b.getInvInertiaTensorWorld() * toBt(torque_[i])) * (0.5 * dt);
-    fastest = std::max(fastest, v.norm() + w.norm() * infra_->childCache.boundingRadius);
-  }
+  const int threads = stepThreads();
+  double perBlock[64] = {};  // the fastest of each block (threads <= 64: the scene's limit)
+  team_.forEach(threads, [&](int thread, int blocks) {
+    const auto [begin, end] = grainBlock(thread, blocks);
+    double mine = 0.0;
+    for (std::size_t i = begin; i < end; ++i) {
+      const btRigidBody& b = *bodies_[i];
+      const Vec3 v = fromBt(b.getLinearVelocity()) + (force_[i] / mass_ + gravity_) * (0.5 * dt);
+      const Vec3 w = fromBt(b.getAngularVelocity()) + fromBt(b.getInvInertiaTensorWorld() * toBt(torque_[i])) * (0.5 * dt);
+      mine = std::max(mine, v.norm() + w.norm() * infra_->childCache.boundingRadius);
+    }
+    perBlock[thread] = mine;
+  });
+  for (int t = 0; t < std::min(threads, 64); ++t) fastest = std::max(fastest, perBlock[t]);
   return contact::windowReach(2.0 * fastest + std::abs(pose_.velocity), dt);
 }
 
-// A force evaluation in four named phases: the kinematics the law sees, the manifold points
-// as records in canonical order, the law on every point, and (for a step) committing the
-// forces, the history and the counts. A refresh (the contacts of the current positions, for
-// the analysis) runs the first three without extrapolating the velocities and commits nothing.
-void BulletEngine::applyContactForces(double dt) {
-  contactKinematics(dt, /*extrapolate=*/true);
-  collectPoints();
-  evaluatePoints(dt);
-  commitForces();
-}
+// A step's force evaluation: the kinematics the law sees (before collision detection, which
+// turns the manifold points into contacts with their relative velocities: processPairs), then
+// the law on every contact, the sums, and the forces, history and counts committed. A refresh
+// (the contacts of the current positions, for the analysis) does the same without
+// extrapolating the velocities and commits nothing.
+void BulletEngine::applyContactForces(double dt) { evaluatePoints(dt, /*commit=*/true); }
 
 void BulletEngine::refreshContacts() {
   if (recordsFresh_) return;
+  balanceBlocks();
   // After a step the manifolds describe the positions before the integration; the analysis
   // wants contacts of the current positions, so run collision detection once more here.
-  infra_->world->performDiscreteCollisionDetection();
   contactKinematics(lastDt_, /*extrapolate=*/false);
-  collectPoints();
-  evaluatePoints(lastDt_);
+  infra_->world->performDiscreteCollisionDetection();
+  evaluatePoints(lastDt_, /*commit=*/false);
 }
 
 // Positions, and the velocities at the time of the positions: Bullet's v is half a step behind
@@ -436,124 +551,131 @@ void BulletEngine::contactKinematics(double dt, bool extrapolate) {
   scratchVelocity_.resize(n);
   scratchAngularVelocity_.resize(n);
   scratchPosition_.resize(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    const btRigidBody& b = *bodies_[i];
-    scratchPosition_[i] = fromBt(b.getWorldTransform().getOrigin());
-    scratchVelocity_[i] = fromBt(b.getLinearVelocity());
-    scratchAngularVelocity_[i] = fromBt(b.getAngularVelocity());
-    if (extrapolate) {
-      scratchVelocity_[i] += (force_[i] / mass_ + gravity_) * (0.5 * dt);
-      scratchAngularVelocity_[i] += fromBt(b.getInvInertiaTensorWorld() * toBt(torque_[i])) * (0.5 * dt);
+  team_.forEach(stepThreads(), [&](int thread, int threads) {
+    const auto [begin, end] = grainBlock(thread, threads);
+    for (std::size_t i = begin; i < end; ++i) {
+      const btRigidBody& b = *bodies_[i];
+      scratchPosition_[i] = fromBt(b.getWorldTransform().getOrigin());
+      scratchVelocity_[i] = fromBt(b.getLinearVelocity());
+      scratchAngularVelocity_[i] = fromBt(b.getAngularVelocity());
+      if (extrapolate) {
+        scratchVelocity_[i] += (force_[i] / mass_ + gravity_) * (0.5 * dt);
+        scratchAngularVelocity_[i] += fromBt(b.getInvInertiaTensorWorld() * toBt(torque_[i])) * (0.5 * dt);
+      }
     }
-  }
+  });
 }
 
-// Every manifold point as a contact record (A a grain, the lower grain index first), with the
-// relative velocity at its point and its law; order_ sorts them canonically.
-void BulletEngine::collectPoints() {
+// Each thread processes the clump algorithms of its block of grains (a pair's algorithm belongs
+// to its lower-indexed grain) and reads their manifolds' points as contacts at once, while they
+// are in its cache; then sorts its block's pairs and wall contacts canonically. They come out
+// grain by grain, so each list is nearly sorted already: insertion sort.
+void BulletEngine::processPairs(const btDispatcherInfo& info) {
+  const int threads = stepThreads();
+  if (blocks_.size() < static_cast<std::size_t>(threads)) blocks_.resize(static_cast<std::size_t>(threads));
+  const ChildCache& cache = infra_->childCache;
+  team_.forEach(threads, [&](int t, int nt) {
+    if (t == 0) activeBlocks_ = nt;
+    Block& block = blocks_[static_cast<std::size_t>(t)];
+    block.records.clear();
+    block.relative.clear();
+    block.law.clear();
+    block.pairs.order.clear();
+    block.walls.order.clear();
+    const auto [begin, end] = grainBlock(t, nt);
+    for (std::size_t g = begin; g < end; ++g) {
+      block.manifolds.clear();
+      for (GrainAlgorithm* algorithm : cache.byGrain[g]) {
+        algorithm->process(info);
+        algorithm->appendManifolds(block.manifolds);
+      }
+      for (const btPersistentManifold* manifold : block.manifolds) appendRecords(*manifold, block);
+    }
+    for (List* list : {&block.pairs, &block.walls}) {
+      auto& order = list->order;
+      for (std::size_t i = 1; i < order.size(); ++i)
+        for (std::size_t j = i; j > 0 && order[j].first < order[j - 1].first; --j) std::swap(order[j], order[j - 1]);
+    }
+  });
+}
+
+// A manifold's points as contact records of the block (A a grain, the lower grain index first),
+// with the relative velocity at each point and its law.
+void BulletEngine::appendRecords(const btPersistentManifold& manifold, Block& block) const {
   const std::vector<Vec3>& velocity = scratchVelocity_;
   const std::vector<Vec3>& angularVelocity = scratchAngularVelocity_;
   const std::vector<Vec3>& position = scratchPosition_;
-  records_.clear();
-  scratchRelative_.clear();
-  scratchLaw_.clear();
-  const Vec3 wallVelocity(0, 0, pose_.velocity);
-  btDispatcher* dispatcher = infra_->world->getDispatcher();
-  const int manifolds = dispatcher->getNumManifolds();
-  for (int m = 0; m < manifolds; ++m) {
-    const btPersistentManifold* manifold = dispatcher->getManifoldByIndexInternal(m);
-    const int index0 = manifold->getBody0()->getUserIndex();
-    const int index1 = manifold->getBody1()->getUserIndex();
-    for (int p = 0; p < manifold->getNumContacts(); ++p) {
-      const btManifoldPoint& pt = manifold->getContactPoint(p);
-      // Points within the window's reach have a positive distance (a negative overlap).
-      ContactRecord c;
-      // A is always a grain. The normal points from body1 to body0.
-      const bool flip = index0 == kContainerIndex;
-      c.grainA = flip ? index1 : index0;
-      c.childA = flip ? pt.m_index1 : pt.m_index0;
-      const int other = flip ? index0 : index1;
-      const int otherChild = flip ? pt.m_index0 : pt.m_index1;
-      Vec3 normal = fromBt(pt.m_normalWorldOnB);
-      if (flip) normal = -normal;
-      c.overlap = -pt.getDistance();
-      c.normal = normal;
-      // Bullet's point lies on B's surface; the law's point is mid-overlap (as in the DEM).
-      const Vec3 onB = fromBt(flip ? pt.m_positionWorldOnA : pt.m_positionWorldOnB);
-      c.point = onB - normal * (0.5 * c.overlap);
-      const std::size_t a = static_cast<std::size_t>(c.grainA);
-      const Vec3 va = velocity[a] + angularVelocity[a].cross(c.point - position[a]);
-      Vec3 relative;
-      const contact::PairLaw* law;
-      if (other == kContainerIndex) {
-        static constexpr int kWallIds[3] = {kCylinderWall, kFloor, kLid};
-        c.grainB = kWallIds[otherChild];
-        c.childB = -1;
-        relative = va - wallVelocity;
-        law = &laws_.wall();
-      } else {
-        c.grainB = other;
-        c.childB = otherChild;
-        const std::size_t b = static_cast<std::size_t>(other);
-        relative = va - (velocity[b] + angularVelocity[b].cross(c.point - position[b]));
-        law = &laws_.grain();
-      }
-      if (c.grainB >= 0 && c.grainA > c.grainB) {
-        // Lower grain index first, as in the DEM: A and B swap, the normal and the velocity flip.
-        std::swap(c.grainA, c.grainB);
-        std::swap(c.childA, c.childB);
-        c.normal = -c.normal;
-        relative = -relative;
-      }
-      records_.push_back(c);
-      scratchRelative_.push_back(relative);
-      scratchLaw_.push_back(law);
+  const int index0 = manifold.getBody0()->getUserIndex();
+  const int index1 = manifold.getBody1()->getUserIndex();
+  for (int p = 0; p < manifold.getNumContacts(); ++p) {
+    const btManifoldPoint& pt = manifold.getContactPoint(p);
+    // Points within the window's reach have a positive distance (a negative overlap).
+    ContactRecord c;
+    // A is always a grain. The normal points from body1 to body0.
+    const bool flip = index0 == kContainerIndex;
+    c.grainA = flip ? index1 : index0;
+    c.childA = flip ? pt.m_index1 : pt.m_index0;
+    const int other = flip ? index0 : index1;
+    const int otherChild = flip ? pt.m_index0 : pt.m_index1;
+    Vec3 normal = fromBt(pt.m_normalWorldOnB);
+    if (flip) normal = -normal;
+    c.overlap = -pt.getDistance();
+    c.normal = normal;
+    // Bullet's point lies on B's surface; the law's point is mid-overlap (as in the DEM).
+    const Vec3 onB = fromBt(flip ? pt.m_positionWorldOnA : pt.m_positionWorldOnB);
+    c.point = onB - normal * (0.5 * c.overlap);
+    const std::size_t a = static_cast<std::size_t>(c.grainA);
+    const Vec3 va = velocity[a] + angularVelocity[a].cross(c.point - position[a]);
+    Vec3 relative;
+    const contact::PairLaw* law;
+    if (other == kContainerIndex) {
+      static constexpr int kWallIds[3] = {kCylinderWall, kFloor, kLid};
+      c.grainB = kWallIds[otherChild];
+      c.childB = -1;
+      relative = va - wallVelocity();
+      law = &laws_.wall();
+    } else {
+      c.grainB = other;
+      c.childB = otherChild;
+      const std::size_t b = static_cast<std::size_t>(other);
+      relative = va - (velocity[b] + angularVelocity[b].cross(c.point - position[b]));
+      law = &laws_.grain();
     }
+    if (c.grainB >= 0 && c.grainA > c.grainB) {
+      // Lower grain index first, as in the DEM: A and B swap, the normal and the velocity flip.
+      std::swap(c.grainA, c.grainB);
+      std::swap(c.childA, c.childB);
+      c.normal = -c.normal;
+      relative = -relative;
+    }
+    const auto index = static_cast<std::uint32_t>(block.records.size());
+    (c.grainB >= 0 ? block.pairs : block.walls).order.emplace_back(canonicalKey(c), index);
+    block.records.push_back(c);
+    block.relative.push_back(relative);
+    block.law.push_back(law);
   }
-  // Evaluate and sum in a canonical order, not in the dispatcher's manifold order (which
-  // depends on the broadphase's history): a run restored from a checkpoint then adds the same
-  // forces in the same order as the uninterrupted run, bit for bit, and the tangential history
-  // (sorted by the same key) is found by one merge. Sorting packed integer keys is much cheaper
-  // than sorting the records themselves; the records stay where they are and are read through
-  // order_ (here and in forEachContact). While no manifold was created or released, the
-  // dispatcher keeps its manifolds where they were and the last step's permutation (sorted_)
-  // is still the sorted one: it is checked (same size, keys strictly increasing) and reused;
-  // otherwise the keys are sorted afresh. Either way order_ is the one sorted order.
-  const std::size_t count = records_.size();
-  bool reused = sorted_.size() == count;
-  for (std::size_t e = 0; reused && e < count; ++e) {
-    sorted_[e].first = canonicalKey(records_[sorted_[e].second]);
-    reused = e == 0 || sorted_[e - 1].first < sorted_[e].first;
-  }
-  if (!reused) {
-    sorted_.resize(count);
-    for (std::size_t r = 0; r < count; ++r) sorted_[r] = {canonicalKey(records_[r]), static_cast<std::uint32_t>(r)};
-    std::sort(sorted_.begin(), sorted_.end());
-  }
-  order_ = sorted_;
 }
 
-// The shared law on every point, in canonical order: the records the window reached keep their
-// forces (order_ shrinks to them), summed per grain into the scratch force and torque, with the
-// new history and contact counts beside them.
-void BulletEngine::evaluatePoints(double dt) {
-  const std::size_t n = bodies_.size();
+// The shared law on the entries [begin, end) of a list, in canonical order, with each contact's
+// history found by one merge from the first; the entries the window does not reach are dropped
+// (order shrinks to the kept ones), the others keep their forces and new history.
+void BulletEngine::evaluateList(List& list, Block& block, std::size_t begin, std::size_t end, double dt) const {
+  list.evaluated.clear();
+  list.history.clear();
+  list.deepest = {};
+  if (begin == end) {
+    list.order.clear();
+    return;
+  }
   const std::vector<Vec3>& position = scratchPosition_;
-  std::vector<Vec3>& force = scratchForce_;
-  std::vector<Vec3>& torque = scratchTorque_;
-  force.assign(n, Vec3::Zero());
-  torque.assign(n, Vec3::Zero());
-  deepest_ = {};
+  std::size_t previous = static_cast<std::size_t>(
+      std::lower_bound(history_.begin(), history_.end(), list.order[begin].first,
+                       [](const ContactHistory& h, std::uint64_t key) { return h.key < key; }) -
+      history_.begin());
   std::size_t kept = 0;
-  std::size_t previous = 0;
-  std::vector<ContactHistory>& history = scratchHistory_;
-  history.clear();
-  std::vector<int>& counts = scratchCounts_;
-  counts.assign(n, 0);
-  normalCalls_ = tangentialCalls_ = 0;
-  for (const auto& entry : order_) {
-    ContactRecord& c = records_[entry.second];
-    const Vec3& relative = scratchRelative_[entry.second];
+  for (std::size_t e = begin; e < end; ++e) {
+    const auto entry = list.order[e];
+    ContactRecord& c = block.records[entry.second];
     while (previous < history_.size() && history_[previous].key < entry.first) ++previous;
     const ContactHistory* had =
         previous < history_.size() && history_[previous].key == entry.first ? &history_[previous] : nullptr;
@@ -563,44 +685,136 @@ void BulletEngine::evaluatePoints(double dt) {
     contact::ContactInput in;
     in.overlap = c.overlap;
     in.normal = c.normal;
-    in.relativeVelocity = relative;
+    in.relativeVelocity = block.relative[entry.second];
     if (had) {
       in.previousDamping = had->damping;
       in.previousTangential = had->tangential;
     }
     in.normalMobility = contacts * mobility_.normal;
     in.tangentialMobility = contacts * mobility_.tangential;
-    const contact::ContactForce law = contact::evaluate(*scratchLaw_[entry.second], in, dt);
-    if (!(law.fraction > 0.0)) continue;  // the window does not reach this near point: not counted
-    ++normalCalls_;
-    if (!scratchLaw_[entry.second]->tangential.none()) ++tangentialCalls_;
-    c.normalForce = law.normalForce;
-    c.tangentialForce = law.tangential;
-    history.push_back({entry.first, c.tangentialForce, law.damping});
-    order_[kept++] = entry;
-    if (c.overlap > deepest_.overlap) deepest_ = {c.overlap, c.grainA, c.grainB, c.childA, c.childB};
-    const Vec3 f = c.normalForce * c.normal + c.tangentialForce;
-    force[a] += f;
-    torque[a] += (c.point - position[a]).cross(f);
-    ++counts[a];
-    if (c.grainB >= 0) {
-      const std::size_t b = static_cast<std::size_t>(c.grainB);
-      force[b] -= f;
-      torque[b] -= (c.point - position[b]).cross(f);
-      ++counts[b];
-    }
+    const contact::PairLaw& law = *block.law[entry.second];
+    const contact::ContactForce force = contact::evaluate(law, in, dt);
+    if (!(force.fraction > 0.0)) continue;  // the window does not reach this near point: not counted
+    ++block.normalCalls;
+    if (!law.tangential.none()) ++block.tangentialCalls;
+    c.normalForce = force.normalForce;
+    c.tangentialForce = force.tangential;
+    list.history.push_back({entry.first, c.tangentialForce, force.damping});
+    list.order[kept++] = entry;
+    if (c.overlap > list.deepest.overlap) list.deepest = {c.overlap, c.grainA, c.grainB, c.childA, c.childB};
+    Evaluated out;
+    out.force = c.normalForce * c.normal + c.tangentialForce;
+    out.torqueA = (c.point - position[a]).cross(out.force);
+    if (c.grainB >= 0) out.torqueB = (c.point - position[static_cast<std::size_t>(c.grainB)]).cross(out.force);
+    list.evaluated.push_back(out);
   }
-  order_.resize(kept);
-  recordsFresh_ = true;
+  list.order.resize(kept);
 }
 
-// A step's forces go to the bodies and become the previous forces of the next step's
-// extrapolation; the evaluation's history and counts become the dashpots' state.
-void BulletEngine::commitForces() {
-  for (std::size_t i = 0; i < bodies_.size(); ++i) {
-    bodies_[i]->applyCentralForce(toBt(scratchForce_[i]));
-    bodies_[i]->applyTorque(toBt(scratchTorque_[i]));
+// The law on every contact, each thread on its block's, then each thread sums the forces of its
+// own grains: first what earlier blocks' contacts add to them (as grain B), then its pairs, then
+// its wall contacts, each in canonical order. So every grain adds its contacts in canonical order
+// (the order of the serial sum over all contacts), whatever the thread count, and a run restored
+// from a checkpoint adds the same forces in the same order as the uninterrupted run. With commit
+// (a step) the forces go to the bodies, and the forces, history and counts become the next
+// step's.
+void BulletEngine::evaluatePoints(double dt, bool commit) {
+  const std::size_t n = bodies_.size();
+  scratchForce_.resize(n);
+  scratchTorque_.resize(n);
+  scratchCounts_.resize(n);
+  const int blocks = activeBlocks_;  // the team has this many threads: processPairs was its pass
+  // Block t on thread t: the thread that found its contacts.
+  team_.forEach(blocks, [&](int t, int) {
+    {
+      Block& block = blocks_[static_cast<std::size_t>(t)];
+      const std::size_t end = grainBlock(t, blocks).second;
+      block.normalCalls = block.tangentialCalls = 0;
+      evaluateList(block.pairs, block, 0, block.pairs.order.size(), dt);
+      evaluateList(block.walls, block, 0, block.walls.order.size(), dt);
+      block.outgoing.clear();
+      for (std::size_t e = 0; e < block.pairs.order.size(); ++e) {
+        const std::size_t b = static_cast<std::size_t>(block.records[block.pairs.order[e].second].grainB);
+        if (b >= end) block.outgoing.push_back({static_cast<int>(b), block.pairs.evaluated[e].force, block.pairs.evaluated[e].torqueB});
+      }
+    }
+  });
+  // Where each block's new history goes in the canonical order (every block's pairs, then every
+  // block's wall contacts): each thread writes its own block's there, and reads it back from
+  // there at the next step.
+  historyOffset_.assign(2 * static_cast<std::size_t>(blocks) + 1, 0);
+  for (int pass = 0, i = 0; pass < 2; ++pass) {
+    for (int t = 0; t < blocks; ++t, ++i) {
+      const List& list = pass == 0 ? blocks_[static_cast<std::size_t>(t)].pairs : blocks_[static_cast<std::size_t>(t)].walls;
+      historyOffset_[static_cast<std::size_t>(i) + 1] = historyOffset_[static_cast<std::size_t>(i)] + list.history.size();
+    }
   }
+  if (commit) scratchHistory_.resize(historyOffset_.back());
+  team_.forEach(blocks, [&](int t, int) {
+    {
+    const Block& block = blocks_[static_cast<std::size_t>(t)];
+    const auto [begin, end] = grainBlock(t, blocks);
+    for (std::size_t g = begin; g < end; ++g) {
+      scratchForce_[g] = Vec3::Zero();
+      scratchTorque_[g] = Vec3::Zero();
+      scratchCounts_[g] = 0;
+    }
+    for (int u = 0; u < t; ++u) {
+      for (const Outgoing& o : blocks_[static_cast<std::size_t>(u)].outgoing) {
+        const std::size_t g = static_cast<std::size_t>(o.grain);
+        if (g < begin || g >= end) continue;
+        scratchForce_[g] -= o.force;
+        scratchTorque_[g] -= o.torque;
+        ++scratchCounts_[g];
+      }
+    }
+    for (std::size_t e = 0; e < block.pairs.order.size(); ++e) {
+      const ContactRecord& c = block.records[block.pairs.order[e].second];
+      const Evaluated& out = block.pairs.evaluated[e];
+      const std::size_t a = static_cast<std::size_t>(c.grainA), b = static_cast<std::size_t>(c.grainB);
+      scratchForce_[a] += out.force;
+      scratchTorque_[a] += out.torqueA;
+      ++scratchCounts_[a];
+      if (b < end) {
+        scratchForce_[b] -= out.force;
+        scratchTorque_[b] -= out.torqueB;
+        ++scratchCounts_[b];
+      }
+    }
+    for (std::size_t e = 0; e < block.walls.order.size(); ++e) {
+      const std::size_t a = static_cast<std::size_t>(block.records[block.walls.order[e].second].grainA);
+      scratchForce_[a] += block.walls.evaluated[e].force;
+      scratchTorque_[a] += block.walls.evaluated[e].torqueA;
+      ++scratchCounts_[a];
+    }
+    if (commit) {
+      for (std::size_t g = begin; g < end; ++g) {
+        bodies_[g]->applyCentralForce(toBt(scratchForce_[g]));
+        bodies_[g]->applyTorque(toBt(scratchTorque_[g]));
+      }
+      const std::size_t i = static_cast<std::size_t>(t);
+      std::copy(block.pairs.history.begin(), block.pairs.history.end(), scratchHistory_.begin() + static_cast<long>(historyOffset_[i]));
+      std::copy(block.walls.history.begin(), block.walls.history.end(),
+                scratchHistory_.begin() + static_cast<long>(historyOffset_[i + static_cast<std::size_t>(blocks)]));
+    }
+    }
+  });
+  // The first deepest contact in canonical order, the kernel calls, and the new history in
+  // canonical order: every block's pairs, then every block's wall contacts.
+  deepest_ = {};
+  normalCalls_ = tangentialCalls_ = 0;
+  for (int pass = 0; pass < 2; ++pass) {
+    for (int t = 0; t < blocks; ++t) {
+      const List& list = pass == 0 ? blocks_[static_cast<std::size_t>(t)].pairs : blocks_[static_cast<std::size_t>(t)].walls;
+      if (list.deepest.overlap > deepest_.overlap) deepest_ = list.deepest;
+    }
+  }
+  for (int t = 0; t < blocks; ++t) {
+    normalCalls_ += blocks_[static_cast<std::size_t>(t)].normalCalls;
+    tangentialCalls_ += blocks_[static_cast<std::size_t>(t)].tangentialCalls;
+  }
+  recordsFresh_ = true;
+  if (!commit) return;
   force_.swap(scratchForce_);
   torque_.swap(scratchTorque_);
   history_.swap(scratchHistory_);
@@ -611,9 +825,15 @@ void BulletEngine::commitForces() {
 
 void BulletEngine::forEachContact(const std::function<void(const ContactRecord&)>& visit) const {
   if (!recordsFresh_) throw std::logic_error("bullet: the contacts are those before the last step; call refreshContacts()");
-  // A point the window reached before the spheres meet has a force but no overlap: not a contact.
-  for (const auto& entry : order_)
-    if (records_[entry.second].overlap > 0.0) visit(records_[entry.second]);
+  // Canonical order: every block's pairs, then every block's wall contacts. A point the window
+  // reached before the spheres meet has a force but no overlap: not a contact.
+  for (int pass = 0; pass < 2; ++pass) {
+    for (int t = 0; t < activeBlocks_; ++t) {
+      const Block& block = blocks_[static_cast<std::size_t>(t)];
+      for (const auto& entry : (pass == 0 ? block.pairs : block.walls).order)
+        if (block.records[entry.second].overlap > 0.0) visit(block.records[entry.second]);
+    }
+  }
 }
 
 ManifoldCounts BulletEngine::manifoldCounts() const {

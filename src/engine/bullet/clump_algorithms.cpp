@@ -48,18 +48,49 @@ double childDisplacementBound(const btTransform& now, const btTransform& then, d
 
 }  // namespace
 
-void clumpNearCallback(btBroadphasePair& pair, btCollisionDispatcher& dispatcher, const btDispatcherInfo& info) {
-  if (info.m_dispatchFunc != btDispatcherInfo::DISPATCH_DISCRETE) {
-    btCollisionDispatcher::defaultNearCallback(pair, dispatcher, info);
-    return;
+btPersistentManifold* ClumpDispatcher::getNewManifold(const btCollisionObject* body0, const btCollisionObject* body1) {
+  std::lock_guard<std::mutex> lock(pool_);
+  return btCollisionDispatcher::getNewManifold(body0, body1);
+}
+
+void ClumpDispatcher::releaseManifold(btPersistentManifold* manifold) {
+  std::lock_guard<std::mutex> lock(pool_);
+  btCollisionDispatcher::releaseManifold(manifold);
+}
+
+void ClumpDispatcher::createAlgorithms(btOverlappingPairCache* pairs) {
+  btBroadphasePairArray& array = pairs->getOverlappingPairArray();
+  for (int p = 0; p < array.size(); ++p) {
+    btBroadphasePair& pair = array[p];
+    if (pair.m_algorithm) continue;
+    auto* a = static_cast<btCollisionObject*>(pair.m_pProxy0->m_clientObject);
+    auto* b = static_cast<btCollisionObject*>(pair.m_pProxy1->m_clientObject);
+    if (!needsCollision(a, b)) continue;
+    btCollisionObjectWrapper wrapA(nullptr, a->getCollisionShape(), a, a->getWorldTransform(), -1, -1);
+    btCollisionObjectWrapper wrapB(nullptr, b->getCollisionShape(), b, b->getWorldTransform(), -1, -1);
+    pair.m_algorithm = findAlgorithm(&wrapA, &wrapB, nullptr, BT_CONTACT_POINT_ALGORITHMS);
   }
-  auto* a = static_cast<btCollisionObject*>(pair.m_pProxy0->m_clientObject);
-  auto* b = static_cast<btCollisionObject*>(pair.m_pProxy1->m_clientObject);
-  if (!dispatcher.needsCollision(a, b)) return;
-  btCollisionObjectWrapper wrapA(nullptr, a->getCollisionShape(), a, a->getWorldTransform(), -1, -1);
-  btCollisionObjectWrapper wrapB(nullptr, b->getCollisionShape(), b, b->getWorldTransform(), -1, -1);
-  if (!pair.m_algorithm) pair.m_algorithm = dispatcher.findAlgorithm(&wrapA, &wrapB, nullptr, BT_CONTACT_POINT_ALGORITHMS);
-  if (pair.m_algorithm) pair.m_algorithm->processCollision(&wrapA, &wrapB, info, nullptr);
+}
+
+GrainAlgorithm::GrainAlgorithm(const btCollisionAlgorithmConstructionInfo& ci, ChildCache& cache,
+                               const btCollisionObject* body0, const btCollisionObject* body1, int grain)
+    : btCollisionAlgorithm(ci), cache_(cache), body0_(body0), body1_(body1), grain_(grain) {
+  cache_.byGrain[static_cast<std::size_t>(grain_)].push_back(this);
+}
+
+GrainAlgorithm::~GrainAlgorithm() {
+  std::vector<GrainAlgorithm*>& mine = cache_.byGrain[static_cast<std::size_t>(grain_)];
+  auto it = std::find(mine.begin(), mine.end(), this);
+  if (it != mine.end()) {
+    *it = mine.back();
+    mine.pop_back();
+  }
+}
+
+void GrainAlgorithm::process(const btDispatcherInfo& info) {
+  btCollisionObjectWrapper wrapA(nullptr, body0_->getCollisionShape(), body0_, body0_->getWorldTransform(), -1, -1);
+  btCollisionObjectWrapper wrapB(nullptr, body1_->getCollisionShape(), body1_, body1_->getWorldTransform(), -1, -1);
+  processCollision(&wrapA, &wrapB, info, nullptr);
 }
 
 SphereClumpPairAlgorithm::~SphereClumpPairAlgorithm() {
@@ -166,10 +197,16 @@ void SphereClumpPairAlgorithm::getAllContactManifolds(btManifoldArray& manifolds
   for (const ChildManifold& m : manifolds_) manifolds.push_back(m.manifold);
 }
 
+void SphereClumpPairAlgorithm::appendManifolds(std::vector<const btPersistentManifold*>& out) const {
+  for (const ChildManifold& m : manifolds_) out.push_back(m.manifold);
+}
+
 btCollisionAlgorithm* SphereClumpPairAlgorithm::CreateFunc::CreateCollisionAlgorithm(
-    btCollisionAlgorithmConstructionInfo& ci, const btCollisionObjectWrapper*, const btCollisionObjectWrapper*) {
+    btCollisionAlgorithmConstructionInfo& ci, const btCollisionObjectWrapper* body0, const btCollisionObjectWrapper* body1) {
   void* memory = ci.m_dispatcher1->allocateCollisionAlgorithm(sizeof(SphereClumpPairAlgorithm));
-  return new (memory) SphereClumpPairAlgorithm(ci, *cache);
+  const btCollisionObject* a = body0->getCollisionObject();
+  const btCollisionObject* b = body1->getCollisionObject();
+  return new (memory) SphereClumpPairAlgorithm(ci, *cache, a, b, std::min(a->getUserIndex(), b->getUserIndex()));
 }
 
 SphereClumpContainerAlgorithm::~SphereClumpContainerAlgorithm() {
@@ -235,11 +272,18 @@ void SphereClumpContainerAlgorithm::getAllContactManifolds(btManifoldArray& mani
     if (m) manifolds.push_back(m);
 }
 
+void SphereClumpContainerAlgorithm::appendManifolds(std::vector<const btPersistentManifold*>& out) const {
+  for (btPersistentManifold* m : childManifolds_)
+    if (m) out.push_back(m);
+}
+
 btCollisionAlgorithm* SphereClumpContainerAlgorithm::CreateFunc::CreateCollisionAlgorithm(
-    btCollisionAlgorithmConstructionInfo& ci, const btCollisionObjectWrapper* body0, const btCollisionObjectWrapper*) {
+    btCollisionAlgorithmConstructionInfo& ci, const btCollisionObjectWrapper* body0, const btCollisionObjectWrapper* body1) {
   void* memory = ci.m_dispatcher1->allocateCollisionAlgorithm(sizeof(SphereClumpContainerAlgorithm));
   const bool swapped = body0->getCollisionShape()->getShapeType() == kContainerShapeType;
-  return new (memory) SphereClumpContainerAlgorithm(ci, *cache, swapped);
+  const btCollisionObject* grain = (swapped ? body1 : body0)->getCollisionObject();
+  return new (memory) SphereClumpContainerAlgorithm(ci, *cache, body0->getCollisionObject(), body1->getCollisionObject(),
+                                                    grain->getUserIndex(), swapped);
 }
 
 }  // namespace interlock::engine::bullet

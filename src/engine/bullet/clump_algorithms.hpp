@@ -27,9 +27,12 @@
 #include <btBulletCollisionCommon.h>
 
 #include <memory>
+#include <mutex>
 #include <vector>
 
 namespace interlock::engine::bullet {
+
+class GrainAlgorithm;
 
 /// World positions of every grain's child spheres, filled once per collision detection by the
 /// engine (not once per pair: a grain meets many pairs), indexed by the body's user index.
@@ -54,6 +57,8 @@ struct ChildCache {
   std::vector<double> moved;
   std::vector<unsigned> epoch;
   void track(int grain, const btTransform& now);
+  /// Per grain: the clump algorithms it owns (GrainAlgorithm), in no particular order.
+  std::vector<std::vector<GrainAlgorithm*>> byGrain;
 };
 
 /// A grain's compound of child spheres whose broadphase box is the box of its bounding sphere,
@@ -80,34 +85,74 @@ class ClumpShape final : public btCompoundShape {
   const ChildCache& cache_;
 };
 
-/// The dispatcher's near callback for these algorithms: Bullet's defaultNearCallback with
-/// everything it does kept (needsCollision, the algorithm found once per pair and stored in it,
-/// processCollision with the pair's two wrappers) but the btManifoldResult it builds for every
-/// pair, which combines the bodies' friction and restitution for Bullet's own solver and which
-/// these algorithms never read (they write their manifolds themselves). A continuous (time of
-/// impact) query, which no step here asks for, goes to Bullet's own callback.
-void clumpNearCallback(btBroadphasePair& pair, btCollisionDispatcher& dispatcher, const btDispatcherInfo& info);
-
-/// Grain-grain: compound of spheres against compound of spheres.
-class SphereClumpPairAlgorithm final : public btCollisionAlgorithm {
+/// Bullet's dispatcher with what the engine's parallel pair pass needs: the manifold pool guarded
+/// (the clump algorithms create and release manifolds from the pass's threads, and Debian's
+/// Bullet, built without BT_THREADSAFE, guards neither its pool allocators nor its manifold
+/// array), and the algorithms of pairs new to the broadphase created on one thread (the
+/// algorithm pool is not thread safe either). Bullet's own dispatchAllCollisionPairs is not
+/// called: the engine walks the algorithms grain by grain (GrainAlgorithm), so that a pair is
+/// processed on the thread that owns its lower-indexed grain, every step (docs/bullet.md,
+/// "Threads"). Each pair writes only its own manifolds; the order of the dispatcher's manifold
+/// array depends on the threads (manifolds created and released under the lock), and the engine
+/// never reads it as an order.
+class ClumpDispatcher final : public btCollisionDispatcher {
  public:
-  SphereClumpPairAlgorithm(const btCollisionAlgorithmConstructionInfo& ci, const ChildCache& cache)
-      : btCollisionAlgorithm(ci), cache_(cache) {}
-  ~SphereClumpPairAlgorithm() override;
+  explicit ClumpDispatcher(btCollisionConfiguration* configuration) : btCollisionDispatcher(configuration) {}
+  btPersistentManifold* getNewManifold(const btCollisionObject* body0, const btCollisionObject* body1) override;
+  void releaseManifold(btPersistentManifold* manifold) override;
+  /// Every overlapping pair without an algorithm gets one (Bullet's needsCollision and
+  /// findAlgorithm, as its defaultNearCallback does); the clump algorithms register themselves
+  /// with their grain (ChildCache::byGrain).
+  void createAlgorithms(btOverlappingPairCache* pairs);
 
-  void processCollision(const btCollisionObjectWrapper* body0, const btCollisionObjectWrapper* body1,
-                        const btDispatcherInfo& info, btManifoldResult* result) override;
+ private:
+  std::mutex pool_;
+};
+
+/// A clump algorithm of one grain: of a grain pair, the lower-indexed grain's; of a grain and the
+/// container, the grain's. It keeps the pair's two bodies (in the broadphase pair's order, the
+/// order of its manifolds) and is listed under its grain in ChildCache::byGrain from its
+/// creation to its destruction (both on one thread: findAlgorithm, and the broadphase's removal
+/// of the pair or the world's end).
+class GrainAlgorithm : public btCollisionAlgorithm {
+ public:
+  GrainAlgorithm(const btCollisionAlgorithmConstructionInfo& ci, ChildCache& cache, const btCollisionObject* body0,
+                 const btCollisionObject* body1, int grain);
+  ~GrainAlgorithm() override;
+  /// Bullet's processCollision with the pair's bodies at their current transforms.
+  void process(const btDispatcherInfo& info);
+  /// Appends the manifolds it holds now to `out`, in its own order (the engine reads their points).
+  virtual void appendManifolds(std::vector<const btPersistentManifold*>& out) const = 0;
   btScalar calculateTimeOfImpact(btCollisionObject*, btCollisionObject*, const btDispatcherInfo&,
                                  btManifoldResult*) override {
     return 1;
   }
+
+ protected:
+  ChildCache& cache_;
+
+ private:
+  const btCollisionObject* body0_;
+  const btCollisionObject* body1_;
+  int grain_;
+};
+
+/// Grain-grain: compound of spheres against compound of spheres.
+class SphereClumpPairAlgorithm final : public GrainAlgorithm {
+ public:
+  using GrainAlgorithm::GrainAlgorithm;
+  ~SphereClumpPairAlgorithm() override;
+
+  void processCollision(const btCollisionObjectWrapper* body0, const btCollisionObjectWrapper* body1,
+                        const btDispatcherInfo& info, btManifoldResult* result) override;
   void getAllContactManifolds(btManifoldArray& manifolds) override;
+  void appendManifolds(std::vector<const btPersistentManifold*>& out) const override;
 
   struct CreateFunc : public btCollisionAlgorithmCreateFunc {
     btCollisionAlgorithm* CreateCollisionAlgorithm(btCollisionAlgorithmConstructionInfo& ci,
                                                    const btCollisionObjectWrapper* body0,
                                                    const btCollisionObjectWrapper* body1) override;
-    const ChildCache* cache = nullptr;
+    ChildCache* cache = nullptr;
   };
 
  private:
@@ -115,7 +160,6 @@ class SphereClumpPairAlgorithm final : public btCollisionAlgorithm {
   void findCandidates(const btCollisionObjectWrapper* body0, const btCollisionObjectWrapper* body1);
   bool candidatesValid(int grainA, int grainB) const;
 
-  const ChildCache& cache_;
   struct ChildManifold {
     int childA, childB;
     btPersistentManifold* manifold;
@@ -134,29 +178,26 @@ class SphereClumpPairAlgorithm final : public btCollisionAlgorithm {
 
 /// Grain-container: each child sphere against the analytic cylinder, floor and lid
 /// (ContainerShape), one manifold per touching child with one point per surface.
-class SphereClumpContainerAlgorithm final : public btCollisionAlgorithm {
+class SphereClumpContainerAlgorithm final : public GrainAlgorithm {
  public:
-  SphereClumpContainerAlgorithm(const btCollisionAlgorithmConstructionInfo& ci, const ChildCache& cache, bool swapped)
-      : btCollisionAlgorithm(ci), cache_(cache), swapped_(swapped) {}
+  SphereClumpContainerAlgorithm(const btCollisionAlgorithmConstructionInfo& ci, ChildCache& cache,
+                                const btCollisionObject* body0, const btCollisionObject* body1, int grain, bool swapped)
+      : GrainAlgorithm(ci, cache, body0, body1, grain), swapped_(swapped) {}
   ~SphereClumpContainerAlgorithm() override;
 
   void processCollision(const btCollisionObjectWrapper* body0, const btCollisionObjectWrapper* body1,
                         const btDispatcherInfo& info, btManifoldResult* result) override;
-  btScalar calculateTimeOfImpact(btCollisionObject*, btCollisionObject*, const btDispatcherInfo&,
-                                 btManifoldResult*) override {
-    return 1;
-  }
   void getAllContactManifolds(btManifoldArray& manifolds) override;
+  void appendManifolds(std::vector<const btPersistentManifold*>& out) const override;
 
   struct CreateFunc : public btCollisionAlgorithmCreateFunc {
     btCollisionAlgorithm* CreateCollisionAlgorithm(btCollisionAlgorithmConstructionInfo& ci,
                                                    const btCollisionObjectWrapper* body0,
                                                    const btCollisionObjectWrapper* body1) override;
-    const ChildCache* cache = nullptr;
+    ChildCache* cache = nullptr;
   };
 
  private:
-  const ChildCache& cache_;
   bool swapped_;  // body0 is the container
   std::vector<btPersistentManifold*> childManifolds_;  // per child, or null
 };
