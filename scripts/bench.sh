@@ -16,7 +16,11 @@ machine="$(lscpu | sed -n 's/^Model name: *//p' | head -1), $(nproc) cores"
 printf '{"bench": {"date": "%s", "commit": "%s", "machine": "%s"}}\n' "$(date -u '+%Y-%m-%d %H:%M UTC')" \
   "$(git rev-parse --short=12 HEAD 2>/dev/null || echo unknown)" "$machine" > "$out/results.jsonl"
 for packing in data/packings/*.h5; do
-  ./build/app/interlock bench "$packing" --steps "$steps" --json | tee -a "$out/results.jsonl"
+  # Three rounds of the engines, each round every configuration: the VM's speed drifts by up to
+  # 1.5x within minutes, and the median of alternated rounds keeps a ratio from catching a drift.
+  for round in 1 2 3; do
+    ./build/app/interlock bench "$packing" --steps "$steps" --json | tee -a "$out/results.jsonl"
+  done
   for threads in 1 2; do
     yade -n -j "$threads" -x validation/peers/yade_bench.py "$packing" "$steps" 2>/dev/null | grep '^{' | tee -a "$out/results.jsonl"
     /usr/bin/python3 validation/peers/lammps_bench.py "$packing" "$steps" "$threads" --interlock build/app/interlock | tee -a "$out/results.jsonl"

@@ -4,8 +4,8 @@
 # commit data/runs, and `start` resumes each from its file, here or on a fresh clone.
 #
 #   bash scripts/runs.sh start [RUN ...]   # resume or start in the background, niced, one thread
-#                                          # each, two at a time; RUN (e.g. phi0.798-dem-seed2)
-#                                          # goes first; log in out/full.log
+#                                          # each, two at a time; the first two RUNs (e.g.
+#                                          # phi0.798-dem-seed2) go first; log in out/full.log
 #   bash scripts/runs.sh stop              # stop them: each keeps every completed tap
 #   bash scripts/runs.sh status            # each run: taps done, at rest, steps, hours, rate, left
 #   bash scripts/runs.sh binary            # build the campaign's engine; prints its path
@@ -85,6 +85,9 @@ start)
     }
     first+=("$root/out/reproduction/$run.done")
   done
+  # Snakemake 7.21 starts every prioritized job at once, whatever --cores says (four named runs
+  # ran four at a time on two cores): only the first two are prioritized, the rest follow.
+  [ ${#first[@]} -le 2 ] || first=("${first[@]:0:2}")
   nohup snakemake -s validation/Snakefile --cores 2 --rerun-incomplete --keep-going \
     ${first[@]+--prioritize "${first[@]}"} -- ${first[@]+"${first[@]}"} full \
     >> out/full.log 2>&1 &

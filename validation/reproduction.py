@@ -51,23 +51,40 @@ def engines_tap_by_tap(groups, figures_dir):
                 f"Bullet: {len(bullet)} seed(s), taps 0–{last}; DEM: seeds "
                 f"{', '.join(str(int(r['file'].attrs['seed'])) for r in dem)}. Each cell is the mean over the window's "
                 "taps of each run, then over the runs (± the standard error over runs where there are two or more). "
-                "Δ = Bullet − DEM. The engines share the law, the fill's placement for a seed and the protocol; they "
-                "differ in collision detection and integration (docs/bullet.md). A Bullet seed and a DEM seed of "
-                "another number start from different fills, so their difference also holds the seed-to-seed scatter.",
+                "Δ = Bullet − DEM, and in brackets Δ in combined standard errors where the DEM has two seeds or more: "
+                "the pile-to-pile scatter s of one run's window mean is estimated from the DEM's seeds (their sample "
+                "variance, pooled over the table's windows: two seeds alone can agree by chance to the last digit) "
+                "and taken to be the same for a Bullet run, so the combined standard error of Δ is "
+                "s √(1/n_Bullet + 1/n_DEM). The engines share the law, the fill's placement for a seed and the "
+                "protocol; they differ in collision detection and integration (docs/bullet.md). A Bullet seed and a "
+                "DEM seed of another number start from different fills, so their difference also holds the "
+                "seed-to-seed scatter.",
                 "", "| taps | DEM runs | η Bullet | η DEM | Δη | Z Bullet | Z DEM | ΔZ | C Bullet | C DEM | ΔC |",
                 "| --- " * 11 + "|"]
+        windows = []
         for lo, hi in TAP_WINDOWS:
             if lo > last:
                 break
             hi = min(hi, last)
-            cells = []
             present = [r for r in dem if len(r["taps"]["eta"]) > hi]
-            if not present:
-                continue
-            for name, digits in [("eta", 3), ("Z", 2), ("C", 2)]:
-                b = [float(np.mean(r["taps"][name][lo:hi + 1])) for r in bullet]
-                d = [float(np.mean(r["taps"][name][lo:hi + 1])) for r in present]
-                cells += [fmt(b, digits), fmt(d, digits), f"{np.mean(b) - np.mean(d):+.{digits}f}"]
+            if present:
+                windows.append((lo, hi, present))
+        quantities = [("eta", 3), ("Z", 2), ("C", 2)]
+        means = {(lo, name): ([float(np.mean(r["taps"][name][lo:hi + 1])) for r in bullet],
+                              [float(np.mean(r["taps"][name][lo:hi + 1])) for r in present])
+                 for lo, hi, present in windows for name, _ in quantities}
+        pooled = {}
+        for name, _ in quantities:
+            variances = [np.var(d, ddof=1) for (lo, n), (_, d) in means.items() if n == name and len(d) > 1]
+            pooled[name] = float(np.sqrt(np.mean(variances))) if variances else 0.0
+        for lo, hi, present in windows:
+            cells = []
+            for name, digits in quantities:
+                b, d = means[(lo, name)]
+                delta = float(np.mean(b) - np.mean(d))
+                combined = pooled[name] * np.sqrt(1.0 / len(b) + 1.0 / len(d)) if len(d) > 1 else 0.0
+                judged = f" ({delta / combined:+.1f})" if combined > 0 else ""
+                cells += [fmt(b, digits), fmt(d, digits), f"{delta:+.{digits}f}{judged}"]
             out.append(f"| {lo}–{hi} | {len(present)} | " + " | ".join(cells) + " |")
         fig, axes = plt.subplots(1, 3, figsize=(13, 3.8))
         for ax, (name, label) in zip(axes, [("eta", "η"), ("Z", "Z"), ("C", "C")]):

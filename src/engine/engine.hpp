@@ -94,6 +94,14 @@ class Engine {
 
   virtual std::size_t grainCount() const = 0;
   virtual GrainState grain(std::size_t index) const = 0;
+  /// grain(i) of every grain, in order (valid until the engine's next call): what a per-step
+  /// reader of the whole pile (the rest test) uses. The default calls grain(i); an engine may have
+  /// them ready from its step, computed on its threads (the same values, bit for bit).
+  virtual const std::vector<GrainState>& grains() const {
+    grainStates_.resize(grainCount());
+    for (std::size_t i = 0; i < grainStates_.size(); ++i) grainStates_[i] = grain(i);
+    return grainStates_;
+  }
   /// Replace every grain's state (resume, tests); contacts are recomputed.
   virtual void setGrains(const std::vector<GrainState>& grains) = 0;
 
@@ -126,6 +134,7 @@ class Engine {
 
  protected:
   double mass_ = 0.0;
+  mutable std::vector<GrainState> grainStates_;  // grains()
 };
 
 /// Engine names accepted by makeEngine.

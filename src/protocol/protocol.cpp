@@ -9,9 +9,11 @@ namespace interlock::protocol {
 KineticState kineticState(const engine::Engine& engine, const geometry::GrainShape& shape, double energyBelowSpeed) {
   KineticState k;
   const double m = engine.grainMass();
-  const std::size_t n = engine.grainCount();
+  // Every step of a relaxation reads the whole pile: the engine's copy (Engine::grains).
+  const std::vector<engine::GrainState>& states = engine.grains();
+  const std::size_t n = states.size();
   for (std::size_t i = 0; i < n; ++i) {
-    const engine::GrainState s = engine.grain(i);
+    const engine::GrainState& s = states[i];
     if (!std::isfinite(s.velocity.squaredNorm() + s.angularVelocity.squaredNorm()) || !s.position.allFinite()) {
       std::ostringstream os;
       os << "numerical instability at t = " << engine.time() << " s: grain " << i
@@ -26,7 +28,7 @@ KineticState kineticState(const engine::Engine& engine, const geometry::GrainSha
     return k;
   }
   for (std::size_t i = 0; i < n; ++i) {
-    const engine::GrainState s = engine.grain(i);
+    const engine::GrainState& s = states[i];
     // ½ ω·I_world ω as ½ m ω_b·(I/m) ω_b in the body frame (ω_b = q⁻¹ ω): no world tensor per
     // grain.
     const engine::Vec3 wb = s.orientation.conjugate() * s.angularVelocity;

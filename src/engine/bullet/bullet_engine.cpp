@@ -341,7 +341,15 @@ GrainState BulletEngine::grain(std::size_t i) const {
   return s;
 }
 
+// The step leaves grain(i) of every grain ready, each thread its block's (so that the rest test,
+// which reads the whole pile every step of a relaxation, reads no body of another thread's).
+const std::vector<GrainState>& BulletEngine::grains() const {
+  if (!statesFresh_) return Engine::grains();
+  return grainStates_;
+}
+
 void BulletEngine::setGrains(const std::vector<GrainState>& grains) {
+  statesFresh_ = false;
   if (grains.size() != bodies_.size()) throw std::invalid_argument("bullet: setGrains needs one state per grain");
   for (std::size_t i = 0; i < grains.size(); ++i) {
     btRigidBody& b = *bodies_[i];
@@ -395,6 +403,7 @@ std::vector<double> BulletEngine::saveState() const {
 }
 
 void BulletEngine::restoreState(const std::vector<double>& state) {
+  statesFresh_ = false;
   const std::size_t n = bodies_.size();
   const std::size_t head = n * 25 + 3;
   if (state.size() < head + 1 || state.size() != head + 1 + 6 * static_cast<std::size_t>(state[head]))
@@ -477,6 +486,12 @@ void BulletEngine::takeStep(double dt) {
     placeContainer();
   }
   recordsFresh_ = false;
+  grainStates_.resize(bodies_.size());
+  team_.forEach(stepThreads(), [&](int thread, int threads) {
+    const auto [begin, end] = grainBlock(thread, threads);
+    for (std::size_t g = begin; g < end; ++g) grainStates_[g] = grain(g);
+  });
+  statesFresh_ = true;
 }
 
 // The threads' blocks of grains for this step. A grain pair belongs to its lower-indexed grain, so

@@ -56,6 +56,7 @@ class BulletEngine final : public Engine {
   void setTime(double time) override { time_ = time; }
   std::size_t grainCount() const override { return bodies_.size(); }
   GrainState grain(std::size_t index) const override;
+  const std::vector<GrainState>& grains() const override;
   void setGrains(const std::vector<GrainState>& grains) override;
   std::vector<double> saveState() const override;
   void restoreState(const std::vector<double>& state) override;
@@ -116,6 +117,7 @@ class BulletEngine final : public Engine {
   // Forces of the previous step (for the velocity extrapolation of the dashpots).
   std::vector<Vec3> force_, torque_;
   bool recordsFresh_ = false;  // the blocks' records describe the current positions
+  bool statesFresh_ = false;   // grainStates_ holds grain(i) of the current state (filled by the step)
   DeepestContact deepest_;
   // Per-step scratch buffers, kept to avoid allocations.
   std::vector<Vec3> scratchVelocity_, scratchAngularVelocity_, scratchPosition_, scratchForce_, scratchTorque_;
