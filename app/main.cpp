@@ -1,7 +1,11 @@
 // interlock: command-line entry point. Parses options and calls the library; no physics here.
 #include <CLI/CLI.hpp>
+#include <algorithm>
+#include <cerrno>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <unistd.h>
 #include <iostream>
 
@@ -40,17 +44,55 @@ int main(int argc, char** argv) {
   interlock::app::registerCompare(app);
   interlock::app::registerPlan(app);
   interlock::app::registerMeasure(app);
+  const auto command = [&app] {
+    const auto used = app.get_subcommands();
+    return std::string("interlock") + (used.empty() ? "" : " " + used.front()->get_name());
+  };
+  // The first word names the command: `help [COMMAND]` prints the help, an unknown word is named
+  // (CLI11 alone says "A subcommand is required" or "argument was not expected").
+  if (argc >= 2 && argv[1][0] != '-') {
+    const std::string word = argv[1];
+    std::vector<std::string> commands;
+    for (const CLI::App* sub : app.get_subcommands({})) commands.push_back(sub->get_name());
+    if (word == "help") {
+      const CLI::App* sub = nullptr;
+      if (argc >= 3)
+        for (const CLI::App* s : app.get_subcommands({}))
+          if (s->get_name() == argv[2]) sub = s;
+      std::cout << (sub ? sub->help() : app.help());
+      return argc >= 3 && !sub ? interlock::runner::kExitBadInput : 0;
+    }
+    if (std::find(commands.begin(), commands.end(), word) == commands.end()) {
+      std::string known;
+      for (const std::string& c : commands) known += (known.empty() ? "" : ", ") + c;
+      std::cerr << "interlock: unknown command '" << word << "' (commands: " << known << "; interlock --help)\n";
+      return interlock::runner::kExitBadInput;
+    }
+  }
+  int code = 0;
   try {
     app.parse(argc, argv);
+    code = interlock::app::exitCode();
   } catch (const CLI::ParseError& e) {
     // --help and --version are ParseErrors of code 0; every real one (a typo in an option, a
     // value of the wrong type) is bad input: the documented exit code 2, not CLI11's own.
-    return app.exit(e) == 0 ? 0 : interlock::runner::kExitBadInput;
+    code = app.exit(e) == 0 ? 0 : interlock::runner::kExitBadInput;
   } catch (const std::exception& e) {
     // Whatever a command did not handle itself: one message and its documented code, never an abort.
-    const auto used = app.get_subcommands();
-    std::cerr << "interlock" << (used.empty() ? "" : " " + used.front()->get_name()) << ": " << e.what() << "\n";
-    return interlock::runner::exitCodeFor(e);
+    std::cerr << command() << ": " << e.what() << "\n";
+    code = interlock::runner::exitCodeFor(e);
   }
-  return interlock::app::exitCode();
+  // Standard output is what some commands make (a CSV, JSON, a plan): a write to it that failed
+  // (a full disk, /dev/full) is an I/O error, never a silent success with a cut file. A reader
+  // that went away (`| head`) is not an error of ours: as with SIGPIPE, no message.
+  errno = 0;
+  std::cout.flush();
+  const bool failed = std::fflush(stdout) != 0 || std::ferror(stdout) || !std::cout;
+  if (failed) {
+    if (errno == EPIPE) return 128 + SIGPIPE;
+    std::cerr << command() << ": cannot write to standard output" << (errno ? std::string(" (") + std::strerror(errno) + ")" : "")
+              << "; what it printed is incomplete\n";
+    return interlock::runner::kExitIo;
+  }
+  return code;
 }

@@ -1,4 +1,6 @@
 // `interlock run`: parse the command line and call the runner.
+#include <cmath>
+#include <cstdlib>
 #include <iostream>
 #include <memory>
 
@@ -32,7 +34,13 @@ void registerRun(CLI::App& app) {
                   "Scene file (TOML), e.g. data/scenes/quick.toml; with --resume it may be left out (the run's "
                   "recorded scene is used)");
   cmd->add_option("--engine", options->engine, "Engine: bullet (the default) or dem, the validation reference (overrides [run] engine)");
-  cmd->add_option("--taps", options->taps, "Number of taps (overrides [tapping] taps)");
+  cmd->add_option("--taps", options->taps, "Number of taps (overrides [tapping] taps)")
+      ->check(CLI::Validator(
+          [](std::string& text) -> std::string {
+            const bool digits = !text.empty() && text.size() <= 9 && text.find_first_not_of("0123456789") == std::string::npos;
+            return digits ? "" : "--taps expects a whole number of taps, 0 or more, got '" + text + "'";
+          },
+          "TAPS"));
   addSeedOption(cmd, options);
   cmd->add_option("--set", options->overrides, "Override a scene key: section.key=value (TOML value); repeatable");
   cmd->add_option("-o,--output", options->output, "Output HDF5 file (default: <scene name>.h5)");
@@ -46,8 +54,16 @@ void registerRun(CLI::App& app) {
   cmd->add_flag("!--no-progress", options->progress, "Do not print the progress line");
   cmd->add_option("--fill-checkpoint", options->fillCheckpointSeconds,
                   "Wall seconds between checkpoints during the fill (default 10)")
-      ->check(CLI::PositiveNumber);
-  cmd->callback([options]() {
+      ->check(CLI::Validator(
+          [](std::string& text) -> std::string {
+            char* end = nullptr;
+            const double seconds = std::strtod(text.c_str(), &end);
+            const bool ok = end && *end == '\0' && end != text.c_str() && std::isfinite(seconds) && seconds > 0.0;
+            return ok ? "" : "--fill-checkpoint expects a positive number of seconds, got '" + text + "'";
+          },
+          "SECONDS"));
+  cmd->callback([options, cmd]() {
+    options->outputGiven = cmd->count("--output") > 0;
     options->version = INTERLOCK_VERSION " (" INTERLOCK_GIT_HASH ")";
     setExitCode(runner::runScene(*options, std::cout, std::cerr));
   });

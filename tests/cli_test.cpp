@@ -144,6 +144,12 @@ TEST(Cli, AnExistingOutputIsRefusedWithoutResumeOrForce) {
   std::ifstream in(output);
   EXPECT_EQ(std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>()),
             "not a run file, but someone's") << "the refused file must be untouched";
+  // --force replaces a run file, not someone's file (docs/output.md).
+  r = runCli("run " + scene + " -o " + output + " --no-progress --force");
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("is not an interlock run file"), std::string::npos) << r.err;
+  fs::remove(output);
+  EXPECT_EQ(runCli("run " + scene + " -o " + output + " --no-progress").code, 0);
   EXPECT_EQ(runCli("run " + scene + " -o " + output + " --no-progress --force").code, 0);
   fs::remove(output);
   r = runCli("run " + scene + " -o " + output + " --no-progress --resume");
@@ -263,5 +269,54 @@ TEST(Cli, PlanJsonEscapesTheScenePath) {
   const Result r = runCli("plan '" + scene.string() + "' --json");
   EXPECT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.out.find("a\\\"b\\\\c.toml\", \"engine\""), std::string::npos) << r.out;
+  fs::remove_all(dir);
+}
+
+// Messages that say what happened (issue 41's "unclear messages"), each compared with what the
+// command said before: an unknown command ("A subcommand is required"), `help run` ("argument
+// was not expected: help"), --fill-checkpoint 0 (a 309-digit bound) and nan (accepted), an
+// unquoted string in --set (no hint), --taps -1 (reported as --set tapping.taps=-1), analyze of
+// a missing file, a directory, an empty file and a text file (all "H5Fopen failed"), -o ""
+// (./SCENE.h5 written silently).
+TEST(Cli, MessagesSayWhatHappened) {
+  const std::string scene = (kSource / "tests/scenes/kill-resume.toml").string();
+  const fs::path dir = fs::temp_directory_path() / ("interlock-cli-messages-" + std::to_string(getpid()));
+  fs::create_directories(dir);
+  const std::string out = " -o " + (dir / "x.h5").string() + " --no-progress";
+  Result r = runCli("frob");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("unknown command 'frob' (commands: "), std::string::npos) << r.err;
+  r = runCli("help run");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("--resume"), std::string::npos) << r.out;
+  for (const char* bad : {"0", "nan", "-5"}) {
+    r = runCli("run " + scene + out + " --fill-checkpoint " + bad);
+    EXPECT_EQ(r.code, 2) << bad;
+    EXPECT_NE(r.err.find("--fill-checkpoint expects a positive number of seconds, got '" + std::string(bad) + "'"),
+              std::string::npos) << r.err;
+    EXPECT_LT(r.err.size(), 200u) << r.err;
+  }
+  r = runCli("run " + scene + out + " --set run.engine=bullet");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("a string needs quotes: --set 'run.engine=\"bullet\"'"), std::string::npos) << r.err;
+  r = runCli("run " + scene + out + " --taps -1");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("--taps expects a whole number of taps, 0 or more, got '-1'"), std::string::npos) << r.err;
+  r = runCli("run " + scene + " -o '' --no-progress");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("the output path is empty"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists("kill-resume.h5"));
+  const fs::path empty = dir / "empty.h5", text = dir / "text.h5";
+  { std::ofstream e(empty); }
+  { std::ofstream t(text); t << "hello\n"; }
+  const std::vector<std::pair<std::string, std::string>> files = {{(dir / "missing.h5").string(), "no such file"},
+                                                                  {dir.string(), "is a directory"},
+                                                                  {empty.string(), "is empty"},
+                                                                  {text.string(), "is not an HDF5 file"}};
+  for (const auto& [file, said] : files) {
+    r = runCli("analyze " + file);
+    EXPECT_EQ(r.code, 4) << file;
+    EXPECT_NE(r.err.find(said), std::string::npos) << r.err;
+  }
   fs::remove_all(dir);
 }

@@ -2,7 +2,9 @@
 // thread counts, and contact lists equal to an independent brute-force recount.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstring>
+#include <random>
 #include <set>
 #include <tuple>
 
@@ -335,4 +337,46 @@ TEST_P(VerletSkin, ASpinningGrainMeetsItsNeighbour) {
   auto e = engine::makeEngine(GetParam(), w);
   for (int s = 0; s < 800; ++s) e->step(dt);
   EXPECT_GT(e->grain(1).velocity.norm(), 1e-3) << "B was never touched: the spinning arm passed through it";
+}
+
+// The fill's placement tests a candidate only against the grains in neighbouring cells of a grid
+// (protocol/placement.cpp); it must place exactly what testing against every grain places. The
+// reference below is that brute-force loop, with the same draws; a dense narrow column (many
+// rejections, many layers) compared bit for bit. A grid that missed a neighbouring cell (cells
+// narrower than a diameter, or the k offsets left out) accepts an overlapping candidate and
+// changes the sequence.
+TEST(Placement, TheCellGridPlacesWhatTheTestAgainstEveryGrainPlaces) {
+  const WorldSpec w = emptyWorld(0.621);
+  protocol::PlacementSettings p;
+  p.grains = 3000;
+  p.columnRadius = 0.04;
+  p.baseHeight = 0.01;
+  p.clearance = 0.05;
+  p.seed = 11;
+  const auto grid = protocol::randomColumn(w.shape, p);
+  const double diameter = 2.0 * w.shape.boundingRadius * (1.0 + p.clearance);
+  std::mt19937_64 rng(p.seed);
+  auto uniform = [&rng]() { return static_cast<double>(rng() >> 11) * 0x1.0p-53; };
+  std::vector<Vec3> placed;
+  double layerBottom = p.baseHeight;
+  while (placed.size() < p.grains) {
+    int misses = 0;
+    while (misses < 2000 && placed.size() < p.grains) {
+      const double r = p.columnRadius * std::sqrt(uniform());
+      const double phi = 2.0 * M_PI * uniform();
+      const Vec3 c(r * std::cos(phi), r * std::sin(phi), layerBottom + diameter * uniform());
+      bool free = true;
+      for (const Vec3& q : placed) free = free && (q - c).squaredNorm() >= diameter * diameter;
+      if (!free) {
+        ++misses;
+        continue;
+      }
+      misses = 0;
+      uniform(), uniform(), uniform();  // the orientation's three draws
+      placed.push_back(c);
+    }
+    layerBottom += diameter;
+  }
+  ASSERT_EQ(grid.size(), placed.size());
+  for (std::size_t i = 0; i < placed.size(); ++i) ASSERT_EQ(grid[i].position, placed[i]) << "grain " << i;
 }

@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cstring>
 #include <fstream>
+#include <sstream>
 #include <iterator>
 #include <filesystem>
 #include <random>
@@ -133,6 +134,15 @@ TEST_P(Resume, KilledDuringTheFillAndTheTapsAndResumedEqualsTheUninterruptedRun)
 
 namespace {
 int runWith(const std::vector<std::string>& args) { return waitFor(spawn(args)); }
+int runWith(const std::vector<std::string>& args, const std::string& errPath) {
+  return waitFor(interlock::testing::spawnRun(kBinary, args, errPath));
+}
+std::string slurpFile(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
 }  // namespace
 
 // SIGTERM (and SIGINT) during a tap: the run says where it stopped and how to go on, exits with
@@ -205,6 +215,35 @@ TEST(ResumeContract, ExtendsAFinishedRunAndRefusesAnotherRun) {
   EXPECT_EQ(b.overrides, a.overrides) << "the extended file records what was run";
   EXPECT_EQ(b.resumes.rfind("tap 3: ", 0), 0u) << "which build continued after tap 3: " << b.resumes;
   EXPECT_TRUE(a.resumes.empty());
+}
+
+// --resume compares what the run means, not how it was asked for: an override that repeats a
+// recorded value (`--engine dem` on a DEM run, `--seed 1` on a seed-1 run) or a scene file that
+// differs only by a comment asks for the same run, and a real difference is named. Before: the
+// first two exited 2 ("overrides differ"), the third was refused without saying what differs.
+TEST(ResumeContract, TheSameRunAskedForAnotherWayResumes) {
+  const fs::path dir = fs::temp_directory_path() / "interlock-tests" / "resume-meaning";
+  fs::create_directories(dir);
+  const std::string out = (dir / "run.h5").string();
+  ASSERT_EQ(runWith({kScene, "--engine", "dem", "--taps", "2", "-o", out, "--force", "--no-progress"}), 0);
+  const fs::path commented = dir / "commented.toml";
+  {
+    std::ifstream in(kScene);
+    std::ofstream copy(commented);
+    copy << "# the same scene, with a comment\n" << in.rdbuf();
+  }
+  const std::string err = (dir / "resume.err").string();
+  EXPECT_EQ(runWith({kScene, "--engine", "dem", "--taps", "3", "-o", out, "--resume", "--no-progress"}, err), 0)
+      << slurpFile(err);
+  EXPECT_EQ(runWith({kScene, "--engine", "dem", "--seed", "1", "--taps", "4", "-o", out, "--resume", "--no-progress"}, err), 0)
+      << slurpFile(err);
+  EXPECT_EQ(runWith({commented.string(), "--engine", "dem", "--taps", "4", "-o", out, "--resume", "--no-progress"}, err), 0)
+      << slurpFile(err);
+  EXPECT_EQ(runWith({kScene, "--engine", "dem", "--set", "contact.restitution=0.5", "-o", out, "--resume", "--no-progress"}, err),
+            2);
+  EXPECT_NE(slurpFile(err).find("contact.restitution: 0.25 in the file, 0.5 here"), std::string::npos) << slurpFile(err);
+  EXPECT_EQ(runWith({"--engine", "bullet", "-o", out, "--resume", "--no-progress"}, err), 2);
+  EXPECT_NE(slurpFile(err).find("run.engine: \"dem\" in the file, \"bullet\" here"), std::string::npos) << slurpFile(err);
 }
 
 INSTANTIATE_TEST_SUITE_P(AllEngines, Resume, ::testing::Values("dem", "bullet"),

@@ -12,7 +12,9 @@
 #include <cstdio>
 #include <cstring>
 #include <stdexcept>
+#include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <sstream>
 #include <stdexcept>
@@ -46,13 +48,14 @@ std::string unitsOf(const std::string& name) {
 
 namespace {
 
-// How an array of `count` values is stored: compressed (shuffle + deflate) from a few thousand
-// values on, chunked whole, and with a fletcher32 checksum if asked.
-H5::DSetCreatPropList storage(const std::vector<hsize_t>& dims, std::size_t count, bool checksum) {
+// How an array of `count` values is stored: chunked whole, with HDF5's fletcher32 checksum (so
+// that damage anywhere in a run file fails to read instead of reading as other numbers), and
+// compressed (shuffle + deflate) from a few thousand values on.
+H5::DSetCreatPropList storage(const std::vector<hsize_t>& dims, std::size_t count) {
   H5::DSetCreatPropList properties;
-  const bool chunked = count > 0 && (count >= 4096 || checksum);
+  const bool chunked = count > 0;
   if (chunked) properties.setChunk(static_cast<int>(dims.size()), dims.data());
-  if (chunked && checksum) properties.setFletcher32();
+  if (chunked) properties.setFletcher32();
   if (chunked && count >= 4096) {
     properties.setShuffle();
     properties.setDeflate(6);
@@ -61,17 +64,33 @@ H5::DSetCreatPropList storage(const std::vector<hsize_t>& dims, std::size_t coun
 }
 
 // Arrays of more than a few thousand values are stored compressed (byte shuffle + deflate,
-// lossless): run files are committed to the repository and must stay small.
-// A checksummed array (the checkpoint's) is always chunked and carries HDF5's fletcher32, so
-// that a damaged file fails to read instead of restoring garbage.
-void writeArray(H5::Group& g, const std::string& name, const std::vector<double>& data, std::vector<hsize_t> dims,
-                bool checksum = false) {
+// lossless): run files are committed to the repository and must stay small. Every array carries
+// a checksum (storage).
+void writeArray(H5::Group& g, const std::string& name, const std::vector<double>& data, std::vector<hsize_t> dims) {
   if (dims.empty()) dims = {data.size()};
   H5::DataSpace space(static_cast<int>(dims.size()), dims.data());
-  H5::DataSet ds = g.createDataSet(name, H5::PredType::NATIVE_DOUBLE, space, storage(dims, data.size(), checksum));
+  H5::DataSet ds = g.createDataSet(name, H5::PredType::NATIVE_DOUBLE, space, storage(dims, data.size()));
   if (!data.empty()) ds.write(data.data(), H5::PredType::NATIVE_DOUBLE);
   H5::StrType type(H5::PredType::C_S1, H5T_VARIABLE);
   ds.createAttribute("units", type, H5::DataSpace(H5S_SCALAR)).write(type, unitsOf(name));
+}
+
+// While a run file is read outside its checkpoint: the datasets whose data failed to read (a
+// checksum that does not verify), which then read as NaN (RunRecord::damaged). Unset, a failure
+// throws (the checkpoint's own reading, which reports its damage as a whole).
+thread_local std::vector<std::string>* gDamaged = nullptr;
+
+template <class T>
+void readData(const H5::Group& g, const std::string& name, H5::DataSet& ds, std::vector<T>& out, const H5::PredType& type,
+              T blank) {
+  if (out.empty()) return;
+  try {
+    ds.read(out.data(), type);
+  } catch (const H5::Exception&) {
+    if (!gDamaged) throw;
+    gDamaged->push_back(g.getObjName() + "/" + name);
+    std::fill(out.begin(), out.end(), blank);
+  }
 }
 
 std::vector<double> readArray(const H5::Group& g, const std::string& name, std::vector<hsize_t>* dimsOut = nullptr) {
@@ -82,7 +101,7 @@ std::vector<double> readArray(const H5::Group& g, const std::string& name, std::
   hsize_t total = 1;
   for (hsize_t d : dims) total *= d;
   std::vector<double> out(total);
-  if (total > 0) ds.read(out.data(), H5::PredType::NATIVE_DOUBLE);
+  readData(g, name, ds, out, H5::PredType::NATIVE_DOUBLE, std::numeric_limits<double>::quiet_NaN());
   if (dimsOut) *dimsOut = dims;
   return out;
 }
@@ -123,7 +142,7 @@ double readNumber(const H5::H5Object& o, const std::string& name) {
 void writeIntArray(H5::Group& g, const std::string& name, const std::vector<int>& data) {
   const std::vector<hsize_t> dims = {data.size()};
   H5::DataSpace space(1, dims.data());
-  H5::DataSet ds = g.createDataSet(name, H5::PredType::NATIVE_INT32, space, storage(dims, data.size(), false));
+  H5::DataSet ds = g.createDataSet(name, H5::PredType::NATIVE_INT32, space, storage(dims, data.size()));
   if (!data.empty()) ds.write(data.data(), H5::PredType::NATIVE_INT32);
   H5::StrType type(H5::PredType::C_S1, H5T_VARIABLE);
   ds.createAttribute("units", type, H5::DataSpace(H5S_SCALAR)).write(type, unitsOf(name));
@@ -132,7 +151,7 @@ void writeIntArray(H5::Group& g, const std::string& name, const std::vector<int>
 std::vector<int> readIntArray(const H5::Group& g, const std::string& name) {
   H5::DataSet ds = g.openDataSet(name);
   std::vector<int> out(static_cast<std::size_t>(ds.getSpace().getSimpleExtentNpoints()));
-  if (!out.empty()) ds.read(out.data(), H5::PredType::NATIVE_INT32);
+  readData(g, name, ds, out, H5::PredType::NATIVE_INT32, -1);
   return out;
 }
 
@@ -143,7 +162,7 @@ std::string snapshotName(long tap) {
 }
 
 // Grains as flat arrays: positions N×3, orientations N×4 (w x y z), velocities, angular velocities.
-void writeGrains(H5::Group& g, const std::vector<engine::GrainState>& grains, bool checksum = false) {
+void writeGrains(H5::Group& g, const std::vector<engine::GrainState>& grains) {
   std::vector<double> p, q, v, w;
   for (const auto& s : grains) {
     p.insert(p.end(), {s.position.x(), s.position.y(), s.position.z()});
@@ -152,10 +171,10 @@ void writeGrains(H5::Group& g, const std::vector<engine::GrainState>& grains, bo
     w.insert(w.end(), {s.angularVelocity.x(), s.angularVelocity.y(), s.angularVelocity.z()});
   }
   const hsize_t n = grains.size();
-  writeArray(g, "position", p, {n, 3}, checksum);
-  writeArray(g, "orientation", q, {n, 4}, checksum);
-  writeArray(g, "velocity", v, {n, 3}, checksum);
-  writeArray(g, "angular_velocity", w, {n, 3}, checksum);
+  writeArray(g, "position", p, {n, 3});
+  writeArray(g, "orientation", q, {n, 4});
+  writeArray(g, "velocity", v, {n, 3});
+  writeArray(g, "angular_velocity", w, {n, 3});
 }
 
 std::vector<engine::GrainState> readGrains(const H5::Group& g) {
@@ -335,9 +354,12 @@ bool writeImage(const std::string& path, const std::vector<char>& image) {
 void writeRun(const std::string& path, const RunRecord& r) {
   H5::Exception::dontPrint();
   const std::string tmp = path + ".tmp";
+  std::error_code ec;
+  const bool previous = std::filesystem::exists(path, ec);
   auto fail = [&](const std::string& why) {
     std::remove(tmp.c_str());
-    throw WriteError("cannot write " + path + " (" + why + "); the previous " + path + " is left as it was");
+    throw WriteError("cannot write " + path + " (" + why + "); " +
+                     (previous ? "the previous " + path + " is left as it was" : std::string("no file was written")));
   };
   std::vector<char> image;
   try {
@@ -465,7 +487,7 @@ std::vector<char> runFileImage(const RunRecord& r) {
 
     if (r.checkpoint) {
       H5::Group c = file.createGroup("/checkpoint");
-      writeArray(c, "engine_state", r.checkpoint->engineState, {}, true);
+      writeArray(c, "engine_state", r.checkpoint->engineState, {});
       writeInteger(c, "taps_done", static_cast<std::uint64_t>(r.checkpoint->tapsDone));
       writeInteger(c, "steps", static_cast<std::uint64_t>(r.checkpoint->steps));
       if (r.checkpoint->inFill) {
@@ -475,7 +497,7 @@ std::vector<char> runFileImage(const RunRecord& r) {
         writeNumber(c, "fill_max_speed", r.checkpoint->maxSpeed);
       }
       H5::Group last = c.createGroup("last_rest");
-      writeGrains(last, r.checkpoint->lastRest, true);
+      writeGrains(last, r.checkpoint->lastRest);
     }
     file.flush(H5F_SCOPE_GLOBAL);
     const ssize_t size = H5Fget_file_image(file.getId(), nullptr, 0);
@@ -490,9 +512,42 @@ std::vector<char> runFileImage(const RunRecord& r) {
 
 }  // namespace
 
+namespace {
+// Why a file cannot be read as a run: what is (or is not) at the path.
+std::string unreadable(const std::string& path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const fs::file_status status = fs::status(path, ec);
+  if (!fs::exists(status)) return "no such file";
+  if (fs::is_directory(status)) return "is a directory, not a run file";
+  if (!fs::is_regular_file(status)) return "is not a regular file";
+  if (fs::file_size(path, ec) == 0) return "is empty, not a run file";
+  char signature[8] = {};
+  std::ifstream in(path, std::ios::binary);
+  in.read(signature, sizeof signature);
+  if (!in || std::string(signature, 8) != std::string("\x89HDF\r\n\x1a\n", 8)) return "is not an HDF5 file, so not a run file";
+  return "is an HDF5 file that does not read as an interlock run file: truncated, damaged or another program's";
+}
+}  // namespace
+
+bool isRunFile(const std::string& path) {
+  H5::Exception::dontPrint();
+  try {
+    H5::H5File file(path, H5F_ACC_RDONLY);
+    H5::Group root = file.openGroup("/");
+    return root.attrExists("scene") && root.attrExists("engine") && root.attrExists("version");
+  } catch (const H5::Exception&) {
+    return false;
+  }
+}
+
 RunRecord readRun(const std::string& path) {
   H5::Exception::dontPrint();
   RunRecord r;
+  struct Sink {  // damaged datasets outside the checkpoint go to r.damaged, whatever is thrown
+    explicit Sink(std::vector<std::string>* to) { gDamaged = to; }
+    ~Sink() { gDamaged = nullptr; }
+  } sink(&r.damaged);
   try {
     H5::H5File file(path, H5F_ACC_RDONLY);
     H5::Group root = file.openGroup("/");
@@ -584,9 +639,18 @@ RunRecord readRun(const std::string& path) {
         r.trajectory.samples.push_back(sample);
       }
     }
+    if (file.nameExists("/last_good")) {
+      H5::Group g = file.openGroup("/last_good");
+      Snapshot last;
+      last.tap = -1;
+      last.grains = readGrains(g);
+      r.lastGood = last;
+      r.lastGoodTime = readNumber(g, "time");
+    }
     if (file.nameExists("/checkpoint")) {
       H5::Group c = file.openGroup("/checkpoint");
       Checkpoint cp;
+      gDamaged = nullptr;  // the checkpoint's damage is reported as a whole (checkpointDamage)
       try {
         cp.engineState = readArray(c, "engine_state");
         cp.lastRest = readGrains(c.openGroup("last_rest"));
@@ -607,7 +671,7 @@ RunRecord readRun(const std::string& path) {
       r.checkpoint = cp;
     }
   } catch (const H5::Exception& e) {
-    throw std::runtime_error(path + ": not a readable interlock run file (" + e.getDetailMsg() + ")");
+    throw std::runtime_error(path + ": " + unreadable(path) + " (" + e.getDetailMsg() + ")");
   }
   return r;
 }

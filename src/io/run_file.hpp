@@ -92,6 +92,9 @@ struct RunRecord {
   /// the rest states and snapshots still read, but the run cannot be resumed.
   std::string checkpointDamage;
   /// After a numerical instability: the last state that passed the guard, and the message.
+  /// Datasets (outside the checkpoint) whose checksum failed when the file was read: their values
+  /// read as NaN (integers as -1). `analyze` warns, `--resume` and `measure` refuse the file.
+  std::vector<std::string> damaged;
   std::optional<Snapshot> lastGood;
   double lastGoodTime = 0.0;
   std::string failure;
@@ -112,5 +115,9 @@ std::string unitsOf(const std::string& name);
 void writeRun(const std::string& path, const RunRecord& record);
 /// Read a run file back (for --resume and `interlock analyze`). Throws std::runtime_error.
 RunRecord readRun(const std::string& path);
+
+/// Whether `path` is an HDF5 file with an interlock run's root attributes (what `run --force`
+/// may replace).
+bool isRunFile(const std::string& path);
 
 }  // namespace interlock::io

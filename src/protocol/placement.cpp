@@ -1,8 +1,11 @@
 #include "protocol/placement.hpp"
 
+#include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <random>
 #include <stdexcept>
+#include <unordered_map>
 
 namespace interlock::protocol {
 
@@ -18,6 +21,17 @@ std::vector<engine::GrainState> randomColumn(const geometry::GrainShape& shape, 
   auto uniform = [&rng]() { return static_cast<double>(rng() >> 11) * 0x1.0p-53; };
   std::vector<engine::GrainState> grains;
   grains.reserve(s.grains);
+  // The grains placed so far, by cells one diameter wide: a candidate can only meet a grain in
+  // its own or a neighbouring cell, so it is tested against those alone (the test and the order
+  // of the draws are those of the test against every grain: the same placement, bit for bit, in
+  // time linear in the number of grains instead of quadratic).
+  const auto cellOf = [&](double x) { return static_cast<std::int64_t>(std::floor(x / diameter)); };
+  const auto key = [](std::int64_t i, std::int64_t j, std::int64_t k) {
+    return ((i + (1 << 20)) << 42) | ((j + (1 << 20)) << 21) | (k + (1 << 20));
+  };
+  std::unordered_map<std::int64_t, std::vector<std::uint32_t>> cells;
+  const auto start = std::chrono::steady_clock::now();
+  auto lastReport = start;
   double layerBottom = s.baseHeight;
   constexpr int kMissesPerLayer = 2000;
   while (grains.size() < s.grains) {
@@ -26,13 +40,30 @@ std::vector<engine::GrainState> randomColumn(const geometry::GrainShape& shape, 
       const double r = s.columnRadius * std::sqrt(uniform());
       const double phi = 2.0 * M_PI * uniform();
       const engine::Vec3 p(r * std::cos(phi), r * std::sin(phi), layerBottom + diameter * uniform());
+      const std::int64_t ci = cellOf(p.x()), cj = cellOf(p.y()), ck = cellOf(p.z());
       bool free = true;
-      for (std::size_t j = 0; j < grains.size() && free; ++j) {
-        free = (grains[j].position - p).squaredNorm() >= diameter * diameter;
+      for (std::int64_t di = -1; di <= 1 && free; ++di) {
+        for (std::int64_t dj = -1; dj <= 1 && free; ++dj) {
+          for (std::int64_t dk = -1; dk <= 1 && free; ++dk) {
+            const auto cell = cells.find(key(ci + di, cj + dj, ck + dk));
+            if (cell == cells.end()) continue;
+            for (std::uint32_t j : cell->second) {
+              if (!((grains[j].position - p).squaredNorm() >= diameter * diameter)) {
+                free = false;
+                break;
+              }
+            }
+          }
+        }
       }
       if (!free) {
         ++misses;
         continue;
+      }
+      cells[key(ci, cj, ck)].push_back(static_cast<std::uint32_t>(grains.size()));
+      if (s.progress && std::chrono::steady_clock::now() - lastReport > std::chrono::seconds(2)) {
+        lastReport = std::chrono::steady_clock::now();
+        s.progress(grains.size(), std::chrono::duration<double>(lastReport - start).count());
       }
       misses = 0;
       // Uniform random rotation (Shoemake 1992).

@@ -3,6 +3,7 @@
 // random orientations in a column above the floor of the container.
 
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "engine/engine.hpp"
@@ -20,6 +21,9 @@ struct PlacementSettings {
   /// (dimensionless): the column is filled by rejection on bounding spheres.
   double clearance = 0.05;
   std::uint64_t seed = 1;
+  /// Called every two seconds or so of a long placement with the grains placed and the seconds
+  /// spent (a progress line); empty: nothing is reported.
+  std::function<void(std::size_t placed, double seconds)> progress;
 };
 
 /// Random non-overlapping grains (bounding spheres apart), uniformly random orientations,

@@ -52,7 +52,7 @@ void Protocol::guard(bool checkFinite) {
     throw InstabilityError(os.str());
   }
   if (checkFinite) kineticState(engine_, shape_);  // throws on a non-finite state
-  if (steps_ % 1000 == 0) {
+  if (steps_ % 1000 == 0 || lastGood_.empty()) {  // sampled from the first step on
     lastGood_.resize(engine_.grainCount());
     for (std::size_t i = 0; i < lastGood_.size(); ++i) lastGood_[i] = engine_.grain(i);
     lastGoodTime_ = engine_.time();

@@ -10,9 +10,9 @@
 
 namespace interlock::protocol {
 
-RunPlan plan(const scene::Scene& scene) {
+RunPlan plan(const scene::Scene& scene, const std::function<void(std::size_t, double)>& placementProgress) {
   RunPlan p;
-  p.world = buildWorld(scene);
+  p.world = buildWorld(scene, placementProgress);
   p.dt = timeStep(scene, p.world);
   p.engine = scene.run.engine;
   p.effects = scene.effects();

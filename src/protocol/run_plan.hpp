@@ -61,6 +61,7 @@ struct RunPlan {
 };
 
 /// Resolve `scene`. Throws scene::SceneError for requests no grain, container or step can meet.
-RunPlan plan(const scene::Scene& scene);
+/// `placementProgress`: see buildWorld.
+RunPlan plan(const scene::Scene& scene, const std::function<void(std::size_t, double)>& placementProgress = {});
 
 }  // namespace interlock::protocol

@@ -8,7 +8,7 @@
 
 namespace interlock::protocol {
 
-engine::WorldSpec buildWorld(const scene::Scene& scene) {
+engine::WorldSpec buildWorld(const scene::Scene& scene, const std::function<void(std::size_t, double)>& placementProgress) {
   engine::WorldSpec w;
   try {
     w.shape = scene.grain.armRatio ? geometry::makeGrainFromArmRatio(*scene.grain.armRatio, scene.grain.diameter)
@@ -39,6 +39,7 @@ engine::WorldSpec buildWorld(const scene::Scene& scene) {
     p.baseHeight = scene.container->floorZ + 1.05 * w.shape.boundingRadius;
     p.clearance = scene.fill->clearance;
     p.seed = scene.run.seed;
+    p.progress = placementProgress;
     w.grains = randomColumn(w.shape, p);
     if (scene.container->lidZ) {
       double top = 0.0;

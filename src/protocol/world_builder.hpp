@@ -10,7 +10,9 @@ namespace interlock::protocol {
 /// The grain shape, container, gravity, law and initial grains of a scene. Grains come from
 /// [[grains]] or, with [fill], from a random column (seeded by [run] seed). Throws
 /// scene::SceneError for requests no grain or container can meet.
-engine::WorldSpec buildWorld(const scene::Scene& scene);
+/// `placementProgress`: called during a long placement of the fill (PlacementSettings::progress).
+engine::WorldSpec buildWorld(const scene::Scene& scene,
+                             const std::function<void(std::size_t, double)>& placementProgress = {});
 
 /// Where a grain in `state` pokes out of `container` by more than `tolerance` (unit: m):
 /// "reaches through the cylinder wall", "reaches below the floor", "reaches above the lid", or

@@ -45,16 +45,36 @@ int analyzeFile(const AnalyzeOptions& o, std::ostream& out, std::ostream& err) {
     err << "interlock analyze: " << e.what() << "\n";
     return exitCodeFor(e);
   }
+  if (!r.damaged.empty()) {
+    std::string names;
+    for (const std::string& d : r.damaged) names += (names.empty() ? "" : ", ") + d;
+    err << "interlock analyze: warning: " << path << ": damaged datasets (their checksums fail), read as NaN: " << names
+        << "\n";
+  }
   if (o.upTo >= 0) {
     // The run as it stood after tap upTo: every /taps column cut there, so that the values "at
     // the last tap", μr's window and the eq. (4) fit are those of a run stopped at that tap.
     const long inFile = static_cast<long>(r.tapCount()) - 1;
     if (o.upTo > inFile) {
-      err << "interlock analyze: --up-to " << o.upTo << ": " << path << " holds taps 0-" << inFile
-          << (inFile < 0 ? " (none: its fill is in progress)" : "") << "\n";
+      if (inFile < 0)
+        err << "interlock analyze: --up-to " << o.upTo << ": " << path << " holds no rest state yet (its fill did not end)\n";
+      else
+        err << "interlock analyze: --up-to " << o.upTo << ": " << path << " holds taps 0-" << inFile << "\n";
       return kExitBadInput;
     }
     for (auto& [name, column] : r.taps) column.resize(std::min(column.size(), static_cast<std::size_t>(o.upTo) + 1));
+  }
+  if (r.tapCount() == 0 && !r.failure.empty()) {
+    // The fill failed before its first rest state: nothing measured, nothing to resume.
+    if (o.json)
+      out << "{\"file\": \"" << path << "\", \"engine\": \"" << r.engine << "\", \"sphericity\": " << number(r.sphericity)
+          << ", \"complete\": false, \"taps\": -1, \"fill_in_progress\": false, \"failure\": " << jsonString(r.failure) << "}\n";
+    else if (!o.perTap || !o.csv)
+      out << path << ": engine " << r.engine << ", phi = " << r.sphericity << ": the fill failed before its first rest state\n"
+          << "  failure: " << r.failure << "\n  the last good state is in /last_good; the run cannot be resumed\n";
+    else
+      for (std::size_t c = 0; c < kPerTap.size(); ++c) out << (c ? "," : "") << kPerTap[c] << (c + 1 == kPerTap.size() ? "\n" : "");
+    return 0;
   }
   if (r.tapCount() == 0) {
     // Only a checkpoint of the fill so far: nothing measured yet.
@@ -134,7 +154,7 @@ int analyzeFile(const AnalyzeOptions& o, std::ostream& out, std::ostream& err) {
     out << "{\"file\": \"" << path << "\", \"engine\": \"" << r.engine << "\", \"sphericity\": " << number(r.sphericity)
         << ", \"complete\": " << (r.complete ? "true" : "false") << ", \"taps\": " << taps
         << ", \"up_to\": " << (o.upTo >= 0 ? std::to_string(o.upTo) : "null")
-        << ", \"failure\": " << (r.failure.empty() ? "null" : "\"" + r.failure + "\"")
+        << ", \"failure\": " << (r.failure.empty() ? "null" : jsonString(r.failure))
         << ", \"eta0\": " << number(first("eta")) << ", \"eta_last\": " << number(last("eta"))
         << ", \"eta_bulk0\": " << number(first("eta_bulk")) << ", \"eta_bulk_last\": " << number(last("eta_bulk"))
         << ", \"Z0\": " << number(first("Z")) << ", \"Z\": " << number(last("Z")) << ", \"C0\": " << number(first("C"))

@@ -19,6 +19,10 @@ namespace interlock::runner {
 int measureRun(const MeasureOptions& o, std::ostream& out, std::ostream& err) {
   try {
     io::RunRecord record = io::readRun(o.file);
+    if (!record.damaged.empty())  // it would be written back as its NaN stand-ins
+      throw std::runtime_error(o.file + ": damaged datasets (their checksums fail): " + record.damaged.front() +
+                               (record.damaged.size() > 1 ? " and " + std::to_string(record.damaged.size() - 1) + " more" : "") +
+                               "; not measured");
     // The shape, container and observables of the run's own scene, as interlock would run it.
     const protocol::RunPlan plan = protocol::plan(scene::parseScene(record.sceneText, o.file + ":/scene", {}));
     const protocol::ObservableSet& observe = plan.observables;

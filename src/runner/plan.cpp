@@ -65,7 +65,11 @@ void printPlacement(const scene::Scene& scene, const protocol::RunPlan& plan, st
 int printPlan(const RunOptions& options, bool json, bool placement, std::ostream& out, std::ostream& err) {
   try {
     const scene::Scene scene = scene::loadScene(options.scenePath, runOverrides(options));
-    const protocol::RunPlan plan = protocol::plan(scene);
+    const std::size_t count = scene.fill ? static_cast<std::size_t>(scene.fill->count) : 0;
+    const protocol::RunPlan plan = protocol::plan(scene, [&err, count](std::size_t placed, double seconds) {
+      err << "interlock plan: placing the fill: " << placed << " of " << count << " grains (" << std::lround(seconds)
+          << " s)\n" << std::flush;
+    });
     const engine::WorldSpec& world = plan.world;
     const double dt = plan.dt, mass = plan.mass, mMin = plan.smallestEffectiveMass, tcMin = plan.contactTime;
     const double tcCentral = plan.contactTimeCentral, gammaContinuum = plan.gammaContinuum;

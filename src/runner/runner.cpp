@@ -10,8 +10,10 @@
 #include <sstream>
 #include <tuple>
 
+#include <cerrno>
 #include <csignal>
 #include <cstdio>
+#include <cstring>
 #include <fcntl.h>
 #include <sys/file.h>
 #include <unistd.h>
@@ -87,8 +89,10 @@ std::map<std::string, double> measure(const protocol::RunPlan& plan, engine::Eng
 volatile std::sig_atomic_t gInterruptedTap = -1;  // the tap in progress (0: the fill), or -1
 volatile std::sig_atomic_t gFillCheckpointed = 0;  // the file holds a checkpoint of the fill
 char gResumeHint[512] = "";
+char gLockPath[4096] = "";  // the output's lock file, removed by the handler before it exits
 
 void onInterrupt(int signal) {
+  if (gLockPath[0]) ::unlink(gLockPath);  // async-signal-safe; the kernel drops the flock at exit
   char message[640];
   std::size_t length = 0;
   auto put = [&](const char* text) {
@@ -100,7 +104,7 @@ void onInterrupt(int signal) {
     put("during the fill; the file holds its last checkpoint");
   } else if (tap <= 0) {
     put(tap == 0 ? "during the fill, before its first checkpoint: nothing to resume, start it again\n"
-                 : "before the first step\n");
+                 : "before the first step (while the grains were placed): nothing to resume, start it again\n");
     if (write(STDERR_FILENO, message, length) < 0) {
     }
     _exit(128 + signal);
@@ -126,7 +130,10 @@ class OutputLock {
  public:
   explicit OutputLock(std::string path) : path_(std::move(path)) {
     fd_ = ::open(path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-    if (fd_ < 0) return;
+    if (fd_ < 0) {
+      openError_ = errno;
+      return;
+    }
     if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
       char buf[32] = {};
       if (::read(fd_, buf, sizeof buf - 1) > 0) holder_ = "pid " + std::string(buf);
@@ -140,18 +147,22 @@ class OutputLock {
   }
   ~OutputLock() {
     if (fd_ < 0) return;
+    gLockPath[0] = '\0';  // no later interrupt removes a lock file another run may have made
     ::unlink(path_.c_str());
     ::close(fd_);
   }
   OutputLock(const OutputLock&) = delete;
   OutputLock& operator=(const OutputLock&) = delete;
   bool held() const { return fd_ >= 0; }
+  /// The lock file could not be created at all (errno), as opposed to being held by another run.
+  int openError() const { return openError_; }
   std::string holder() const { return holder_.empty() ? "lock " + path_ + " held" : holder_ + ", lock " + path_; }
 
  private:
   std::string path_;
   std::string holder_;
   int fd_ = -1;
+  int openError_ = 0;
 };
 
 // `--from RUN.h5`: put that run's last rest state into `world` (velocities zeroed) and return
@@ -223,7 +234,34 @@ OutputCheck checkOutput(const RunOptions& options, const std::string& outputPath
     err << "interlock run: cannot write " << outputPath << ": the directory " << parent.string() << " is not writable\n";
     return OutputCheck::kIo;
   }
-  const bool exists = fs::exists(outputPath, ec);
+  // What is at the path: only a regular file is ever written over (atomically, by a rename onto
+  // it), and with --force only one that is a run file or empty; a link is refused, not replaced.
+  const fs::file_status link = fs::symlink_status(outputPath, ec);
+  if (fs::is_symlink(link)) {
+    err << "interlock run: " << outputPath << " is a symbolic link (to " << fs::read_symlink(outputPath, ec).string()
+        << "); give the file itself as the output, a run never replaces a link\n";
+    return OutputCheck::kBadInput;
+  }
+  const bool exists = fs::exists(link);
+  if (exists && !fs::is_regular_file(link)) {
+    err << "interlock run: " << outputPath << " is " << (fs::is_directory(link) ? "a directory" : "not a regular file")
+        << "; a run writes only a regular file\n";
+    return OutputCheck::kBadInput;
+  }
+  // The output must not be one of the inputs: the scene, or the packing a run starts from.
+  for (const std::string& input : {options.scenePath, options.from}) {
+    if (!exists || input.empty() || !fs::exists(input, ec)) continue;
+    if (fs::equivalent(input, outputPath, ec)) {
+      err << "interlock run: the output " << outputPath << " is the run's input " << input
+          << "; choose another output\n";
+      return OutputCheck::kBadInput;
+    }
+  }
+  if (exists && options.force && !options.resume && fs::file_size(outputPath, ec) > 0 && !io::isRunFile(outputPath)) {
+    err << "interlock run: " << outputPath << " is not an interlock run file; --force replaces only a run file"
+        << " (or an empty file)\n";
+    return OutputCheck::kBadInput;
+  }
   if (options.resume && !exists && recordedScene) {
     err << "interlock run: " << outputPath << " does not exist, and without a scene file there is nothing to start\n";
     return OutputCheck::kBadInput;
@@ -243,13 +281,58 @@ OutputCheck checkOutput(const RunOptions& options, const std::string& outputPath
 // must be what the file records (scene, --set, --seed, --engine), but for the number of taps,
 // which may grow (the run is then extended; the record then describes the longer run).
 // `complete`: the file is finished and nothing is to be run. Throws on a mismatch or a damaged file.
+// What differs between two canonical scenes (scene::Scene::canonical), as "section.key: the
+// file's value against this command's", at most three keys.
+std::string sceneDifference(const std::string& recorded, const std::string& asked) {
+  auto keys = [](const std::string& text) {
+    std::map<std::string, std::string> out;
+    std::string section, line;
+    for (std::istringstream in(text); std::getline(in, line);) {
+      if (line.empty()) continue;
+      if (line.front() == '[') {
+        section = line.substr(line.find_first_not_of('['), line.find(']') - line.find_first_not_of('['));
+        continue;
+      }
+      const std::size_t eq = line.find('=');
+      if (eq == std::string::npos) continue;
+      std::string key = line.substr(0, eq), value = line.substr(eq + 1);
+      key.erase(key.find_last_not_of(' ') + 1);
+      value.erase(0, value.find_first_not_of(' '));
+      out[(section.empty() ? "" : section + ".") + key] = value;
+    }
+    return out;
+  };
+  const auto a = keys(recorded), b = keys(asked);
+  std::vector<std::string> differences;
+  for (const auto& [key, value] : a) {
+    const auto other = b.find(key);
+    if (other == b.end()) differences.push_back(key + ": " + value + " in the file, absent here");
+    else if (other->second != value) differences.push_back(key + ": " + value + " in the file, " + other->second + " here");
+  }
+  for (const auto& [key, value] : b)
+    if (!a.count(key)) differences.push_back(key + ": absent in the file, " + value + " here");
+  if (differences.empty()) return "the scenes differ";
+  if (differences.size() > 3) {
+    const std::size_t more = differences.size() - 3;
+    differences.resize(3);
+    differences.push_back("and " + std::to_string(more) + " more");
+  }
+  return join(differences, "; ");
+}
+
 scene::Scene sceneToResume(const RunOptions& options, const std::string& outputPath, bool recordedScene,
                            const std::vector<std::string>& overrides, io::RunRecord& record, std::ostream& out,
                            bool& complete) {
   record = io::readRun(outputPath);
+  if (!record.damaged.empty())
+    throw std::runtime_error(outputPath + ": damaged datasets (their checksums fail): " + join(record.damaged, ", ") +
+                             "; the run cannot be resumed from it (`interlock analyze` reads the rest)");
   if (!record.checkpointDamage.empty())
     throw std::runtime_error(record.checkpointDamage + "; the run cannot be resumed from it. `interlock analyze` "
                              "still reads its rest states");
+  if (!record.failure.empty())
+    throw scene::SceneError(outputPath + " stopped on a failure (" + record.failure +
+                            "); a failed run is not resumed: start it again with other settings");
   if (!record.checkpoint) throw std::runtime_error(outputPath + " has no checkpoint to resume from");
   // Strict: what this command asks for must be what the file records (scene, --set, --seed,
   // --engine), but for the number of taps, which may grow (the run is then extended).
@@ -262,16 +345,19 @@ scene::Scene sceneToResume(const RunOptions& options, const std::string& outputP
             v.end());
     return v;
   };
-  // Without a scene file the command names no overrides of its own unless it gives some.
-  if (!(recordedScene && withoutTaps(overrides).empty()) && withoutTaps(recorded) != withoutTaps(overrides))
-    throw scene::SceneError("--resume: this command's overrides (" + join(withoutTaps(overrides), ", ") +
-                            ") differ from those " + outputPath + " was made with (" +
-                            join(withoutTaps(recorded), ", ") + "); the run is left as it is");
-  if (!recordedScene && scene::loadScene(options.scenePath, recorded).text != record.sceneText)
-    throw scene::SceneError("--resume: " + options.scenePath + " is not the scene " + outputPath +
-                            " was made from (its recorded scene differs); the run is left as it is");
+  // The run this command asks for (its scene file, or the recorded scene, with its own
+  // overrides) must mean the run the file holds, but for the number of taps: an override that
+  // repeats a recorded value (`--seed 1` on a seed-1 run) or a scene file that differs only by
+  // comments or layout asks for the same run. What differs is named.
   const scene::Scene before = scene::parseScene(record.sceneText, outputPath + ":/scene");
   const long recordedTaps = before.tapping ? before.tapping->taps : 0;
+  std::vector<std::string> asked = withoutTaps(overrides);
+  if (before.tapping) asked.push_back("tapping.taps=" + std::to_string(recordedTaps));
+  const scene::Scene wanted = recordedScene ? scene::parseScene(record.sceneText, outputPath + ":/scene", asked)
+                                            : scene::loadScene(options.scenePath, asked);
+  if (wanted.canonical != before.canonical)
+    throw scene::SceneError("--resume: this command asks for another run than " + outputPath + " holds (" +
+                            sceneDifference(before.canonical, wanted.canonical) + "); the run is left as it is");
   if (options.taps && *options.taps < recordedTaps)
     throw scene::SceneError("--resume: --taps " + std::to_string(*options.taps) + " is fewer than the " +
                             std::to_string(recordedTaps) + " taps " + outputPath +
@@ -361,7 +447,11 @@ struct Start {
 
 Start startRun(const scene::Scene& scene, const RunOptions& options, std::ostream& out) {
   Start s;
-  s.plan = protocol::plan(scene);
+  const std::size_t count = scene.fill ? static_cast<std::size_t>(scene.fill->count) : 0;
+  s.plan = protocol::plan(scene, [&out, count](std::size_t placed, double seconds) {
+    out << "interlock run: placing the fill: " << placed << " of " << count << " grains (" << std::lround(seconds)
+        << " s)\n" << std::flush;
+  });
   if (!options.from.empty() && !options.resume) {
     s.startedFrom = startingPoint(options.from, s.plan);
     out << "interlock run: starting from " << s.startedFrom << " (velocities zeroed)\n";
@@ -454,8 +544,15 @@ class RunLoop {
     } catch (const std::exception& w) {
       err_ << "\ninterlock run: could not write " << outputPath_ << ": " << w.what() << "\n";
     }
-    err_ << "\ninterlock run: " << e.what() << "\n  completed rest states and the last good state (t = "
-         << proto_.lastGoodTime() << " s, /last_good) are in " << outputPath_ << "\n";
+    // The time in the default format: the progress line leaves the stream's own format fixed.
+    std::ostringstream time;
+    time << proto_.lastGoodTime();
+    err_ << "\ninterlock run: " << e.what() << "\n  "
+         << (record_.tapCount() == 0 ? "no rest state was completed; the last good state (t = " + time.str() +
+                                           " s, /last_good) is in "
+                                     : "completed rest states and the last good state (t = " + time.str() +
+                                           " s, /last_good) are in ")
+         << outputPath_ << "\n";
     return exitCodeFor(e);
   }
 
@@ -647,6 +744,10 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   std::string outputPath = options.output;
   // Only a resume may leave out the scene: it then continues with the scene the file records.
   const bool recordedScene = options.scenePath.empty();
+  if (options.outputGiven && outputPath.empty()) {
+    err << "interlock run: -o: the output path is empty\n";
+    return kExitBadInput;
+  }
   if (recordedScene && !(options.resume && !outputPath.empty())) {
     err << "interlock run: a scene file is required (only `--resume -o RUN.h5` may leave it out)\n";
     return kExitBadInput;
@@ -670,11 +771,22 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
 
   // One writer per output: a second run on it is refused while this one holds the lock.
   OutputLock lock(outputPath + ".lock");
+  if (lock.openError() != 0) {
+    const std::filesystem::path parent = std::filesystem::path(outputPath).parent_path();
+    err << "interlock run: cannot create the lock file " << outputPath << ".lock in the directory "
+        << (parent.empty() ? std::string(".") : parent.string()) << " (" << std::strerror(lock.openError()) << ")\n";
+    return kExitIo;
+  }
   if (!lock.held()) {
     err << "interlock run: " << outputPath << " is being written by another run (" << lock.holder()
         << "); wait for it or choose another output\n";
     return kExitBadInput;
   }
+  // From here an interrupt (the placement of a large fill takes seconds) says where the run
+  // stopped, and takes the lock file with it.
+  std::snprintf(gLockPath, sizeof gLockPath, "%s.lock", outputPath.c_str());
+  std::signal(SIGINT, onInterrupt);
+  std::signal(SIGTERM, onInterrupt);
 
   // The scene (from the file with overrides, or on resume exactly as the run recorded it), the
   // plan and the engine.

@@ -22,6 +22,7 @@ struct RunOptions {
   /// Start from this run file's last rest state (positions and orientations, velocities set to
   /// zero) instead of the fill; its state is the new run's rest state 0, measured as it is.
   std::string from;
+  bool outputGiven = false;  ///< -o was on the command line (an empty -o is refused, not defaulted)
   bool progress = true;                ///< progress line on stderr
   /// During the fill (no rest state yet) the run file gets a checkpoint this often, in wall
   /// seconds, so that a kill during the fill loses at most this much work.

@@ -62,6 +62,16 @@ std::string joined(const std::vector<std::string>& items) {
   return out;
 }
 
+// While a scene is read: every key's resolved value (given or default), "section.key = value"
+// in the order read, for Scene::canonical.
+thread_local std::vector<std::string>* gResolved = nullptr;
+
+std::string resolvedNumber(double x) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%.17g", x);
+  return buffer;
+}
+
 /// Reads one section, checking each key's type and range and, at the end, that no key is unknown.
 class SectionReader {
  public:
@@ -82,7 +92,10 @@ class SectionReader {
             bool openLo = false, bool openHi = false) {
     known_.push_back(key);
     const Value* v = find(key);
-    if (!v) return;
+    if (!v) {
+      if (!optional_) resolve(key, resolvedNumber(out));
+      return;
+    }
     double x = 0.0;
     if (v->is_floating()) {
       x = v->as_floating();
@@ -101,51 +114,76 @@ class SectionReader {
       fail(*v, key, os.str());
     }
     out = x;
+    resolve(key, resolvedNumber(out));
+  }
+  // The resolved value of every key read, given or default (Scene::canonical).
+  void resolve(const std::string& key, const std::string& value) const {
+    if (gResolved) gResolved->push_back(section_ + "." + key + " = " + value);
   }
 
   void real(const std::string& key, std::optional<double>& out, double lo, double hi, const std::string& unit,
             bool openLo = false, bool openHi = false) {
     double x = 0.0;
     const bool present = find(key) != nullptr;
+    optional_ = true;  // an absent optional has no value to resolve
     real(key, x, lo, hi, unit, openLo, openHi);
+    optional_ = false;
     if (present) out = x;
   }
 
   void integer(const std::string& key, std::int64_t& out, std::int64_t lo, std::int64_t hi) {
     known_.push_back(key);
     const Value* v = find(key);
-    if (!v) return;
+    if (!v) {
+      resolve(key, std::to_string(out));
+      return;
+    }
     if (!v->is_integer()) fail(*v, key, "expects an integer, got a " + typeName(*v));
     const std::int64_t x = v->as_integer();
     if (x < lo || x > hi) fail(*v, key, "value " + std::to_string(x) + " is out of range [" + std::to_string(lo) + ", " +
                                             std::to_string(hi) + "]");
     out = x;
+    resolve(key, std::to_string(out));
   }
 
   void boolean(const std::string& key, bool& out) {
     known_.push_back(key);
     const Value* v = find(key);
-    if (!v) return;
-    if (!v->is_boolean()) fail(*v, key, "expects true or false, got a " + typeName(*v));
-    out = v->as_boolean();
+    if (v) {
+      if (!v->is_boolean()) fail(*v, key, "expects true or false, got a " + typeName(*v));
+      out = v->as_boolean();
+    }
+    resolve(key, out ? "true" : "false");
   }
 
   void choice(const std::string& key, std::string& out, const std::vector<std::string>& allowed) {
     known_.push_back(key);
     const Value* v = find(key);
-    if (!v) return;
+    if (!v) {
+      resolve(key, "\"" + out + "\"");
+      return;
+    }
     if (!v->is_string()) fail(*v, key, "expects a string, got a " + typeName(*v));
     const std::string s = v->as_string();
     if (std::find(allowed.begin(), allowed.end(), s) == allowed.end())
       fail(*v, key, "'" + s + "' is not one of: " + joined(allowed) + suggestion(s, allowed));
     out = s;
+    resolve(key, "\"" + out + "\"");
   }
 
   template <std::size_t N>
   void vector(const std::string& key, std::array<double, N>& out, const std::string& unit) {
     known_.push_back(key);
     const Value* v = find(key);
-    if (!v) return;
+    const auto resolveAll = [&] {
+      std::string all = "[";
+      for (std::size_t i = 0; i < N; ++i) all += (i ? ", " : "") + resolvedNumber(out[i]);
+      resolve(key, all + "]");
+    };
+    if (!v) {
+      resolveAll();
+      return;
+    }
     if (!v->is_array() || v->as_array().size() != N)
       fail(*v, key, "expects an array of " + std::to_string(N) + " numbers (unit: " + unit + ")");
     for (std::size_t i = 0; i < N; ++i) {
@@ -159,12 +197,21 @@ class SectionReader {
       }
       if (!std::isfinite(out[i])) fail(*v, key, "has a non-finite entry");
     }
+    resolveAll();
   }
 
   void names(const std::string& key, std::vector<std::string>& out, const std::vector<std::string>& allowed) {
     known_.push_back(key);
     const Value* v = find(key);
-    if (!v) return;
+    const auto resolveAll = [&] {
+      std::string all = "[";
+      for (std::size_t i = 0; i < out.size(); ++i) all += (i ? ", " : "") + ("\"" + out[i] + "\"");
+      resolve(key, all + "]");
+    };
+    if (!v) {
+      resolveAll();
+      return;
+    }
     if (!v->is_array()) fail(*v, key, "expects an array of names");
     out.clear();
     for (const Value& e : v->as_array()) {
@@ -174,6 +221,7 @@ class SectionReader {
         fail(e, key, "'" + name + "' is not one of: " + joined(allowed) + suggestion(name, allowed));
       out.push_back(name);
     }
+    resolveAll();
   }
 
   [[noreturn]] void fail(const Value& v, const std::string& key, const std::string& what) const {
@@ -195,6 +243,7 @@ class SectionReader {
   const Value& table_;
   std::string section_;
   std::vector<std::string> known_;
+  bool optional_ = false;
 };
 
 const std::vector<std::string> kSections = {"grain", "fill",  "container",   "gravity", "contact", "friction",
@@ -220,7 +269,13 @@ void applyOverride(Value& data, const std::string& assignment) {
   try {
     parsed = toml::parse<toml::discard_comments, std::map, std::vector>(snippet, origin);
   } catch (const toml::syntax_error& e) {
-    throw SceneError(origin + ": not a TOML value: " + firstLine(e.what()));
+    // A bare word is the usual slip: a TOML string needs its quotes (and the shell eats them).
+    const std::string value = assignment.substr(equals + 1);
+    const bool word = !value.empty() && value.find_first_not_of(
+        "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_-.") == std::string::npos &&
+        std::isalpha(static_cast<unsigned char>(value.front()));
+    throw SceneError(origin + ": not a TOML value: " + firstLine(e.what()) +
+                     (word ? "; a string needs quotes: --set '" + section + "." + key + "=\"" + value + "\"'" : std::string()));
   }
   if (std::find(kSections.begin(), kSections.end(), section) == kSections.end()) {
     throw SceneError(origin + ": unknown section [" + section + "]" + suggestion(section, kSections) +
@@ -235,6 +290,11 @@ void applyOverride(Value& data, const std::string& assignment) {
 Scene readScene(Value data, const std::string& name, const std::string& originalText, bool overridden) {
   Scene s;
   s.fileName = name;
+  std::vector<std::string> resolved;
+  struct Sink {  // gResolved points at `resolved` while this scene is read, whatever is thrown
+    explicit Sink(std::vector<std::string>* to) { gResolved = to; }
+    ~Sink() { gResolved = nullptr; }
+  } sink(&resolved);
   for (const auto& [section, value] : data.as_table()) {
     if (std::find(kSections.begin(), kSections.end(), section) == kSections.end()) {
       throw SceneError(where(value) + ": unknown section [" + section + "]" + suggestion(section, kSections) +
@@ -249,9 +309,16 @@ Scene readScene(Value data, const std::string& name, const std::string& original
   auto section = [&](const std::string& key) -> const Value* {
     return data.contains(key) ? &data.at(key) : nullptr;
   };
+  // A section whose absence means its defaults, not an effect left out: read as empty, so that
+  // its defaults are resolved as if it were given (Scene::canonical).
+  static const Value kEmpty = Value(toml::table{});
+  auto defaulted = [&](const std::string& key) -> const Value* {
+    const Value* t = section(key);
+    return t ? t : &kEmpty;
+  };
   const double inf = std::numeric_limits<double>::infinity();
 
-  if (const Value* t = section("grain")) {
+  if (const Value* t = defaulted("grain")) {
     SectionReader r(*t, "grain");
     r.real("sphericity", s.grain.sphericity, 0.0, 1.0, "", true, false);
     r.real("arm_ratio", s.grain.armRatio, 0.0, 1.5, "", false, true);
@@ -284,7 +351,7 @@ Scene readScene(Value data, const std::string& name, const std::string& original
     r.real("acceleration", g.acceleration, 0.0, inf, "m/s^2", false, true);
     s.gravity = g;
   }
-  if (const Value* t = section("contact")) {
+  if (const Value* t = defaulted("contact")) {
     SectionReader r(*t, "contact");
     r.real("normal_stiffness", s.contact.normalStiffness, 0.0, inf, "N/m", true, true);
     r.real("restitution", s.contact.restitution, 0.0, 1.0, "", true, false);
@@ -311,7 +378,7 @@ Scene readScene(Value data, const std::string& name, const std::string& original
     r.real("frequency", tap.frequency, 0.0, inf, "Hz", true, true);
     s.tapping = tap;
   }
-  if (const Value* t = section("relax")) {
+  if (const Value* t = defaulted("relax")) {
     SectionReader r(*t, "relax");
     r.real("kinetic_energy", s.relax.kineticEnergy, 0.0, inf, "J", true, true);
     r.real("max_speed", s.relax.maxSpeed, 0.0, inf, "m/s", true, true);
@@ -328,7 +395,7 @@ Scene readScene(Value data, const std::string& name, const std::string& original
       r.fail(t->at(key), key, os.str());
     }
   }
-  if (const Value* t = section("integration")) {
+  if (const Value* t = defaulted("integration")) {
     SectionReader r(*t, "integration");
     // Below n = 2 the step exceeds the stability limit of the explicit scheme (ω dt > 2 for
     // the stiffest contact): refused here rather than run into NaNs.
@@ -338,7 +405,7 @@ Scene readScene(Value data, const std::string& name, const std::string& original
     r.real("verlet_skin", s.integration.verletSkin, 0.0, 10.0, "smallest child radii", true, false);
     r.real("max_overlap", s.integration.maxOverlap, 0.0, 2.0, "smallest child radii", true, false);
   }
-  if (const Value* t = section("run")) {
+  if (const Value* t = defaulted("run")) {
     SectionReader r(*t, "run");
     r.choice("engine", s.run.engine, {"dem", "bullet"});
     std::int64_t seed = 1;
@@ -364,7 +431,7 @@ Scene readScene(Value data, const std::string& name, const std::string& original
     }
     if (s.fill) throw SceneError(where(*list) + ": give [fill] or [[grains]], not both");
   }
-  if (const Value* t = section("output")) {
+  if (const Value* t = defaulted("output")) {
     SectionReader r(*t, "output");
     r.integer("snapshot_every", s.output.snapshotEvery, 0, 100000000);
     r.boolean("child_spheres", s.output.childSpheres);
@@ -381,6 +448,7 @@ Scene readScene(Value data, const std::string& name, const std::string& original
     throw SceneError(name + ": the scene needs a [fill] section (the tapping protocol) or [run] duration");
   }
   s.text = overridden ? toml::format(data) : originalText;
+  for (const std::string& line : resolved) s.canonical += line + "\n";
   return s;
 }
 

@@ -132,6 +132,11 @@ struct OutputSection {
 struct Scene {
   std::string fileName;
   std::string text;  ///< the scene as TOML after --set overrides (recorded in the output)
+  /// What the scene means: every key it reads, "section.key = value", given or default, in the
+  /// order read, for the sections it has (an effect's section left out stays out). Comments, the
+  /// file's layout and a default written out change nothing: two scenes that ask for the same run
+  /// have the same canonical text (--resume compares them).
+  std::string canonical;
   GrainSection grain;
   std::optional<FillSection> fill;
   std::optional<ContainerSection> container;
