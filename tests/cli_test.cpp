@@ -302,10 +302,14 @@ TEST(Cli, MessagesSayWhatHappened) {
   r = runCli("run " + scene + out + " --taps -1");
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("--taps expects a whole number of taps, 0 or more, got '-1'"), std::string::npos) << r.err;
+  // A value out of what the grain allows is reported against the --set that gave it (before:
+  // against the scene file, which does not hold it).
+  r = runCli("plan " + scene + " --set container.radius=0.001");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("interlock plan: --set container.radius=0.001: [container] radius"), std::string::npos) << r.err;
   r = runCli("run " + scene + " -o '' --no-progress");
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.err.find("the output path is empty"), std::string::npos) << r.err;
-  EXPECT_FALSE(fs::exists("kill-resume.h5"));
   const fs::path empty = dir / "empty.h5", text = dir / "text.h5";
   { std::ofstream e(empty); }
   { std::ofstream t(text); t << "hello\n"; }

@@ -14,13 +14,14 @@ engine::WorldSpec buildWorld(const scene::Scene& scene, const std::function<void
     w.shape = scene.grain.armRatio ? geometry::makeGrainFromArmRatio(*scene.grain.armRatio, scene.grain.diameter)
                                    : geometry::makeGrainFromSphericity(*scene.grain.sphericity, scene.grain.diameter);
   } catch (const std::invalid_argument& e) {
-    throw scene::SceneError(scene.fileName + ": [grain] " + e.what());
+    throw scene::SceneError(scene.origin(scene.grain.armRatio ? "grain.arm_ratio" : "grain.sphericity") + ": [grain] " +
+                            e.what());
   }
   w.density = scene.grain.density;
   if (scene.container) {
     if (scene.container->radius <= 1.05 * w.shape.boundingRadius) {
       std::ostringstream os;
-      os << scene.fileName << ": [container] radius: " << scene.container->radius
+      os << scene.origin("container.radius") << ": [container] radius: " << scene.container->radius
          << " m is too narrow for the grain (bounding radius " << w.shape.boundingRadius << " m)";
       throw scene::SceneError(os.str());
     }
@@ -45,7 +46,7 @@ engine::WorldSpec buildWorld(const scene::Scene& scene, const std::function<void
       double top = 0.0;
       for (const auto& g : w.grains) top = std::max(top, g.position.z() + w.shape.boundingRadius);
       if (top > *scene.container->lidZ)
-        throw scene::SceneError(scene.fileName + ": [container] lid_z: the fill column does not fit under the lid");
+        throw scene::SceneError(scene.origin("container.lid_z") + ": [container] lid_z: the fill column does not fit under the lid");
     }
   }
   for (std::size_t index = 0; index < scene.grains.size(); ++index) {

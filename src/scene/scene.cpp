@@ -485,10 +485,21 @@ Scene parseScene(const std::string& text, const std::string& name, const std::ve
   }
   for (const std::string& o : overrides) applyOverride(data, o);
   try {
-    return readScene(data, name, text, !overrides.empty());
+    Scene s = readScene(data, name, text, !overrides.empty());
+    s.overrides = overrides;
+    return s;
   } catch (const toml::exception& e) {
     throw SceneError(name + ": " + firstLine(e.what()));
   }
+}
+
+std::string Scene::origin(const std::string& sectionKey) const {
+  for (auto o = overrides.rbegin(); o != overrides.rend(); ++o) {
+    std::string key = o->substr(0, o->find('='));
+    key.erase(std::remove(key.begin(), key.end(), ' '), key.end());
+    if (key == sectionKey) return "--set " + *o;
+  }
+  return fileName;
 }
 
 Scene loadScene(const std::string& path, const std::vector<std::string>& overrides) {

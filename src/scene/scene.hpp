@@ -137,6 +137,11 @@ struct Scene {
   /// file's layout and a default written out change nothing: two scenes that ask for the same run
   /// have the same canonical text (--resume compares them).
   std::string canonical;
+  /// The --set overrides applied, in order ("section.key=value").
+  std::vector<std::string> overrides;
+  /// Where the value of `sectionKey` ("container.radius") came from, for a message: the last
+  /// --set that gives it ("--set container.radius=0.001"), else the scene file.
+  std::string origin(const std::string& sectionKey) const;
   GrainSection grain;
   std::optional<FillSection> fill;
   std::optional<ContainerSection> container;
