@@ -109,6 +109,58 @@ def engines_tap_by_tap(groups, figures_dir):
     return out
 
 
+SURFACES = [("half-density surface (the code's)", "half"), ("top layer", "layer"), ("highest point", "highest")]
+
+
+def eta_definitions(f, tap):
+    """η at rest state `tap` (a snapshot) with the three free surfaces of docs/sensitivity.md: the
+    code's half-density surface, the mean top of the grains within one diameter of the highest
+    centre, and the highest point of any grain (validation/sensitivity.py's definitions)."""
+    snap = f["snapshots"][f"{tap:05d}"]
+    x = snap["position"][:]
+    grain = f["grain"]
+    diameter = float(grain.attrs["diameter"])
+    bound = float(np.max(np.linalg.norm(grain["child_centers"][:], axis=1) + grain["child_radii"][:]))
+    radius, floor = float(f["container"]["radius"][0]), float(f["container"]["floor_z"][0])
+    eta = float(f["taps"]["eta"][tap])
+    solid = eta * np.pi * radius ** 2 * (float(f["taps"]["surface_height"][tap]) - floor)  # N V
+    top = x[:, 2] + bound
+    layer = top[x[:, 2] > x[:, 2].max() - diameter].mean()
+    return {"half": eta, "layer": solid / (np.pi * radius ** 2 * (layer - floor)),
+            "highest": solid / (np.pi * radius ** 2 * (top.max() - floor))}
+
+
+def surface_definitions_table(groups):
+    """Table I's η0, η500 and η500 − η0 of the complete runs under each definition of the free
+    surface, beside the paper's: whether the trend of η500 − η0 with φ depends on the definition."""
+    out = ["### η under three definitions of the free surface", "",
+           "η0 and η500 of the complete 500-tap runs (mean ± s.e. over seeds) with the free surface at the code's "
+           "half-density height, at the mean top of the grains within one diameter of the highest centre, and at the "
+           "highest point of any grain (docs/sensitivity.md's three definitions, from the snapshots of taps 0 and "
+           "500), and η500 − η0 beside the paper's. The paper's gain rises as φ falls (0.056 to 0.074); ours falls "
+           "under every definition.", "",
+           "| φ | code | surface | η0 (paper) | η0 | η500 (paper) | η500 | η500 − η0 (paper) | η500 − η0 |",
+           "| --- " * 9 + "|"]
+    rows = 0
+    for phi in sorted({phi for _, phi in groups}, reverse=True):
+        paper = PAPER.get(phi, {})
+        for engine in ["dem", "bullet"]:
+            complete = [r for r in groups.get((engine, phi), []) if len(r["taps"]["eta"]) - 1 >= 500]
+            if not complete:
+                continue
+            values = [(eta_definitions(r["file"], 0), eta_definitions(r["file"], 500)) for r in complete]
+            for label, key in SURFACES:
+                first = [a[key] for a, _ in values]
+                last = [b[key] for _, b in values]
+                gain = [b[key] - a[key] for a, b in values]
+                paper_gain = f"{paper['eta500'] - paper['eta0']:.3f}" if paper else ""
+                out.append(f"| {phi} | {engine} | {label} | {paper.get('eta0', '')} | {fmt(first)} | "
+                           f"{paper.get('eta500', '')} | {fmt(last)} | {paper_gain} | {fmt(gain)} |")
+                rows += 1
+    out.append("")
+    return out if rows else []
+
+
 def table_rows(group):
     """Table I's rows of one code and shape: (seeds, t). The complete seeds at t = 500 and, while
     some seeds are still running, every seed at the last tap all have reached."""
@@ -208,6 +260,7 @@ def main():
             for seeds, t in table_rows(groups.get((engine, phi), [])):
                 lines.append(table_row(phi, engine, seeds, t))
     lines.append("")
+    lines += surface_definitions_table(groups)
     lines += fit_length_table(runs)
 
     # The run ledger.
