@@ -194,6 +194,32 @@ TEST(AdaptiveThreads, ChangingTheCountMidRunKeepsTheBits) {
   EXPECT_TRUE(bitIdentical(adaptive, runPile("dem", 1, 3000)));
 }
 
+// Bullet's threads each hold a block of grains cut anew every step, and its contacts' history is
+// laid out in canonical order for any count: a run that goes on with another thread count (the
+// adaptive choice switching, or a checkpoint resumed on another machine) must continue the bits.
+// Deterministically here: the dense pile of TwoThreadsGiveTheSameBitsAsOne stepped 6,000 times,
+// its state moved by saveState/restoreState to an engine with the other count, 6,000 more,
+// against 12,000 on one thread. (The adaptive choice's own switches are too few and too early,
+// while the grains are still in flight, to test this: a history lost for the second block went
+// through it unnoticed, and fails this.)
+TEST(BulletThreads, AnotherThreadCountContinuesTheBits) {
+  const auto world = [](int threads) {
+    WorldSpec w = pileWorld(0.621, 200, threads, 0.03, 2.0);
+    return w;
+  };
+  const double dt = engine::stableTimeStep(world(1), 20);
+  auto straight = engine::makeEngine("bullet", world(1));
+  for (int s = 0; s < 12000; ++s) straight->step(dt);
+  for (const auto& [first, second] : {std::pair{1, 2}, std::pair{2, 1}}) {
+    auto a = engine::makeEngine("bullet", world(first));
+    for (int s = 0; s < 6000; ++s) a->step(dt);
+    auto b = engine::makeEngine("bullet", world(second));
+    b->restoreState(a->saveState());
+    for (int s = 0; s < 6000; ++s) b->step(dt);
+    EXPECT_TRUE(bitIdentical(flatState(*b), flatState(*straight))) << first << " then " << second << " threads";
+  }
+}
+
 // A loose random pile of 200 grains of the most interlocked shape, built once with the DEM
 // (dropped at 2 m/s into a 10 D cylinder, 30000 steps): the same packing for every engine.
 const std::vector<GrainState>& randomPile() {
