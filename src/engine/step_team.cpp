@@ -3,6 +3,7 @@
 #include <immintrin.h>
 #include <omp.h>
 
+#include <mutex>
 #include <thread>
 
 namespace interlock::engine {
@@ -53,7 +54,12 @@ void StepTeam::hold(int threads, const std::function<void()>& step) {
         spinUntil([&] { return generation_.load(std::memory_order_acquire) != seen; });
         seen = generation_.load(std::memory_order_acquire);
         if (stop_) break;
-        (*pass_)(t, size_);
+        try {
+          (*pass_)(t, size_);
+        } catch (...) {  // handed to the main thread, which rethrows it after the pass
+          std::lock_guard<std::mutex> lock(workerFailureLock_);
+          if (!workerFailure_) workerFailure_ = std::current_exception();
+        }
         done_.fetch_add(1, std::memory_order_release);
       }
     }
@@ -71,8 +77,15 @@ void StepTeam::forEach(int threads, const std::function<void(int, int)>& pass) {
   pass_ = &pass;
   done_.store(0, std::memory_order_relaxed);
   generation_.fetch_add(1, std::memory_order_release);
-  pass(0, size_);
+  std::exception_ptr failed;
+  try {
+    pass(0, size_);
+  } catch (...) {
+    failed = std::current_exception();  // the workers still run `pass`: wait for them first
+  }
   spinUntil([&] { return done_.load(std::memory_order_acquire) == size_ - 1; });
+  if (!failed && workerFailure_) std::swap(failed, workerFailure_);
+  if (failed) std::rethrow_exception(failed);
 }
 
 }  // namespace interlock::engine

@@ -20,6 +20,7 @@
 #include <atomic>
 #include <exception>
 #include <functional>
+#include <mutex>
 
 namespace interlock::engine {
 
@@ -42,6 +43,8 @@ class StepTeam {
   bool held_ = false;
   int size_ = 1;
   std::exception_ptr failure_;
+  std::mutex workerFailureLock_;
+  std::exception_ptr workerFailure_;  // the first exception a worker's pass threw
 };
 
 }  // namespace interlock::engine

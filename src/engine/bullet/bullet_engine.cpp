@@ -524,7 +524,7 @@ void BulletEngine::balanceBlocks() {
 double BulletEngine::closingReach(double dt) const {
   double fastest = 0.0;
   const int threads = stepThreads();
-  double perBlock[64] = {};  // the fastest of each block (threads <= 64: the scene's limit)
+  std::vector<double> perBlock(static_cast<std::size_t>(threads), 0.0);  // the fastest of each block
   team_.forEach(threads, [&](int thread, int blocks) {
     const auto [begin, end] = grainBlock(thread, blocks);
     double mine = 0.0;
@@ -534,9 +534,9 @@ double BulletEngine::closingReach(double dt) const {
       const Vec3 w = fromBt(b.getAngularVelocity()) + fromBt(b.getInvInertiaTensorWorld() * toBt(torque_[i])) * (0.5 * dt);
       mine = std::max(mine, v.norm() + w.norm() * infra_->childCache.boundingRadius);
     }
-    perBlock[thread] = mine;
+    perBlock[static_cast<std::size_t>(thread)] = mine;
   });
-  for (int t = 0; t < std::min(threads, 64); ++t) fastest = std::max(fastest, perBlock[t]);
+  for (double mine : perBlock) fastest = std::max(fastest, mine);
   return contact::windowReach(2.0 * fastest + std::abs(pose_.velocity), dt);
 }
 
