@@ -37,9 +37,8 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err);
 /// The scene overrides a run applies, in order: the --set list, then engine, taps and seed.
 std::vector<std::string> runOverrides(const RunOptions& options);
 
-/// The threads a run of the (resolved) scene steps on, in words: "2 threads", or "1 thread
-/// (Bullet steps on 1; integration.threads = 2 is the DEM's)" when the engine uses fewer than
-/// the scene asks (engine::engineThreads).
+/// The threads a run of the (resolved) scene steps on, in words: "2 threads" (and, for an engine
+/// that used fewer than the scene asks, how many: engine::engineThreads; both engines use them all).
 std::string threadsNote(const std::string& engine, long threads);
 
 /// The same overrides as a run file records them (attribute `overrides`, one per line).
