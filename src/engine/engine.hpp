@@ -139,9 +139,6 @@ class Engine {
 
 /// Engine names accepted by makeEngine.
 std::vector<std::string> engineNames();
-/// The threads the engine called `name` steps on when a scene asks for `asked`: every engine
-/// uses them all (the adaptive choice, thread_choice.hpp, may run fewer for a while).
-int engineThreads(const std::string& name, int asked);
 /// Build the engine called `name` ("dem" or "bullet") from `spec`. Throws std::invalid_argument.
 std::unique_ptr<Engine> makeEngine(const std::string& name, const WorldSpec& spec);
 

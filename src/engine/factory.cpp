@@ -8,8 +8,6 @@ namespace interlock::engine {
 
 std::vector<std::string> engineNames() { return {"dem", "bullet"}; }
 
-int engineThreads(const std::string&, int asked) { return asked; }
-
 std::unique_ptr<Engine> makeEngine(const std::string& name, const WorldSpec& spec) {
   if (name == "dem") return std::make_unique<DemEngine>(spec);
   if (name == "bullet") return std::make_unique<bullet::BulletEngine>(spec);

@@ -78,7 +78,7 @@ int bench(const BenchOptions& o, std::ostream& out, std::ostream& err) {
                         "\"contact_parts\": {\"%s\": %.5f, \"%s\": %.5f}, "
                         "\"percent_steps_on_fewer_threads\": %.1f, \"dt\": %.6g}\n",
                         path.c_str(), world.grains.size(), record.sphericity, engineName.c_str(), threads,
-                        engine::engineThreads(engineName, threads), o.steps, adaptive ? "true" : "false", ms, broad,
+                        threads, o.steps, adaptive ? "true" : "false", ms, broad,
                         contacts, integration, other, partName[0], part[0], partName[1], part[1], fewer, dt);
         } else {
           std::snprintf(line, sizeof line, "%-34s %-7s %3s %9.4f %9.4f %9.4f %9.4f %9.4f  %s %.4f, %s %.4f%s\n",

@@ -80,7 +80,7 @@ int printPlan(const RunOptions& options, bool json, bool placement, std::ostream
     if (json) {
       out << "{\"scene\": " << jsonString(scene.fileName) << ", \"engine\": \"" << scene.run.engine << "\", \"seed\": "
           << scene.run.seed << ", \"threads\": " << scene.integration.threads << ", \"engine_threads\": "
-          << engine::engineThreads(scene.run.engine, static_cast<int>(scene.integration.threads))
+          << scene.integration.threads
           << ", \"grains\": " << world.grains.size()
           << ", \"sphericity\": " << number(world.shape.sphericity) << ", \"arm_ratio\": " << number(world.shape.armRatio)
           << ", \"diameter\": " << number(world.shape.diameter) << ", \"bounding_radius\": "
@@ -107,7 +107,7 @@ int printPlan(const RunOptions& options, bool json, bool placement, std::ostream
     }
     char line[256];
     out << "plan of " << scene.fileName << " (engine " << scene.run.engine << ", seed " << scene.run.seed << ", "
-        << threadsNote(scene.run.engine, scene.integration.threads) << "); nothing is run\n";
+        << threadsNote(scene.integration.threads) << "); nothing is run\n";
     auto row = [&](const char* label, double value, const char* unit) {
       std::snprintf(line, sizeof line, "  %-44s %-14.6g %s\n", label, value, unit);
       out << line;

@@ -418,12 +418,7 @@ void identify(io::RunRecord& record, const scene::Scene& scene, const protocol::
 
 }  // namespace
 
-std::string threadsNote(const std::string& engine, long threads) {
-  const int used = engine::engineThreads(engine, static_cast<int>(threads));
-  std::string note = std::to_string(used) + (used == 1 ? " thread" : " threads");
-  if (used < threads) note += " (" + engine + " steps on " + std::to_string(used) + " of integration.threads = " + std::to_string(threads) + ")";
-  return note;
-}
+std::string threadsNote(long threads) { return std::to_string(threads) + (threads == 1 ? " thread" : " threads"); }
 
 std::vector<std::string> runOverrides(const RunOptions& options) {
   std::vector<std::string> overrides = options.overrides;
@@ -811,7 +806,7 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   const std::vector<std::string>& effects = plan.effects;
   out << "interlock run: " << (options.resume ? "resuming " : "") << scene.fileName << " with engine " << plan.engine
       << ", " << plan.world.grains.size() << " grains (phi = " << plan.world.shape.sphericity << "), dt = " << plan.dt
-      << " s, " << threadsNote(plan.engine, scene.integration.threads) << "\n"
+      << " s, " << threadsNote(scene.integration.threads) << "\n"
       << "  effects: " << (effects.empty() ? "none" : join(effects, ", "))
       << "; observables: " << (scene.output.observables.empty() ? "none" : join(scene.output.observables, ", ")) << "\n"
       << "  output: " << outputPath << "\n" << std::flush;

@@ -37,9 +37,9 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err);
 /// The scene overrides a run applies, in order: the --set list, then engine, taps and seed.
 std::vector<std::string> runOverrides(const RunOptions& options);
 
-/// The threads a run of the (resolved) scene steps on, in words: "2 threads" (and, for an engine
-/// that used fewer than the scene asks, how many: engine::engineThreads; both engines use them all).
-std::string threadsNote(const std::string& engine, long threads);
+/// The threads a run of the (resolved) scene steps on, in words: "2 threads" (every engine uses
+/// them all; the adaptive choice, engine/thread_choice.hpp, may run fewer for a while).
+std::string threadsNote(long threads);
 
 /// The same overrides as a run file records them (attribute `overrides`, one per line).
 std::string recordedOverrides(const RunOptions& options);
