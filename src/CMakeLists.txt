@@ -7,7 +7,8 @@ target_include_directories(interlock_geometry PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
 target_link_libraries(interlock_geometry PUBLIC Eigen3::Eigen PRIVATE interlock_flags)
 
 add_library(interlock_contact
-  contact/contact_law.cpp)
+  contact/contact_law.cpp
+  contact/models.cpp)
 target_include_directories(interlock_contact PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(interlock_contact PUBLIC Eigen3::Eigen PRIVATE interlock_flags)
 
@@ -53,7 +54,8 @@ add_library(interlock_analysis
 target_link_libraries(interlock_analysis PUBLIC interlock_engine_core PRIVATE interlock_flags)
 
 add_library(interlock_scene
-  scene/scene.cpp)
+  scene/scene.cpp
+  scene/spheres_file.cpp)
 target_link_libraries(interlock_scene PUBLIC interlock_contact PRIVATE toml11::toml11 interlock_flags)
 
 add_library(interlock_io

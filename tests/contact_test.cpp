@@ -10,6 +10,7 @@
 
 #include "contact/collision.hpp"
 #include "contact/contact_law.hpp"
+#include "contact/models.hpp"
 
 namespace interlock::contact {
 namespace {
@@ -113,6 +114,88 @@ TEST(Composition, FrictionSelectsTheTangentialModel) {
   const StepLaws laws(0.02, 0.0, walls);
   EXPECT_FALSE(laws.grain().tangential.none());
   EXPECT_TRUE(laws.wall().tangential.none());
+}
+
+// The spring kernel (springTangentialForce) at constant sliding speed against its closed form:
+// ξ = v t and F_t = -k_s v t while k_s v t < μ F_n; from then on |F_t| = μ F_n, and ξ stays at
+// the stretch the bound allows, so that the force falls back as soon as the motion reverses.
+TEST(SpringModel, StretchesUntilTheCoulombBoundThenSlips) {
+  TangentialModel law;
+  law.kernel = &springTangentialKernel;
+  law.friction = 0.4;
+  law.stiffness = 1000.0;
+  TangentialInput in;
+  in.normalForce = 1.0;  // bound 0.4 N: reached at ξ = 0.4 mm
+  in.relativeVelocity = Vector3d(1e-3, 0.0, 0.0);
+  in.dt = 1e-2;
+  in.fraction = 1.0;
+  std::array<double, 3> history{};
+  Vector3d f;
+  for (int step = 1; step <= 60; ++step) {  // the bound from step 40
+    std::array<double, 3> next{};
+    f = springTangentialKernel(law, in, history.data(), next.data());
+    history = next;
+    const double stretch = std::min(step * 1e-5, 4e-4);
+    EXPECT_NEAR(f.x(), -1000.0 * stretch, 1e-12) << "step " << step;
+    EXPECT_NEAR(history[0], stretch, 1e-15) << "step " << step;
+  }
+  // Reversed: the spring unloads from the bound at once (no creep back through zero first).
+  in.relativeVelocity = -in.relativeVelocity;
+  std::array<double, 3> next{};
+  f = springTangentialKernel(law, in, history.data(), next.data());
+  EXPECT_NEAR(f.x(), -0.4 + 1000.0 * 1e-5, 1e-12);
+}
+
+TEST(SpringModel, DisplacementTurnsWithTheContactKeepingItsLength) {
+  TangentialModel law;
+  law.kernel = &springTangentialKernel;
+  law.friction = 1e9;  // never slips
+  law.stiffness = 1.0;
+  TangentialInput in;
+  in.normalForce = 1.0;
+  in.fraction = 1.0;
+  in.dt = 1.0;  // no motion: only the turn
+  const double angle = 0.3;
+  in.normal = Vector3d(std::sin(angle), 0.0, std::cos(angle));  // z turned towards x
+  const std::array<double, 3> previous{2e-6, 0.0, 0.0};
+  std::array<double, 3> next{};
+  const Vector3d f = springTangentialKernel(law, in, previous.data(), next.data());
+  const Vector3d xi(next[0], next[1], next[2]);
+  EXPECT_NEAR(xi.dot(in.normal), 0.0, 1e-20);
+  EXPECT_NEAR(xi.norm(), 2e-6, 1e-18);
+  EXPECT_NEAR((f + xi).norm(), 0.0, 1e-18);
+}
+
+// The table's models give each law its history layout and its own limit on dt.
+TEST(ContactModels, EachDeclaresItsHistoryAndItsLimitOnTheStep) {
+  ContactLawSettings s;
+  const PairLaw paper = makePairLaw(0.01, s);
+  EXPECT_EQ(paper.historySize, 4);  // F_t (3), then the dashpot's force
+  EXPECT_EQ(paper.dampingSlot, 3);
+  s.tangential = false;
+  EXPECT_EQ(makePairLaw(0.01, s).historySize, 1);
+  EXPECT_EQ(makePairLaw(0.01, s).dampingSlot, 0);
+  s.dampingModel = "none";
+  EXPECT_EQ(makePairLaw(0.01, s).historySize, 0);
+  EXPECT_EQ(makePairLaw(0.01, s).damping.gamma, 0.0);
+  // Frictionless walls keep the layout of the grains' law.
+  ContactLawSettings walls;
+  walls.frictionalWalls = false;
+  EXPECT_EQ(makePairLaw(0.02, walls, 0.0, 0.0, true).historySize, 4);
+  EXPECT_TRUE(makePairLaw(0.02, walls, 0.0, 0.0, true).tangential.none());
+
+  const ContactMasses masses{1e-3, 2e-4};
+  ContactLawSettings viscous;
+  EXPECT_EQ(stepLimit(viscous, masses).timeScale, contactTime(1e-3, viscous));  // the normal spring's t_c
+  ContactLawSettings spring;
+  spring.tangentialModel = "spring";
+  spring.springStiffness = 1e8;  // far stiffer than k_n: its half period sets the scale
+  EXPECT_NEAR(stepLimit(spring, masses).timeScale / (M_PI * std::sqrt(2e-4 / 1e8)), 1.0, 1e-12);
+  EXPECT_NEAR(stepLimit(spring, masses).stabilityLimit / (2 * std::sqrt(2e-4 / 1e8)), 1.0, 1e-12);
+  spring.springDamping = 2 * std::sqrt(2e-4 * 1e8);  // ζ = 1: the limit shrinks by sqrt(2) - 1
+  EXPECT_NEAR(stepLimit(spring, masses).stabilityLimit / (2 * (std::sqrt(2.0) - 1) * std::sqrt(2e-4 / 1e8)), 1.0, 1e-12);
+  spring.tangentialModel = "nonesuch";
+  EXPECT_THROW(stepLimit(spring, masses), std::invalid_argument);
 }
 
 }  // namespace

@@ -353,5 +353,104 @@ TEST_P(EnginePhysics, ObliqueSlidingImpactMatchesCoulomb) {
   EXPECT_NEAR(c.velocityOut.z() / w.law.restitution, 1.0, 0.005);
 }
 
+// The tangential models on the floor (issue: extension points), against closed forms.
+//
+// A dimer of two overlapping spheres lying along x on the floor, under gravity tilted by a along
+// x: the horizontal load m a at its centre, the same in both engines as a push (gravity is the
+// one uniform body force the engines have). Pushed along its axis it cannot roll (tipping needs
+// a > g), so the closed forms are those of a block: below μ g the spring holds it still and
+// the viscous law lets it creep at v = m a / (2 k_t) (two floor contacts, each -k_t v); above
+// μ g it slides at a - μ g whatever the model.
+WorldSpec dimerOnTheFloor(double push, const std::string& tangentialModel) {
+  WorldSpec w;
+  const double r = 0.004;
+  w.shape = geometry::makeGrainFromSpheres({{Vec3(-0.6 * r, 0, 0), r}, {Vec3(0.6 * r, 0, 0), r}});
+  w.container = engine::ContainerSpec{0.05, 0.0, std::nullopt};
+  w.gravity = Vec3(push, 0, -9.81);
+  w.law.tangentialModel = tangentialModel;
+  GrainState s;
+  s.position = Vec3(0, 0, r - mass(w) * 9.81 / (2 * w.law.normalStiffness));  // at its resting overlap
+  w.grains = {s};
+  return w;
+}
+
+// The centre's x after `seconds` at dt, starting from rest.
+std::vector<double> slide(engine::Engine& e, double dt, double seconds, int samples) {
+  std::vector<double> x;
+  const long steps = std::lround(seconds / dt);
+  for (long i = 1; i <= steps; ++i) {
+    e.step(dt);
+    if (i % (steps / samples) == 0) x.push_back(e.grain(0).position.x());
+  }
+  return x;
+}
+
+TEST_P(EnginePhysics, BelowTheCoulombBoundTheSpringHoldsAndTheViscousLawCreeps) {
+  const double g = 9.81, push = 0.2 * g;  // half the bound μ g (μ = 0.4)
+  for (const char* model : {"spring", "viscous"}) {
+    WorldSpec w = dimerOnTheFloor(push, model);
+    // The spring with a dashpot (ζ ~ 0.4): alone it would ring undamped around its stretch.
+    w.law.springDamping = 20.0;
+    auto e = make(w);
+    const double dt = engine::stableTimeStep(w, 20);
+    // After 0.05 s the contacts have settled; then over 0.05 s more:
+    const std::vector<double> x = slide(*e, dt, 0.1, 2);
+    const double moved = x[1] - x[0];
+    if (std::string(model) == "spring") {
+      // Held: the spring stretched by m a / (2 k_s) ~ 1e-9 m, not moving at all after it.
+      EXPECT_LT(std::abs(moved), 1e-10) << model;
+    } else {
+      const double creep = mass(w) * push / (2 * w.law.tangentialDamping);
+      EXPECT_NEAR(moved / (creep * 0.05), 1.0, 0.01) << model;
+    }
+  }
+}
+
+TEST_P(EnginePhysics, AboveTheCoulombBoundEitherModelSlidesAtTheCoulombAcceleration) {
+  const double g = 9.81, push = 0.6 * g;
+  for (const char* model : {"spring", "viscous"}) {
+    const WorldSpec w = dimerOnTheFloor(push, model);
+    auto e = make(w);
+    const double dt = engine::stableTimeStep(w, 20);
+    const std::vector<double> x = slide(*e, dt, 0.06, 3);  // at 0.02, 0.04, 0.06 s
+    // Constant acceleration from the second difference (the onset's transient is over by 0.02 s).
+    const double acceleration = (x[2] - 2 * x[1] + x[0]) / (0.02 * 0.02);
+    EXPECT_NEAR(acceleration / (push - w.law.friction * g), 1.0, 0.01) << model;
+  }
+}
+
+TEST_P(EnginePhysics, TheTangentialSpringOscillatesWithTheGrainsRotationIncluded) {
+  // A sphere at rest on the floor, given a small horizontal speed: the contact point's
+  // displacement u obeys ü = -k_s u (1/m + r²/I) = -(7/2) (k_s/m) u, the rotation included; the
+  // centre's velocity oscillates with that period (2π sqrt(2m / 7k_s)), 1.87 times shorter
+  // than sqrt(m/k_s)'s. Small: k_s u stays below μ m g, so nothing slips.
+  WorldSpec w = emptyWorld(1.0);
+  w.container = engine::ContainerSpec{0.05, 0.0, std::nullopt};
+  w.gravity = Vec3(0, 0, -9.81);
+  w.law.tangentialModel = "spring";
+  const double m = mass(w), k = w.law.springStiffness;
+  GrainState s;
+  s.position = Vec3(0, 0, 0.005 - m * 9.81 / w.law.normalStiffness);
+  s.velocity = Vec3(1e-4, 0, 0);
+  w.grains = {s};
+  auto e = make(w);
+  const double period = 2 * kPi * std::sqrt(2 * m / (7 * k));
+  const double dt = period / 400;
+  // The times of the velocity's minima, interpolated by a parabola through three samples.
+  std::vector<double> v, minima;
+  for (int i = 0; i < 4000; ++i) {
+    e->step(dt);
+    v.push_back(e->grain(0).velocity.x());
+    const std::size_t n = v.size();
+    if (n >= 3 && v[n - 2] < v[n - 3] && v[n - 2] <= v[n - 1]) {
+      const double curvature = v[n - 3] - 2 * v[n - 2] + v[n - 1];
+      minima.push_back(e->time() - dt + 0.5 * dt * (v[n - 3] - v[n - 1]) / curvature);
+    }
+  }
+  ASSERT_GE(minima.size(), 6u);
+  const double measured = (minima.back() - minima[1]) / static_cast<double>(minima.size() - 2);
+  EXPECT_NEAR(measured / period, 1.0, 0.005);
+}
+
 INSTANTIATE_TEST_SUITE_P(AllEngines, EnginePhysics, ::testing::ValuesIn(engine::engineNames()),
                          [](const ::testing::TestParamInfo<std::string>& p) { return p.param; });

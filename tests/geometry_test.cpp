@@ -161,3 +161,71 @@ TEST(Grain, SphericityFallsMonotonicallyWithTheArmRatio) {
   }
   EXPECT_LT(minimumSphericity(), 0.494);
 }
+
+// Grains from a list of spheres (issue: extension points). Touching spheres share no volume, so
+// the union's inertia is the parallel-axis sum, a closed form.
+TEST(GrainFromSpheres, TouchingDimerHasTheClosedFormInertia) {
+  const double r = 0.002;
+  const GrainShape g = makeGrainFromSpheres({{Eigen::Vector3d(0.01, 0, 0), r}, {Eigen::Vector3d(0.01 + 2 * r, 0, 0), r}});
+  // Each sphere: I = 2/5 m_s r² about its centre; about the axis x: 2 of those; about y and z
+  // through the centroid, each sphere also m_s r² (its centre is r away).
+  const double perMass = 0.5 * (0.4 * r * r) * 2;  // per unit of the grain's mass, m_s = m/2
+  EXPECT_NEAR(g.inertiaOverMass(0, 0) / perMass, 1.0, kTight);
+  EXPECT_NEAR(g.inertiaOverMass(1, 1) / (perMass + r * r), 1.0, kTight);
+  EXPECT_NEAR(g.inertiaOverMass(2, 2) / (perMass + r * r), 1.0, kTight);
+  EXPECT_NEAR(g.volume / (2 * 4.0 / 3.0 * kPi * r * r * r), 1.0, kTight);
+  EXPECT_NEAR(g.childCenters[0].x() / -r, 1.0, kTight);  // moved to its centroid
+  EXPECT_NEAR(g.feretMax / (4 * r), 1.0, 1e-9);
+  EXPECT_NEAR(g.feretMin / (2 * r), 1.0, 1e-9);
+  EXPECT_NEAR(g.boundingRadius / (2 * r), 1.0, 1e-12);
+  EXPECT_TRUE(std::isnan(g.armRatio));
+}
+
+TEST(GrainFromSpheres, TouchingTetrahedronHasTheClosedFormIsotropicInertia) {
+  // Four spheres of radius r at the corners of a regular tetrahedron of edge 2r: each centre
+  // sqrt(3/8) 2r from the centroid, and four equal points at tetrahedral positions have the
+  // isotropic tensor (2/3) Σ m d²: I = 4 (2/5 m_s r²) + (2/3) 4 m_s (3/2 r²) = 5.6 m_s r².
+  const double r = 1.0;
+  const double a = 2 * r / std::sqrt(8.0);  // (±a, ±a, ±a) with an even number of minus signs: edge 2r
+  const GrainShape g = makeGrainFromSpheres({{Eigen::Vector3d(a, a, a), r},
+                                             {Eigen::Vector3d(a, -a, -a), r},
+                                             {Eigen::Vector3d(-a, a, -a), r},
+                                             {Eigen::Vector3d(-a, -a, a), r}});
+  const double perMass = 5.6 * r * r / 4;  // m_s = m/4
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_NEAR(g.inertiaOverMass(i, i) / perMass, 1.0, kTight);
+    for (int j = 0; j < 3; ++j)
+      if (i != j) {
+        EXPECT_NEAR(g.inertiaOverMass(i, j) / perMass, 0.0, kTight);
+      }
+  }
+  EXPECT_NEAR(g.maxChildOffset / (std::sqrt(3.0 / 8.0) * 2 * r), 1.0, 1e-12);
+}
+
+TEST(GrainFromSpheres, OverlappingDimerLosesTheLensFromItsVolume) {
+  // Two spheres of radius r, centres r apart: the lens they share is 5/12 π r³ (h = r/2 caps).
+  const double r = 1.0;
+  const GrainShape g = makeGrainFromSpheres({{Eigen::Vector3d(0, 0, 0), r}, {Eigen::Vector3d(0, 0, r), r}});
+  EXPECT_NEAR(g.volume / (2 * 4.0 / 3.0 * kPi - 5.0 / 12.0 * kPi), 1.0, kTight);
+}
+
+TEST(GrainFromSpheres, TheFamilysSpheresGiveTheFamilysGrainBitForBit) {
+  const GrainShape family = makeGrainFromSphericity(0.798, 0.01);
+  const GrainShape listed = makeGrainFromSpheres(arrangement(family.armRatio), 0.01);
+  EXPECT_EQ(listed.childCenters, family.childCenters);
+  EXPECT_EQ(listed.childRadii, family.childRadii);
+  EXPECT_EQ(listed.volume, family.volume);
+  EXPECT_EQ(listed.inertiaOverMass, family.inertiaOverMass);
+  EXPECT_EQ(listed.sphericity, family.sphericity);
+}
+
+TEST(GrainFromSpheres, BadListsAreRefusedNamingTheSphere) {
+  EXPECT_THROW(makeGrainFromSpheres({}), std::invalid_argument);
+  try {
+    makeGrainFromSpheres({{Eigen::Vector3d(0, 0, 0), 1.0}, {Eigen::Vector3d(0, 0, 5), 1.0}});
+    FAIL() << "a union in pieces was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("sphere 2 touches none"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(makeGrainFromSpheres({{Eigen::Vector3d(0, 0, 0), -1.0}}), std::invalid_argument);
+}

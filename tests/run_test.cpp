@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "analysis/coordination.hpp"
+#include "geometry/grain.hpp"
 #include "io/run_file.hpp"
 #include "runner/runner.hpp"
 
@@ -163,6 +164,52 @@ TEST_P(Run, APouredFillLandsGentlerAndKeepsEveryGrain) {
   std::sort(ratios.begin(), ratios.end());
   EXPECT_LT(ratios[1], 0.8) << "poured/column fastest point, seeds 1-3: " << ratios[0] << ", " << ratios[1] << ", "
                             << ratios[2];
+}
+
+// Grains from a spheres file (issue: extension points). The file holding the family's own 15
+// spheres for φ = 0.798 (its unit arrangement, R = 1, to 17 digits, in "diameters": scaled to
+// D) gives the run of `sphericity = 0.798` bit for bit: every rest state's η, Z and C, and the
+// final state. And the run records the spheres: it resumes with the file gone.
+TEST_P(Run, TheFamilysSpheresFromAFileRunBitForBitAsTheSphericity) {
+  const std::string csv = tempFile("family-0.798-" + GetParam() + ".csv");
+  {
+    const geometry::GrainShape family = geometry::makeGrainFromSphericity(0.798, 0.01);
+    std::ofstream file(csv);
+    file << "# units: diameters\nx, y, z, radius\n";
+    char row[160];
+    for (const geometry::Sphere& sphere : geometry::arrangement(family.armRatio)) {
+      std::snprintf(row, sizeof row, "%.17g, %.17g, %.17g, %.17g\n", sphere.center.x(), sphere.center.y(),
+                    sphere.center.z(), sphere.radius);
+      file << row;
+    }
+  }
+  std::stringstream text;
+  text << std::ifstream(kSource / "tests/scenes/kill-resume.toml").rdbuf();
+  std::string fromFile = text.str();
+  const std::string family = "sphericity = 0.798";
+  ASSERT_NE(fromFile.find(family), std::string::npos);
+  fromFile.replace(fromFile.find(family), family.size(), "spheres = \"" + csv + "\"");
+  const std::string scene = tempFile("spheres-scene-" + GetParam() + ".toml");
+  std::ofstream(scene) << fromFile;
+  const std::string a = tempFile("family-" + GetParam() + ".h5"), b = tempFile("from-file-" + GetParam() + ".h5");
+  ASSERT_EQ(run((kSource / "tests/scenes/kill-resume.toml").string(), GetParam(), a, {"tapping.taps=2"}), 0);
+  ASSERT_EQ(run(scene, GetParam(), b, {"tapping.taps=1"}), 0);
+  fs::remove(csv);  // the run holds its spheres: it is extended without the file
+  {
+    runner::RunOptions o;
+    o.output = b;
+    o.resume = true;
+    o.taps = 2;
+    o.progress = false;
+    std::ostringstream out, err;
+    ASSERT_EQ(runner::runScene(o, out, err), 0) << err.str();
+  }
+  const io::RunRecord family_ = io::readRun(a), listed = io::readRun(b);
+  ASSERT_EQ(family_.tapCount(), 3u);
+  ASSERT_EQ(listed.tapCount(), 3u);
+  for (const char* name : {"eta", "Z", "C"}) EXPECT_EQ(family_.taps.at(name), listed.taps.at(name)) << name;
+  EXPECT_EQ(family_.checkpoint->lastRest.back().position, listed.checkpoint->lastRest.back().position);
+  EXPECT_NE(listed.sceneText.find("spheres_unit"), std::string::npos) << "the spheres are not recorded inline";
 }
 
 INSTANTIATE_TEST_SUITE_P(AllEngines, Run, ::testing::Values("dem", "bullet"),

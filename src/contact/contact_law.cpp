@@ -1,5 +1,7 @@
 #include "contact/contact_law.hpp"
 
+#include "contact/models.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -43,12 +45,24 @@ double centralCollisionRestitution(const PairLaw& law, double effectiveMass, dou
   return sum / kPhases;
 }
 
-PairLaw makePairLaw(double effectiveMass, const ContactLawSettings& s, double dt, double networkMobility) {
+PairLaw makePairLaw(double effectiveMass, const ContactLawSettings& s, double dt, double networkMobility, bool wall) {
   if (!(effectiveMass > 0.0)) throw std::invalid_argument("contact law: effective mass must be positive");
+  const ChosenModels models = chosenModels(s);
   PairLaw law;
   law.normal = {s.normalStiffness, s.clampAttractiveNormalForce};
-  law.damping.gamma = normalDamping(effectiveMass, s);
-  if (s.tangential) law.tangential = {&tangentialForce, s.friction, s.tangentialDamping};
+  const bool dashpot = models.damping->historySize > 0;
+  law.damping.gamma = dashpot ? normalDamping(effectiveMass, s) : 0.0;
+  // The history's layout comes from the scene's models, the same for walls without friction.
+  const int tangentialHistory = models.tangential ? models.tangential->historySize : 0;
+  law.dampingSlot = dashpot ? tangentialHistory : -1;
+  law.historySize = tangentialHistory + models.damping->historySize;
+  if (models.tangential && !(wall && !s.frictionalWalls)) {
+    law.tangential.kernel = models.tangential->kernel;
+    law.tangential.friction = s.friction;
+    law.tangential.damping = models.tangential->kernel == &springTangentialKernel ? s.springDamping : s.tangentialDamping;
+    law.tangential.stiffness = s.springStiffness;
+  }
+  if (!dashpot) return law;
   if (!(dt > 0.0) || !s.dampingForStep || law.normal.clampAttractive || !(s.restitution < 1.0)) return law;  // ε = 1: γ_n = 0 exactly
   // Bisection: the restitution falls monotonically with γ_n.
   double& gamma = law.damping.gamma;
@@ -61,9 +75,29 @@ PairLaw makePairLaw(double effectiveMass, const ContactLawSettings& s, double dt
   return law;
 }
 
-Eigen::Vector3d noTangentialForce(const TangentialModel&, double, const Eigen::Vector3d&, const Eigen::Vector3d&,
-                                  const Eigen::Vector3d&, double, double, double) {
+Eigen::Vector3d noTangentialForce(const TangentialModel&, const TangentialInput&, const double*, double*) {
   return Eigen::Vector3d::Zero();
+}
+
+// evaluate() calls tangentialForce inline for this model; this is the same kernel through the
+// table's pointer (for a caller without evaluate's shortcut).
+Eigen::Vector3d viscousTangentialForce(const TangentialModel& law, const TangentialInput& c, const double* previous,
+                                       double* next) {
+  const Eigen::Vector3d f = tangentialForce(law, c.normalForce, c.relativeVelocity, c.normal,
+                                            Eigen::Map<const Eigen::Vector3d>(previous), c.networkMobility, c.dt,
+                                            c.fraction);
+  Eigen::Map<Eigen::Vector3d> out(next);
+  out = f;
+  return f;
+}
+
+Eigen::Vector3d springTangentialKernel(const TangentialModel& law, const TangentialInput& c, const double* previous,
+                                       double* next) {
+  Eigen::Vector3d displacement;
+  const Eigen::Vector3d f = springTangentialForce(law, c, Eigen::Map<const Eigen::Vector3d>(previous), displacement);
+  Eigen::Map<Eigen::Vector3d> out(next);
+  out = displacement;
+  return f;
 }
 
 double smallestEffectiveMass(double mass, double smallestPrincipalInertia, double maxChildOffset, bool wall) {
@@ -75,25 +109,17 @@ double smallestEffectiveMass(double mass, double smallestPrincipalInertia, doubl
 
 namespace interlock::contact {
 
-namespace {
-// The wall law's settings: the grains', or frictionless walls (no tangential model).
-ContactLawSettings wallSettings(ContactLawSettings s) {
-  if (!s.frictionalWalls) s.tangential = false;
-  return s;
-}
-}  // namespace
-
 StepLaws::StepLaws(double grainMass, double normalMobility, const ContactLawSettings& settings)
     : grainMass_(grainMass), normalMobility_(normalMobility), settings_(settings) {
   grain_ = makePairLaw(0.5 * grainMass_, settings_);
-  wall_ = makePairLaw(grainMass_, wallSettings(settings_));
+  wall_ = makePairLaw(grainMass_, settings_, 0.0, 0.0, /*wall=*/true);
 }
 
 void StepLaws::prepare(double dt) {
   if (dt == dt_) return;
   dt_ = dt;
   grain_ = makePairLaw(0.5 * grainMass_, settings_, dt, 2.0 * normalMobility_);
-  wall_ = makePairLaw(grainMass_, wallSettings(settings_), dt, normalMobility_);
+  wall_ = makePairLaw(grainMass_, settings_, dt, normalMobility_, /*wall=*/true);
 }
 
 }  // namespace interlock::contact

@@ -19,12 +19,23 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <string>
 
 namespace interlock::contact {
 
 /// Scene-level settings of the law. Defaults: the paper's values (k_n, ε, μ) and docs/physics.md.
+/// The three sub-models are chosen by name from the table in contact/models.hpp, which says
+/// which of the constants below each one reads.
 struct ContactLawSettings {
+  /// The normal spring ([contact] normal): "hooke", F = k_n δ (eq. 1).
+  std::string normalModel = "hooke";
+  /// The normal dashpot ([contact] damping): "restitution", γ_n from ε (eq. 2); "none": γ_n = 0.
+  std::string dampingModel = "restitution";
+  /// The tangential model ([friction] model): "viscous", eq. (3); "spring", Cundall-Strack.
+  /// Without [friction] the tangential model is "none" whatever this says (`tangential`).
+  std::string tangentialModel = "viscous";
   /// Normal stiffness k_n (unit: N/m). Paper: 1e6.
   double normalStiffness = 1e6;
   /// Normal restitution ε of a central binary collision, grain-grain and grain-wall (dimensionless). Paper: 0.25.
@@ -37,6 +48,13 @@ struct ContactLawSettings {
   /// grain (γ_n = 20.6 N s/m), so tangential and normal relative motion are damped on the
   /// same time scale. Its integration is implicit (tangentialForce), so it sets no limit on dt.
   double tangentialDamping = 20.0;
+  /// Stiffness k_s of the tangential spring, F_t = -k_s ξ - γ_t v_t (unit: N/m). Default 2/7 of
+  /// the paper's k_n: the ratio at which a sphere's tangential and normal oscillations on a
+  /// contact have the same period (Silbert et al. 2001's choice, LAMMPS's documented default).
+  double springStiffness = 2.0 / 7.0 * 1e6;
+  /// Damping γ_t of the tangential spring (unit: N s/m); explicit, so it enters the spring's
+  /// limit on dt (models.hpp). Default 0: the spring alone, the slip dissipating.
+  double springDamping = 0.0;
   /// Clamp F_n at zero (no attractive dashpot force at the end of a contact).
   bool clampAttractiveNormalForce = false;
   /// The scene has [friction]: the tangential model is eq. (3); false: "none" (no tangential
@@ -56,6 +74,16 @@ struct ContactLawSettings {
   bool implicitDashpots = true;
 };
 
+/// What a contact carries from one step to the next, as its sub-models declare it
+/// (models.hpp `historySize`): the tangential model's values first, then the dashpot's. The
+/// engines store it opaquely per contact, keyed by child pair, zero for a new contact, and
+/// checkpoint `PairLaw::historySize` values of it in this order. The capacity is the largest
+/// total the table's models declare (chosenModels checks it).
+inline constexpr int kHistoryCapacity = 4;
+struct ContactHistory {
+  std::array<double, kHistoryCapacity> values{};
+};
+
 /// The law for one kind of pair (grain-grain or grain-wall), composed of three sub-models
 /// when it is made (makePairLaw): the normal spring, the normal dashpot and the tangential
 /// model. A scene without [friction] (or frictionless walls) gets the tangential model
@@ -68,26 +96,44 @@ struct NormalDashpot {
   double gamma = 0.0;  ///< γ_n (unit: N s/m)
 };
 struct TangentialModel;
-/// A tangential kernel: F_t on A (unit: N) from F_n (N), the relative velocity (m/s), the
-/// normal, the contact's previous F_t (N), its network mobility D (1/kg), dt (s) and the
-/// in-contact fraction of the window.
-using TangentialKernel = Eigen::Vector3d (*)(const TangentialModel&, double normalForce,
-                                             const Eigen::Vector3d& relativeVelocity, const Eigen::Vector3d& normal,
-                                             const Eigen::Vector3d& previousForce, double networkMobility, double dt,
-                                             double fraction);
+/// What a tangential kernel sees of one contact.
+struct TangentialInput {
+  double normalForce = 0.0;                                    ///< F_n (unit: N)
+  Eigen::Vector3d relativeVelocity = Eigen::Vector3d::Zero();  ///< A's material point over B's (unit: m/s)
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();           ///< from B to A
+  double networkMobility = 0.0;                                ///< D (unit: 1/kg)
+  double dt = 0.0;                                             ///< the step (unit: s)
+  double fraction = 0.0;                                       ///< in-contact share of the window (normalForce)
+};
+/// A tangential kernel: F_t on A (unit: N) from the contact, its history as the model declared
+/// it (`previous`, zero for a new contact) and where to write the next step's (`next`).
+using TangentialKernel = Eigen::Vector3d (*)(const TangentialModel&, const TangentialInput&, const double* previous,
+                                             double* next);
 /// No tangential force: the model of a scene without [friction] and of frictionless walls.
-Eigen::Vector3d noTangentialForce(const TangentialModel&, double, const Eigen::Vector3d&, const Eigen::Vector3d&,
-                                  const Eigen::Vector3d&, double, double, double);
+Eigen::Vector3d noTangentialForce(const TangentialModel&, const TangentialInput&, const double*, double*);
+/// Eq. (3), the paper's: `tangentialForce` with the previous F_t as its history (3 values).
+Eigen::Vector3d viscousTangentialForce(const TangentialModel&, const TangentialInput&, const double* previous,
+                                       double* next);
+/// The Cundall-Strack spring with Coulomb slip (springTangentialForce): the elastic
+/// displacement ξ as its history (3 values).
+Eigen::Vector3d springTangentialKernel(const TangentialModel&, const TangentialInput&, const double* previous,
+                                       double* next);
 struct TangentialModel {
   TangentialKernel kernel = &noTangentialForce;
-  double friction = 0.0;  ///< μ (dimensionless)
-  double damping = 0.0;   ///< k_t (unit: N s/m)
+  double friction = 0.0;   ///< μ (dimensionless)
+  double damping = 0.0;    ///< k_t of eq. (3), or γ_t of the spring (unit: N s/m)
+  double stiffness = 0.0;  ///< k_s of the spring (unit: N/m)
   bool none() const { return kernel == &noTangentialForce; }
 };
 struct PairLaw {
   NormalSpring normal;
   NormalDashpot damping;
   TangentialModel tangential;
+  /// Where the sub-models' history lies in a ContactHistory: the tangential model's values
+  /// from 0, the dashpot's at `dampingSlot` (-1: none), `historySize` in all. The same for the
+  /// grain-grain and grain-wall laws of a scene (frictionless walls leave their share zero).
+  int dampingSlot = -1;
+  int historySize = 0;
 };
 
 /// γ_n = -2 ln(ε) sqrt(m_eff k_n) / sqrt(ln²ε + π²): the damping for which a linear
@@ -109,8 +155,9 @@ double contactTime(double effectiveMass, const ContactLawSettings& settings);
 /// restitution 2.2% below ε (the error falls as dt², so the correction vanishes as dt -> 0:
 /// γ_n changes by 1.6% at t_c/20). With `clampAttractiveNormalForce` the continuum formula
 /// is kept (its restitution is not ε in the continuum either).
+/// `wall`: the grain-wall law, whose tangential model is "none" with frictionless walls.
 PairLaw makePairLaw(double effectiveMass, const ContactLawSettings& settings, double dt = 0.0,
-                    double networkMobility = 0.0);
+                    double networkMobility = 0.0, bool wall = false);
 
 /// The grain-grain (m_eff = m/2) and grain-wall (m_eff = m) laws of one grain mass, for the
 /// step the engine takes: rebuilt only when dt changes (dt = 0: the continuum γ_n).
@@ -260,45 +307,95 @@ inline Eigen::Vector3d tangentialForce(const TangentialModel& law, double normal
   return ft;
 }
 
+/// Tangential force on A (unit: N) of a Cundall-Strack spring with Coulomb slip, and the new
+/// elastic displacement ξ (unit: m) in `displacement`:
+///
+///   ξ' = ξ turned into the new tangent plane (its length kept),  ξ'' = ξ' + f v_t dt,
+///   F_t = -k_s ξ'' - f γ_t v_t,  and if |F_t| > μ |F_n|: F_t scaled to μ |F_n| and
+///   ξ'' = -(F_t + f γ_t v_t) / k_s (the spring stretched no further than slip allows).
+///
+/// Why turned, not only projected: a contact that rolls over a curved surface turns its
+/// tangent plane, and the stored displacement must follow it (projection alone would shrink
+/// it at every step); LAMMPS's hooke/history and LIGGGHTS do the same. Below the Coulomb bound
+/// a steady load holds the contact still (ξ grows until k_s ξ balances it); the viscous law
+/// (tangentialForce) creeps at v_t = F / k_t under the same load. The spring and its dashpot
+/// are explicit: the spring's limit on dt (models.hpp) includes both. `fraction` f as in
+/// tangentialForce: the in-contact share of the step's window.
+inline Eigen::Vector3d springTangentialForce(const TangentialModel& law, const TangentialInput& c,
+                                             const Eigen::Vector3d& previousDisplacement, Eigen::Vector3d& displacement) {
+  const Eigen::Vector3d& n = c.normal;
+  const Eigen::Vector3d vt = c.relativeVelocity - c.relativeVelocity.dot(n) * n;
+  Eigen::Vector3d xi = previousDisplacement - previousDisplacement.dot(n) * n;
+  const double before = previousDisplacement.squaredNorm(), after = xi.squaredNorm();
+  if (after > 0.0) xi *= std::sqrt(before / after);
+  xi += c.fraction * c.dt * vt;
+  const Eigen::Vector3d viscous = c.fraction * law.damping * vt;
+  Eigen::Vector3d ft = -law.stiffness * xi - viscous;
+  const double bound = law.friction * std::abs(c.normalForce);
+  const double magnitude2 = ft.squaredNorm();
+  if (magnitude2 > bound * bound) {
+    ft *= bound / std::sqrt(magnitude2);
+    xi = -(ft + viscous) / law.stiffness;
+  }
+  displacement = xi;
+  return ft;
+}
+
 /// One contact as an engine sees it after collision detection: its geometry, the relative
-/// velocity of A's material point over B's (at t + dt, extrapolated), the history of its
-/// dashpots (zero for a new contact) and its network mobilities (1/kg).
+/// velocity of A's material point over B's (at t + dt, extrapolated), its history (zero for a
+/// new contact) and its network mobilities (1/kg).
 struct ContactInput {
   double overlap = 0.0;                                        ///< δ (unit: m)
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();           ///< from B to A
   Eigen::Vector3d relativeVelocity = Eigen::Vector3d::Zero();  ///< (unit: m/s)
-  double previousDamping = 0.0;                                ///< (unit: N)
-  Eigen::Vector3d previousTangential = Eigen::Vector3d::Zero();  ///< (unit: N)
+  ContactHistory previous;                                     ///< the last step's, as the law lays it out
   double normalMobility = 0.0, tangentialMobility = 0.0;       ///< D (unit: 1/kg)
 };
 
 /// What the law gives one contact over one step.
 struct ContactForce {
   double normalForce = 0.0;                               ///< F_n on A along n (unit: N)
-  double damping = 0.0;                                   ///< its dashpot part (unit: N): the next step's history
   Eigen::Vector3d tangential = Eigen::Vector3d::Zero();  ///< F_t on A (unit: N)
   double fraction = 0.0;  ///< in-contact share of the window; 0: the window does not reach it, no force
+  ContactHistory history;  ///< the next step's (its first PairLaw::historySize values)
 };
 
 /// The law on one contact: the normal spring and dashpot over the impulse window, then the
 /// tangential model. Both engines call this, and only this, for every contact.
-inline ContactForce evaluate(const PairLaw& law, const ContactInput& c, double dt) {
+///
+/// `Paper`: the paper's layout (eq. 3's F_t in values 0-2, the dashpot's force in 3) known at
+/// compile time, so that the history is read and written at fixed offsets (evaluate takes it
+/// for every law with that layout; a DEM step was 5% slower through the run-time slots).
+template <bool Paper>
+inline ContactForce evaluateLaid(const PairLaw& law, const ContactInput& c, double dt) {
   ContactForce out;
+  const int slot = Paper ? 3 : law.dampingSlot;
+  const double previousDamping = slot >= 0 ? c.previous.values[static_cast<std::size_t>(slot)] : 0.0;
   const NormalContact normal =
-      normalForce(law, c.overlap, c.relativeVelocity.dot(c.normal), dt, c.previousDamping, c.normalMobility);
+      normalForce(law, c.overlap, c.relativeVelocity.dot(c.normal), dt, previousDamping, c.normalMobility);
   out.fraction = normal.fraction;
   if (!(normal.fraction > 0.0)) return out;
   out.normalForce = normal.force;
-  out.damping = normal.damping;
+  if (slot >= 0) out.history.values[static_cast<std::size_t>(slot)] = normal.damping;
   // The paper's kernel called directly (inlined: a tenth of a DEM step went to the indirect
-  // call), any other through its pointer; the same function either way, so the same bits.
+  // call), any other through its pointer.
   const TangentialKernel kernel = law.tangential.kernel;
-  out.tangential = kernel == &tangentialForce
-                       ? tangentialForce(law.tangential, normal.force, c.relativeVelocity, c.normal,
-                                         c.previousTangential, c.tangentialMobility, dt, normal.fraction)
-                       : kernel(law.tangential, normal.force, c.relativeVelocity, c.normal, c.previousTangential,
-                                c.tangentialMobility, dt, normal.fraction);
+  if (Paper || kernel == &viscousTangentialForce) {
+    out.tangential = tangentialForce(law.tangential, normal.force, c.relativeVelocity, c.normal,
+                                     Eigen::Map<const Eigen::Vector3d>(c.previous.values.data()), c.tangentialMobility,
+                                     dt, normal.fraction);
+    Eigen::Map<Eigen::Vector3d> history(out.history.values.data());
+    history = out.tangential;
+  } else if (kernel != &noTangentialForce) {
+    const TangentialInput in{normal.force, c.relativeVelocity, c.normal, c.tangentialMobility, dt, normal.fraction};
+    out.tangential = kernel(law.tangential, in, c.previous.values.data(), out.history.values.data());
+  }
   return out;
+}
+
+inline ContactForce evaluate(const PairLaw& law, const ContactInput& c, double dt) {
+  return law.tangential.kernel == &viscousTangentialForce && law.dampingSlot == 3 ? evaluateLaid<true>(law, c, dt)
+                                                                                   : evaluateLaid<false>(law, c, dt);
 }
 
 }  // namespace interlock::contact

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "contact/contact_law.hpp"
+#include "contact/models.hpp"
 #include "engine/types.hpp"
 #include "geometry/grain.hpp"
 
@@ -159,11 +160,16 @@ PrincipalFrame principalFrame(const geometry::GrainShape& shape, double mass);
 /// of ω with a gyroscopic term (Bullet's, and many DEM codes') is first order.
 Quat rotateFreely(const Quat& q, const Vec3& angularMomentum, const Vec3& principalMoments, bool isotropic, double dt);
 
-/// Time step of dt = t_c / fraction for this world (unit: s), t_c of the smallest effective
-/// mass an off-centre grain-grain contact can have (contact::smallestEffectiveMass).
+/// Time step of dt = t / fraction for this world (unit: s), t = stepTimeScale(spec).
 double stableTimeStep(const WorldSpec& spec, double fraction);
-/// The critical contact time itself (unit: s).
+/// The normal contact time t_c of the smallest effective mass an off-centre grain-grain contact
+/// can have (contact::smallestEffectiveMass) (unit: s).
 double criticalContactTime(const WorldSpec& spec);
+/// The time scale t of dt = t / n (unit: s): the smallest over the law's models
+/// (contact::stepLimit), t_c unless a model is stiffer (a tangential spring can be).
+double stepTimeScale(const WorldSpec& spec);
+/// The masses the contact models' limits on dt are computed from.
+contact::ContactMasses contactMasses(const WorldSpec& spec);
 
 /// The smallest effective mass of a grain-grain contact, off-centre (unit: kg): the mass both
 /// the normal and the tangential law see in the stiffest case.

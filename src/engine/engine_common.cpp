@@ -64,9 +64,20 @@ double smallestPairMass(const WorldSpec& spec) {
 
 double criticalContactTime(const WorldSpec& spec) { return contact::contactTime(smallestPairMass(spec), spec.law); }
 
+contact::ContactMasses contactMasses(const WorldSpec& spec) {
+  const double mass = spec.density * spec.shape.volume;
+  const double smallestMoment =
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(spec.shape.inertiaOverMass * mass).eigenvalues().minCoeff();
+  // In the tangent plane the lever arm reaches the bounding radius (contact::BodyMobility).
+  const double tangentialPerBody = 1.0 / mass + spec.shape.boundingRadius * spec.shape.boundingRadius / smallestMoment;
+  return {smallestPairMass(spec), 1.0 / (2.0 * tangentialPerBody)};
+}
+
+double stepTimeScale(const WorldSpec& spec) { return contact::stepLimit(spec.law, contactMasses(spec)).timeScale; }
+
 double stableTimeStep(const WorldSpec& spec, double fraction) {
-  if (!(fraction > 0.0)) throw std::invalid_argument("time-step fraction n of dt = t_c/n must be positive");
-  return criticalContactTime(spec) / fraction;
+  if (!(fraction > 0.0)) throw std::invalid_argument("time-step fraction n of dt = t/n must be positive");
+  return stepTimeScale(spec) / fraction;
 }
 
 }  // namespace interlock::engine

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -151,16 +152,63 @@ GrainShape makeGrainFromArmRatio(double armRatio, double diameter) {
     g.maxChildOffset = 0.0;
     return g;
   }
-  const std::vector<Sphere> unit = arrangement(armRatio);
-  const UnionProperties p = unionProperties(unit);
-  const double scale = std::cbrt(M_PI * std::pow(diameter, 3) / 6.0 / p.volume);
-  g.centralRadius = scale;
-  g.smallRadius = 0.5 * scale;
-  for (const Sphere& s : unit) {
+  GrainShape family = makeGrainFromSpheres(arrangement(armRatio), diameter);
+  family.armRatio = armRatio;
+  family.centralRadius = family.childRadii.front();  // the arrangement's first sphere, scaled
+  family.smallRadius = 0.5 * family.centralRadius;
+  return family;
+}
+
+GrainShape makeGrainFromSpheres(const std::vector<Sphere>& spheres, std::optional<double> diameter) {
+  if (spheres.empty()) throw std::invalid_argument("a grain needs at least one sphere");
+  for (std::size_t i = 0; i < spheres.size(); ++i) {
+    const Sphere& s = spheres[i];
+    if (!s.center.allFinite() || !(s.radius > 0.0) || !std::isfinite(s.radius)) {
+      std::ostringstream os;
+      os << "sphere " << i + 1 << ": the centre must be finite and the radius a positive length (got radius "
+         << s.radius << ")";
+      throw std::invalid_argument(os.str());
+    }
+  }
+  if (diameter && (!(*diameter > 0.0) || !std::isfinite(*diameter)))
+    throw std::invalid_argument("grain diameter must be a positive length (unit: m)");
+  // One rigid body: every sphere must overlap or touch another through a chain (a union in
+  // pieces is, in a file, most likely a slip of units between the centres and the radii).
+  std::vector<int> component(spheres.size(), -1);
+  component[0] = 0;
+  for (bool grew = true; grew;) {
+    grew = false;
+    for (std::size_t i = 0; i < spheres.size(); ++i) {
+      if (component[i] < 0) continue;
+      for (std::size_t j = 0; j < spheres.size(); ++j) {
+        if (component[j] >= 0) continue;
+        // Touching counts (to rounding: a file's decimals rarely meet exactly).
+        if ((spheres[i].center - spheres[j].center).norm() <= (spheres[i].radius + spheres[j].radius) * (1.0 + 1e-9)) {
+          component[j] = 0;
+          grew = true;
+        }
+      }
+    }
+  }
+  for (std::size_t i = 0; i < spheres.size(); ++i) {
+    if (component[i] < 0) {
+      std::ostringstream os;
+      os << "sphere " << i + 1 << " touches none of the spheres joined to sphere 1: a grain is one connected union";
+      throw std::invalid_argument(os.str());
+    }
+  }
+  GrainShape g;
+  g.armRatio = std::numeric_limits<double>::quiet_NaN();
+  const UnionProperties p = unionProperties(spheres);
+  // The family's arithmetic exactly (makeGrainFromArmRatio comes through here): a file that
+  // holds the family's spheres gives the family's grain, bit for bit.
+  const double scale = diameter ? std::cbrt(M_PI * std::pow(*diameter, 3) / 6.0 / p.volume) : 1.0;
+  for (const Sphere& s : spheres) {
     g.childCenters.push_back(scale * (s.center - p.centroid));
     g.childRadii.push_back(scale * s.radius);
   }
   g.volume = p.volume * std::pow(scale, 3);
+  g.diameter = diameter ? *diameter : std::cbrt(6.0 * g.volume / M_PI);
   g.area = p.area * scale * scale;
   g.sphericity = sphericityOf(p.volume, p.area);
   g.inertiaOverMass = p.inertiaPerDensity / p.volume * scale * scale;
@@ -171,6 +219,7 @@ GrainShape makeGrainFromArmRatio(double armRatio, double diameter) {
     g.boundingRadius = std::max(g.boundingRadius, g.childCenters[i].norm() + g.childRadii[i]);
     g.maxChildOffset = std::max(g.maxChildOffset, g.childCenters[i].norm());
   }
+  g.centralRadius = g.smallRadius = std::numeric_limits<double>::quiet_NaN();
   return g;
 }
 

@@ -6,6 +6,7 @@
 // shape has the mass of a sphere of diameter D.
 
 #include <Eigen/Geometry>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -19,13 +20,16 @@ inline constexpr double kDetachmentArmRatio = 1.5;
 /// At and below this arm ratio the small spheres lie inside the central one: a plain sphere.
 inline constexpr double kSphereArmRatio = 0.5;
 
+/// A rigid grain: a union of child spheres. The paper's family (makeGrainFromArmRatio,
+/// makeGrainFromSphericity) is one source of spheres; a list of them (makeGrainFromSpheres, a
+/// scene's [grain] spheres file) is the other. The family's own fields are NaN for the latter.
 struct GrainShape {
-  double armRatio = 0.0;        ///< a = d / R (dimensionless)
+  double armRatio = 0.0;        ///< a = d / R (dimensionless); NaN outside the family
   double diameter = 0.0;        ///< volume-equivalent diameter D (unit: m)
-  double centralRadius = 0.0;   ///< R (unit: m)
-  double smallRadius = 0.0;     ///< R / 2 (unit: m)
-  /// Child sphere centres in the body frame, centroid at the origin (unit: m). 15 children,
-  /// or a single one for a plain sphere (a <= 0.5).
+  double centralRadius = 0.0;   ///< R (unit: m); NaN outside the family
+  double smallRadius = 0.0;     ///< R / 2 (unit: m); NaN outside the family
+  /// Child sphere centres in the body frame, centroid at the origin (unit: m). The family: 15
+  /// children, or a single one for a plain sphere (a <= 0.5).
   std::vector<Eigen::Vector3d> childCenters;
   std::vector<double> childRadii;            ///< (unit: m)
   double volume = 0.0;                       ///< union volume (unit: m³)
@@ -40,6 +44,14 @@ struct GrainShape {
   /// effective mass of an off-centre contact (contact law, time step).
   double maxChildOffset = 0.0;
 };
+
+/// The grain that is the union of `spheres` (any length unit, any number, overlapping or not, but
+/// connected), moved so that its centroid is the origin: the exact union volume, centre and
+/// inertia (sphere_union.hpp), sphericity, Feret widths. With `diameter` D (unit: m) it is
+/// scaled to the volume-equivalent diameter D (the spheres then have any unit); without, the
+/// spheres are in metres and D is their union's. Throws std::invalid_argument for an empty
+/// list, a non-positive radius, a non-finite centre or a union in pieces, naming the sphere.
+GrainShape makeGrainFromSpheres(const std::vector<Sphere>& spheres, std::optional<double> diameter = std::nullopt);
 
 /// Sphericity of the (scale-free) arrangement with arm ratio a.
 double sphericityOfArmRatio(double armRatio);

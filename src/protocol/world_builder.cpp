@@ -10,12 +10,19 @@ namespace interlock::protocol {
 
 engine::WorldSpec buildWorld(const scene::Scene& scene, const std::function<void(std::size_t, double)>& placementProgress) {
   engine::WorldSpec w;
+  const char* shapeKey = !scene.grain.spheres.empty() ? "spheres" : scene.grain.armRatio ? "arm_ratio" : "sphericity";
   try {
-    w.shape = scene.grain.armRatio ? geometry::makeGrainFromArmRatio(*scene.grain.armRatio, scene.grain.diameter)
-                                   : geometry::makeGrainFromSphericity(*scene.grain.sphericity, scene.grain.diameter);
+    if (!scene.grain.spheres.empty()) {
+      std::vector<geometry::Sphere> spheres;
+      for (const auto& s : scene.grain.spheres) spheres.push_back({Eigen::Vector3d(s[0], s[1], s[2]), s[3]});
+      const bool scaled = scene.grain.spheresUnit == "diameters";
+      w.shape = geometry::makeGrainFromSpheres(spheres, scaled ? std::optional<double>(scene.grain.diameter) : std::nullopt);
+    } else {
+      w.shape = scene.grain.armRatio ? geometry::makeGrainFromArmRatio(*scene.grain.armRatio, scene.grain.diameter)
+                                     : geometry::makeGrainFromSphericity(*scene.grain.sphericity, scene.grain.diameter);
+    }
   } catch (const std::invalid_argument& e) {
-    throw scene::SceneError(scene.origin(scene.grain.armRatio ? "grain.arm_ratio" : "grain.sphericity") + ": [grain] " +
-                            e.what());
+    throw scene::SceneError(scene.origin(std::string("grain.") + shapeKey) + ": [grain] " + shapeKey + ": " + e.what());
   }
   w.density = scene.grain.density;
   if (scene.container) {
@@ -87,22 +94,19 @@ const char* outsideContainer(const geometry::GrainShape& shape, const engine::Gr
 }
 
 double timeStep(const scene::Scene& scene, const engine::WorldSpec& world) {
-  const double tc = engine::criticalContactTime(world);
+  // Each contact model declares its own limit (contact/models.hpp): the normal spring t_c of the
+  // smallest effective mass; the viscous tangential force none (it is integrated implicitly,
+  // contact::tangentialForce, stable for any k_t dt); a tangential spring its half period.
+  const contact::StepLimit limit = contact::stepLimit(world.law, engine::contactMasses(world));
   const char* key = scene.run.dt ? "[run] dt" : "[integration] dt_fraction";
-  const double dt = scene.run.dt ? *scene.run.dt : tc / scene.integration.dtFraction;
-  if (scene.run.dt) {
-    // t_c = sqrt(m/k) sqrt(ln²ε + π²), so the undamped leapfrog limit 2 sqrt(m/k) is:
-    const double lnE = std::log(world.law.restitution);
-    const double limit = 2.0 * tc / std::sqrt(lnE * lnE + M_PI * M_PI);
-    if (dt >= limit) {
-      std::ostringstream os;
-      os << scene.fileName << ": " << key << ": " << dt << " s is beyond the stability limit " << limit
-         << " s of the explicit scheme (2 sqrt(m_min/k_n); t_c = " << tc << " s); use dt <= t_c/10";
-      throw scene::SceneError(os.str());
-    }
+  const double dt = scene.run.dt ? *scene.run.dt : limit.timeScale / scene.integration.dtFraction;
+  if (scene.run.dt && dt >= limit.stabilityLimit) {
+    std::ostringstream os;
+    os << scene.fileName << ": " << key << ": " << dt << " s is beyond the stability limit " << limit.stabilityLimit
+       << " s of the explicit scheme (the contact models' smallest; their time scale " << limit.timeScale
+       << " s); use dt <= " << limit.timeScale / 10.0 << " s, a tenth of it";
+    throw scene::SceneError(os.str());
   }
-  // The viscous tangential force sets no limit: it is integrated implicitly
-  // (contact::tangentialForce), stable for any k_t dt.
   return dt;
 }
 

@@ -5,6 +5,7 @@
 #include <ostream>
 #include <sstream>
 
+#include "contact/models.hpp"
 #include "engine/engine.hpp"
 #include "protocol/run_plan.hpp"
 #include "runner/exit_codes.hpp"
@@ -60,6 +61,36 @@ void printPlacement(const scene::Scene& scene, const protocol::RunPlan& plan, st
   out << "]}";
 }
 
+// The law's three models and the constants each reads, from the table (contact/models.hpp):
+// as JSON ({"normal": {"model": "hooke", "normal_stiffness": 1e6}, ...}) or one line of text.
+std::string lawModels(const contact::ContactLawSettings& law, bool json) {
+  const contact::ChosenModels models = contact::chosenModels(law);
+  const std::pair<const char*, const contact::ContactModel*> parts[] = {
+      {"normal", models.normal}, {"damping", models.damping}, {"tangential", models.tangential}};
+  std::string out;
+  for (const auto& [part, model] : parts) {
+    if (json) {
+      out += std::string(out.empty() ? "{" : ", ") + "\"" + part + "\": ";
+      if (!model) {
+        out += "null";
+        continue;
+      }
+      out += "{\"model\": \"" + std::string(model->name) + "\"";
+      for (const contact::ModelConstant& c : model->constants) out += ", \"" + std::string(c.key) + "\": " + exact(law.*c.field);
+      out += "}";
+    } else {
+      out += std::string(out.empty() ? "" : "; ") + part + " " + (model ? model->name : "none");
+      if (!model || model->constants.empty()) continue;
+      std::string constants;
+      for (const contact::ModelConstant& c : model->constants)
+        constants += (constants.empty() ? "" : ", ") + std::string(c.key) + " " + number(law.*c.field) +
+                     (*c.unit ? std::string(" ") + c.unit : "");
+      out += " (" + constants + ")";
+    }
+  }
+  return json ? out + "}" : out;
+}
+
 }  // namespace
 
 int printPlan(const RunOptions& options, bool json, bool placement, std::ostream& out, std::ostream& err) {
@@ -91,7 +122,9 @@ int printPlan(const RunOptions& options, bool json, bool placement, std::ostream
           << ", \"gamma_n_step\": " << number(plan.gammaStep) << ", \"k_n\": " << number(world.law.normalStiffness)
           << ", \"restitution\": " << number(world.law.restitution) << ", \"friction\": "
           << (world.law.tangential ? number(world.law.friction) : "null") << ", \"k_t\": "
-          << (world.law.tangential ? number(world.law.tangentialDamping) : "null")
+          << (world.law.tangential && world.law.tangentialModel == "viscous" ? number(world.law.tangentialDamping) : "null")
+          << ", \"contact_models\": " << lawModels(world.law, true)
+          << ", \"step_time_scale\": " << number(engine::stepTimeScale(world))
           << ", \"taps\": " << (tapping ? tapping->taps : 0) << ", \"tap_amplitude\": " << number(amplitude)
           << ", \"tap_steps\": " << tapSteps << ", \"gravity\": " << number(plan.gravity)
           << ", \"max_overlap\": " << number(plan.protocol.maxOverlap) << ", \"relax\": {\"kinetic_energy\": "
@@ -118,6 +151,7 @@ int printPlan(const RunOptions& options, bool json, bool placement, std::ostream
     row("smallest effective mass of a contact", mMin, "kg");
     row("contact time, smallest effective mass (t_c)", tcMin, "s");
     row("contact time, central grain pair", tcCentral, "s");
+    if (engine::stepTimeScale(world) < tcMin) row("time scale of a stiffer contact model", engine::stepTimeScale(world), "s");
     row("dt", dt, "s");
     row("dt fraction t_c/dt", tcMin / dt, "");
     row("gamma_n, continuum (central pair)", gammaContinuum, "N s/m");
@@ -127,6 +161,7 @@ int printPlan(const RunOptions& options, bool json, bool placement, std::ostream
       row("steps per tap period", static_cast<double>(tapSteps), "");
       row("taps", static_cast<double>(tapping->taps), "");
     }
+    out << "  contact law: " << lawModels(world.law, false) << "\n";
     out << "  effects: " << (effects.empty() ? "none" : "") ;
     for (std::size_t i = 0; i < effects.size(); ++i) out << (i ? ", " : "") << effects[i];
     out << "\n";

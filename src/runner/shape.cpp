@@ -8,6 +8,9 @@
 #include <sstream>
 
 #include "geometry/grain.hpp"
+#include "runner/json.hpp"
+#include "scene/scene.hpp"
+#include "scene/spheres_file.hpp"
 
 namespace interlock::runner {
 namespace {
@@ -23,13 +26,10 @@ void line(std::ostream& out, const char* format, ...) {
   out << buf;
 }
 
-std::string fmt(double v) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.10g", v);
-  return buf;
-}
+// JSON's number, or null for the family's fields of a grain from a file (NaN).
+std::string fmt(double v) { return jsonNumber(v, 10); }
 
-void printGrain(const geometry::GrainShape& g, bool json, std::ostream& out) {
+void printGrain(const geometry::GrainShape& g, bool json, const std::string& source, std::ostream& out) {
   const double D = g.diameter;
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(g.inertiaOverMass / (D * D));
   const Eigen::Vector3d moments = eig.eigenvalues();
@@ -48,15 +48,23 @@ void printGrain(const geometry::GrainShape& g, bool json, std::ostream& out) {
       const Eigen::Vector3d c = g.childCenters[i] / D;
       os << (i ? ", " : "") << "[" << fmt(c.x()) << ", " << fmt(c.y()) << ", " << fmt(c.z()) << "]";
     }
-    os << "], \"length_unit\": \"D\"}";
+    os << "], \"length_unit\": \"D\", \"source\": " << jsonString(source) << "}";
     out << os.str() << "\n";
     return;
   }
-  line(out, "grain of the Ludewig-Vandewalle family (lengths in units of D = %g m)\n", D);
+  const bool family = !std::isnan(g.armRatio);
+  if (family) {
+    line(out, "grain of the Ludewig-Vandewalle family (lengths in units of D = %g m)\n", D);
+  } else {
+    line(out, "grain of %zu spheres from %s (lengths in units of its volume-equivalent D = %g m)\n",
+         g.childCenters.size(), source.c_str(), D);
+  }
   line(out, "  sphericity phi        %.6f\n", g.sphericity);
-  line(out, "  arm ratio a = d/R     %.6f\n", g.armRatio);
-  line(out, "  central radius R      %.6f\n", g.centralRadius / D);
-  line(out, "  small radius r = R/2  %.6f\n", g.smallRadius / D);
+  if (family) {
+    line(out, "  arm ratio a = d/R     %.6f\n", g.armRatio);
+    line(out, "  central radius R      %.6f\n", g.centralRadius / D);
+    line(out, "  small radius r = R/2  %.6f\n", g.smallRadius / D);
+  }
   line(out, "  volume                %.8f   (pi/6 = %.8f)\n", g.volume / (D * D * D), M_PI / 6);
   line(out, "  area                  %.8f\n", g.area / (D * D));
   line(out, "  Feret min, max        %.4f  %.4f   (ratio %.4f)\n", g.feretMin / D, g.feretMax / D,
@@ -74,7 +82,24 @@ void printGrain(const geometry::GrainShape& g, bool json, std::ostream& out) {
 int printShape(const ShapeOptions& options, std::ostream& out, std::ostream& err) {
   try {
     geometry::GrainShape g;
-    if (options.armRatio) {
+    std::string source = "the family";
+    if (!options.spheres.empty()) {
+      if (options.armRatio || !options.sphericity.empty()) {
+        err << "interlock shape: give --spheres FILE or the family's --sphericity / --arm-ratio, not both\n";
+        return 2;
+      }
+      const scene::SpheresFile file = scene::readSpheresFile(options.spheres);
+      std::vector<geometry::Sphere> spheres;
+      for (const auto& s : file.spheres) spheres.push_back({Eigen::Vector3d(s[0], s[1], s[2]), s[3]});
+      try {
+        g = geometry::makeGrainFromSpheres(spheres, file.unit == "diameters" ? std::optional<double>(options.diameter)
+                                                                              : std::nullopt);
+      } catch (const std::invalid_argument& e) {
+        err << "interlock shape: " << options.spheres << ": " << e.what() << "\n";
+        return 2;
+      }
+      source = options.spheres;
+    } else if (options.armRatio) {
       g = geometry::makeGrainFromArmRatio(*options.armRatio, options.diameter);
     } else if (!options.sphericity.empty()) {
       std::size_t used = 0;
@@ -90,11 +115,14 @@ int printShape(const ShapeOptions& options, std::ostream& out, std::ostream& err
       }
       g = geometry::makeGrainFromSphericity(value, options.diameter);
     } else {
-      err << "interlock shape: give --sphericity PHI or --arm-ratio A\n";
+      err << "interlock shape: give --sphericity PHI, --arm-ratio A or --spheres FILE\n";
       return 2;
     }
-    printGrain(g, options.json, out);
+    printGrain(g, options.json, source, out);
     return 0;
+  } catch (const scene::SceneError& e) {
+    err << "interlock shape: " << e.what() << "\n";
+    return 2;
   } catch (const std::invalid_argument& e) {
     err << "interlock shape: " << e.what() << "\n";
     return 2;

@@ -2,8 +2,12 @@
 
 #include <toml.hpp>
 
+#include "contact/models.hpp"
+#include "scene/spheres_file.hpp"
+
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <limits>
@@ -81,6 +85,9 @@ class SectionReader {
     if (std::uncaught_exceptions() > 0) return;
     for (const auto& [key, value] : table_.as_table()) {
       if (std::find(known_.begin(), known_.end(), key) == known_.end()) {
+        const auto note = elsewhere_.find(key);
+        if (note != elsewhere_.end())
+          throw SceneError(where(value) + ": [" + section_ + "] " + key + ": " + note->second);
         throw SceneError(where(value) + ": [" + section_ + "] unknown key '" + key + "'" + suggestion(key, known_) +
                          "; known keys: " + joined(known_));
       }
@@ -224,6 +231,16 @@ class SectionReader {
     resolveAll();
   }
 
+  /// The value of `key`, if given, for a key read by hand (it is then a known key).
+  const Value* take(const std::string& key) {
+    known_.push_back(key);
+    return find(key);
+  }
+
+  /// A key this section does not read as written, but would with another choice (a constant
+  /// of another model): given, it is an error saying so rather than "unknown".
+  void readElsewhere(const std::string& key, const std::string& note) { elsewhere_.emplace(key, note); }
+
   [[noreturn]] void fail(const Value& v, const std::string& key, const std::string& what) const {
     throw SceneError(where(v) + ": [" + section_ + "] " + key + ": " + what);
   }
@@ -243,8 +260,25 @@ class SectionReader {
   const Value& table_;
   std::string section_;
   std::vector<std::string> known_;
+  std::map<std::string, std::string> elsewhere_;
   bool optional_ = false;
 };
+
+// The constants the chosen model of `kind` reads (contact/models.hpp: key, unit, range, the
+// settings field), after `selector` (the section's key naming the model). A constant only
+// another model of the kind reads is an error naming that model.
+void readModelConstants(SectionReader& r, contact::ModelKind kind, const std::string& selector,
+                        contact::ContactLawSettings& law, const std::string& chosen) {
+  const contact::ContactModel* model = contact::findContactModel(kind, chosen);
+  for (const contact::ModelConstant& c : model->constants)
+    r.real(c.key, law.*c.field, c.lower, c.upper, c.unit, c.openLower, c.openUpper);
+  for (const contact::ContactModel& other : contact::contactModels()) {
+    if (other.kind != kind || &other == model) continue;
+    for (const contact::ModelConstant& c : other.constants)
+      r.readElsewhere(c.key, std::string("a constant of ") + selector + " = \"" + other.name + "\" (" + c.meaning +
+                                 "), not of \"" + chosen + "\"");
+  }
+}
 
 const std::vector<std::string> kSections = {"grain", "fill",  "container",   "gravity", "contact", "friction",
                                             "tapping", "relax", "integration", "run",     "grains",  "output"};
@@ -287,7 +321,71 @@ void applyOverride(Value& data, const std::string& assignment) {
   target.as_table()[key] = parsed.as_table().at(key);
 }
 
-Scene readScene(Value data, const std::string& name, const std::string& originalText, bool overridden) {
+// [grain] spheres: a CSV file (its name relative to the scene file's folder, or to the current
+// one from --set) or an inline array of [x, y, z, radius]; spheres_unit goes with the inline
+// form only (a file states its own). A file is replaced in `grain` by its spheres inline, so
+// that the scene recorded in the run holds them (returns true then).
+bool readSpheres(SectionReader& r, Value& grain, GrainSection& out, const std::string& sceneName, bool fromOverride) {
+  const Value* spheres = r.take("spheres");
+  const Value* unit = r.take("spheres_unit");
+  if (!spheres) {
+    if (unit) r.fail(*unit, "spheres_unit", "goes with spheres (an inline array of [x, y, z, radius])");
+    return false;
+  }
+  bool replaced = false;
+  if (spheres->is_string()) {
+    if (unit) r.fail(*unit, "spheres_unit", "a spheres file states its own unit in its first line");
+    std::filesystem::path file = spheres->as_string().str;
+    if (file.is_relative() && !fromOverride) file = std::filesystem::path(sceneName).parent_path() / file;
+    SpheresFile read;
+    try {
+      read = readSpheresFile(file.string());
+    } catch (const SceneError& e) {
+      r.fail(*spheres, "spheres", e.what());
+    }
+    out.spheres = read.spheres;
+    out.spheresUnit = read.unit;
+    toml::array rows;
+    for (const auto& s : out.spheres) rows.push_back(Value(toml::array{s[0], s[1], s[2], s[3]}));
+    grain.as_table()["spheres"] = Value(rows);
+    grain.as_table()["spheres_unit"] = Value(out.spheresUnit);
+    replaced = true;
+  } else if (spheres->is_array()) {
+    const std::string rowShape = "expects a file name or an array of [x, y, z, radius] rows";
+    for (const Value& row : spheres->as_array()) {
+      if (!row.is_array() || row.as_array().size() != 4) r.fail(*spheres, "spheres", rowShape);
+      std::array<double, 4> sphere{};
+      for (std::size_t k = 0; k < 4; ++k) {
+        const Value& e = row.as_array()[k];
+        if (e.is_floating()) sphere[k] = e.as_floating();
+        else if (e.is_integer()) sphere[k] = static_cast<double>(e.as_integer());
+        else r.fail(*spheres, "spheres", rowShape);
+        if (!std::isfinite(sphere[k])) r.fail(*spheres, "spheres", "has a non-finite entry");
+      }
+      if (!(sphere[3] > 0.0)) r.fail(*spheres, "spheres", "a radius must be positive");
+      out.spheres.push_back(sphere);
+    }
+    if (out.spheres.empty()) r.fail(*spheres, "spheres", "holds no sphere");
+    if (!unit) r.fail(*spheres, "spheres", "inline spheres need spheres_unit = \"m\" or \"diameters\"");
+    if (!unit->is_string() || std::find(sphereUnits().begin(), sphereUnits().end(), unit->as_string()) == sphereUnits().end())
+      r.fail(*unit, "spheres_unit", "expects \"m\" or \"diameters\"");
+    out.spheresUnit = unit->as_string();
+  } else {
+    r.fail(*spheres, "spheres", "expects a file name or an array of [x, y, z, radius] rows");
+  }
+  std::string resolved = "[";
+  for (std::size_t i = 0; i < out.spheres.size(); ++i) {
+    resolved += i ? ", [" : "[";
+    for (std::size_t k = 0; k < 4; ++k) resolved += (k ? ", " : "") + resolvedNumber(out.spheres[i][k]);
+    resolved += "]";
+  }
+  r.resolve("spheres", resolved + "]");
+  r.resolve("spheres_unit", "\"" + out.spheresUnit + "\"");
+  return replaced;
+}
+
+Scene readScene(Value data, const std::string& name, const std::string& originalText, bool overridden,
+                const std::vector<std::string>& overrides) {
   Scene s;
   s.fileName = name;
   std::vector<std::string> resolved;
@@ -322,12 +420,28 @@ Scene readScene(Value data, const std::string& name, const std::string& original
     SectionReader r(*t, "grain");
     r.real("sphericity", s.grain.sphericity, 0.0, 1.0, "", true, false);
     r.real("arm_ratio", s.grain.armRatio, 0.0, 1.5, "", false, true);
+    const bool spheresFromOverride = std::any_of(overrides.begin(), overrides.end(), [](const std::string& o) {
+      std::string key = o.substr(0, o.find('='));
+      key.erase(std::remove(key.begin(), key.end(), ' '), key.end());
+      return key == "grain.spheres";
+    });
+    Value grainCopy = *t;
+    if (readSpheres(r, grainCopy, s.grain, name, spheresFromOverride)) {
+      data.as_table()["grain"] = grainCopy;
+      overridden = true;  // the recorded text holds the file's spheres
+    }
     r.real("diameter", s.grain.diameter, 0.0, inf, "m", true, true);
     r.real("density", s.grain.density, 0.0, inf, "kg/m^3", true, true);
     if (s.grain.sphericity && s.grain.armRatio)
       r.fail(t->at("arm_ratio"), "arm_ratio", "give sphericity or arm_ratio, not both");
+    if (!s.grain.spheres.empty() && (s.grain.sphericity || s.grain.armRatio)) {
+      const std::string key = s.grain.sphericity ? "sphericity" : "arm_ratio";
+      r.fail(t->at(key), key, "give the paper's family (sphericity or arm_ratio) or spheres, not both");
+    }
+    if (s.grain.spheresUnit == "m" && t->contains("diameter"))
+      r.fail(t->at("diameter"), "diameter", "spheres in metres fix the grain's size; diameter goes with spheres in \"diameters\"");
   }
-  if (!s.grain.sphericity && !s.grain.armRatio) s.grain.sphericity = 0.798;
+  if (!s.grain.sphericity && !s.grain.armRatio && s.grain.spheres.empty()) s.grain.sphericity = 0.798;
   if (const Value* t = section("fill")) {
     FillSection f;
     SectionReader r(*t, "fill");
@@ -353,8 +467,13 @@ Scene readScene(Value data, const std::string& name, const std::string& original
   }
   if (const Value* t = defaulted("contact")) {
     SectionReader r(*t, "contact");
-    r.real("normal_stiffness", s.contact.normalStiffness, 0.0, inf, "N/m", true, true);
-    r.real("restitution", s.contact.restitution, 0.0, 1.0, "", true, false);
+    r.choice("normal", s.contact.normalModel, contact::contactModelNames(contact::ModelKind::Normal));
+    readModelConstants(r, contact::ModelKind::Normal, "normal", s.contact, s.contact.normalModel);
+    r.choice("damping", s.contact.dampingModel, contact::contactModelNames(contact::ModelKind::Damping));
+    readModelConstants(r, contact::ModelKind::Damping, "damping", s.contact, s.contact.dampingModel);
+    // Without a dashpot every contact is elastic: ε = 1 in the contact time (models.cpp).
+    if (!contact::findContactModel(contact::ModelKind::Damping, s.contact.dampingModel)->historySize)
+      s.contact.restitution = 1.0;
     r.boolean("clamp_attractive", s.contact.clampAttractiveNormalForce);
     r.boolean("damping_for_step", s.contact.dampingForStep);
     r.boolean("implicit_dashpots", s.contact.implicitDashpots);
@@ -362,12 +481,11 @@ Scene readScene(Value data, const std::string& name, const std::string& original
   if (const Value* t = section("friction")) {
     FrictionSection f;
     SectionReader r(*t, "friction");
-    r.real("coefficient", f.coefficient, 0.0, inf, "", false, true);
-    r.real("tangential_damping", f.tangentialDamping, 0.0, inf, "N s/m", false, true);
+    r.choice("model", f.model, contact::contactModelNames(contact::ModelKind::Tangential));
+    readModelConstants(r, contact::ModelKind::Tangential, "model", s.contact, f.model);
     r.boolean("walls", s.contact.frictionalWalls);
     s.friction = f;
-    s.contact.friction = f.coefficient;
-    s.contact.tangentialDamping = f.tangentialDamping;
+    s.contact.tangentialModel = f.model;
   }
   s.contact.tangential = s.friction.has_value();
   if (const Value* t = section("tapping")) {
@@ -485,7 +603,7 @@ Scene parseScene(const std::string& text, const std::string& name, const std::ve
   }
   for (const std::string& o : overrides) applyOverride(data, o);
   try {
-    Scene s = readScene(data, name, text, !overrides.empty());
+    Scene s = readScene(data, name, text, !overrides.empty(), overrides);
     s.overrides = overrides;
     return s;
   } catch (const toml::exception& e) {

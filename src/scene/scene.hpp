@@ -21,10 +21,17 @@ class SceneError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-/// [grain]: the shape and material of every grain.
+/// [grain]: the shape and material of every grain: the paper's family (sphericity or arm_ratio)
+/// or any union of spheres (spheres).
 struct GrainSection {
   std::optional<double> sphericity;  ///< φ in (0.4362, 1] (dimensionless); default 0.798 if no arm_ratio
   std::optional<double> armRatio;    ///< a = d/R in [0, 1.5) (dimensionless), instead of sphericity
+  /// The grain as a union of spheres (x, y, z, radius each), instead of the family: from a CSV
+  /// file (scene/spheres_file.hpp) or inline. A file is read when the scene is, and the run
+  /// records its spheres inline (Scene::text), so a run never needs the file again.
+  std::vector<std::array<double, 4>> spheres;
+  /// Their unit: "m" (the grain is the spheres as given) or "diameters" (scaled to `diameter`).
+  std::string spheresUnit;
   double diameter = 0.01;            ///< volume-equivalent diameter D (unit: m); docs/physics.md, Units
   double density = 2500.0;           ///< (unit: kg/m³); assumption: glass (docs/physics.md, Units)
 };
@@ -55,10 +62,11 @@ struct GravitySection {
   double acceleration = kStandardGravity;  ///< g (unit: m/s²)
 };
 
-/// [friction]: the tangential law (paper eq. 3). Absent: the tangential kernel is never called.
+/// [friction]: the tangential model (`model`, default the paper's eq. 3) and its constants, read
+/// into Scene::contact (contact/models.hpp lists each model's keys). Absent: the tangential
+/// kernel is never called.
 struct FrictionSection {
-  double coefficient = 0.4;         ///< μ (dimensionless); paper
-  double tangentialDamping = 20.0;  ///< k_t (unit: N s/m); docs/physics.md
+  std::string model = "viscous";  ///< a ModelKind::Tangential name of contact/models.hpp
 };
 
 /// [tapping]: z = A sin(ωt) for one period per tap, A = Γ g / ω².
@@ -146,7 +154,9 @@ struct Scene {
   std::optional<FillSection> fill;
   std::optional<ContainerSection> container;
   std::optional<GravitySection> gravity;
-  contact::ContactLawSettings contact;  ///< [contact]: k_n, ε, clamp (always present)
+  /// The law: [contact] (always present: the normal and damping models and their constants)
+  /// and [friction] (the tangential model's).
+  contact::ContactLawSettings contact;
   std::optional<FrictionSection> friction;
   std::optional<TappingSection> tapping;
   RelaxSection relax;

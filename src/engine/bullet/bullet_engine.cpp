@@ -375,8 +375,9 @@ void BulletEngine::setGrains(const std::vector<GrainState>& grains) {
 }
 
 // Layout: per body origin(3) basis(9, row-major) v(3) ω(3) F(3) T(3) contacts(1) = 25; then
-// time and pose (3); then the dashpots' history: its length, and per contact the canonical
-// key in two 32-bit halves (exact as doubles), F_t and the normal dashpot's force.
+// time and pose (3); then the law's history: its length, and per contact the canonical key in
+// two 32-bit halves (exact as doubles) and the law's historySize values (the paper's law: F_t
+// and the normal dashpot's force).
 std::vector<double> BulletEngine::saveState() const {
   std::vector<double> out;
   for (std::size_t i = 0; i < bodies_.size(); ++i) {
@@ -394,10 +395,11 @@ std::vector<double> BulletEngine::saveState() const {
   out.push_back(pose_.offset);
   out.push_back(pose_.velocity);
   out.push_back(static_cast<double>(history_.size()));
-  for (const ContactHistory& h : history_) {
-    for (double v : {double(h.key >> 32), double(h.key & 0xffffffffULL), h.tangential.x(), h.tangential.y(),
-                     h.tangential.z(), h.damping})
-      out.push_back(v);
+  const long size = laws_.grain().historySize;
+  for (const HistoryEntry& h : history_) {
+    out.push_back(double(h.key >> 32));
+    out.push_back(double(h.key & 0xffffffffULL));
+    out.insert(out.end(), h.history.values.begin(), h.history.values.begin() + size);
   }
   return out;
 }
@@ -406,7 +408,8 @@ void BulletEngine::restoreState(const std::vector<double>& state) {
   statesFresh_ = false;
   const std::size_t n = bodies_.size();
   const std::size_t head = n * 25 + 3;
-  if (state.size() < head + 1 || state.size() != head + 1 + 6 * static_cast<std::size_t>(state[head]))
+  const std::size_t size = static_cast<std::size_t>(laws_.grain().historySize);
+  if (state.size() < head + 1 || state.size() != head + 1 + (2 + size) * static_cast<std::size_t>(state[head]))
     throw std::invalid_argument("bullet: checkpoint does not match this world");
   for (std::size_t i = 0; i < n; ++i) {
     const double* s = &state[i * 25];
@@ -430,9 +433,10 @@ void BulletEngine::restoreState(const std::vector<double>& state) {
   pose_ = {state[n * 25 + 1], state[n * 25 + 2]};
   history_.clear();
   for (std::size_t e = 0; e < static_cast<std::size_t>(state[head]); ++e) {
-    const double* s = &state[head + 1 + 6 * e];
-    const std::uint64_t key = (static_cast<std::uint64_t>(s[0]) << 32) | static_cast<std::uint64_t>(s[1]);
-    history_.push_back({key, Vec3(s[2], s[3], s[4]), s[5]});
+    const double* s = &state[head + 1 + (2 + size) * e];
+    HistoryEntry entry{(static_cast<std::uint64_t>(s[0]) << 32) | static_cast<std::uint64_t>(s[1]), {}};
+    std::copy(s + 2, s + 2 + size, entry.history.values.begin());
+    history_.push_back(entry);
   }
   placeContainer();
   infra_->world->updateAabbs();
@@ -685,14 +689,14 @@ void BulletEngine::evaluateList(List& list, Block& block, std::size_t begin, std
   const std::vector<Vec3>& position = scratchPosition_;
   std::size_t previous = static_cast<std::size_t>(
       std::lower_bound(history_.begin(), history_.end(), list.order[begin].first,
-                       [](const ContactHistory& h, std::uint64_t key) { return h.key < key; }) -
+                       [](const HistoryEntry& h, std::uint64_t key) { return h.key < key; }) -
       history_.begin());
   std::size_t kept = 0;
   for (std::size_t e = begin; e < end; ++e) {
     const auto entry = list.order[e];
     ContactRecord& c = block.records[entry.second];
     while (previous < history_.size() && history_[previous].key < entry.first) ++previous;
-    const ContactHistory* had =
+    const HistoryEntry* had =
         previous < history_.size() && history_[previous].key == entry.first ? &history_[previous] : nullptr;
     const std::size_t a = static_cast<std::size_t>(c.grainA);
     double contacts = std::max(contactCount_[a], 1);
@@ -701,10 +705,7 @@ void BulletEngine::evaluateList(List& list, Block& block, std::size_t begin, std
     in.overlap = c.overlap;
     in.normal = c.normal;
     in.relativeVelocity = block.relative[entry.second];
-    if (had) {
-      in.previousDamping = had->damping;
-      in.previousTangential = had->tangential;
-    }
+    if (had) in.previous = had->history;
     in.normalMobility = contacts * mobility_.normal;
     in.tangentialMobility = contacts * mobility_.tangential;
     const contact::PairLaw& law = *block.law[entry.second];
@@ -714,7 +715,7 @@ void BulletEngine::evaluateList(List& list, Block& block, std::size_t begin, std
     if (!law.tangential.none()) ++block.tangentialCalls;
     c.normalForce = force.normalForce;
     c.tangentialForce = force.tangential;
-    list.history.push_back({entry.first, c.tangentialForce, force.damping});
+    list.history.push_back({entry.first, force.history});
     list.order[kept++] = entry;
     if (c.overlap > list.deepest.overlap) list.deepest = {c.overlap, c.grainA, c.grainB, c.childA, c.childB};
     Evaluated out;

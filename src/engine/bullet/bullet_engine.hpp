@@ -121,15 +121,14 @@ class BulletEngine final : public Engine {
   DeepestContact deepest_;
   // Per-step scratch buffers, kept to avoid allocations.
   std::vector<Vec3> scratchVelocity_, scratchAngularVelocity_, scratchPosition_, scratchForce_, scratchTorque_;
-  // The implicit dashpots' history (contact::normalForce, contact::tangentialForce): every
-  // contact of the last applied evaluation, in canonical order (canonicalKey); and each grain's
-  // number of contacts there (the network mobility).
-  struct ContactHistory {
+  // The law's history (contact::ContactHistory, opaque here): every contact of the last applied
+  // evaluation, in canonical order (canonicalKey); and each grain's number of contacts there
+  // (the network mobility).
+  struct HistoryEntry {
     std::uint64_t key;
-    Vec3 tangential;  // F_t on A (unit: N)
-    double damping;   // the normal dashpot's part of F_n (unit: N)
+    contact::ContactHistory history;
   };
-  std::vector<ContactHistory> history_, scratchHistory_;
+  std::vector<HistoryEntry> history_, scratchHistory_;
   std::vector<std::size_t> historyOffset_;  // where each block's pairs, then walls, go in scratchHistory_
   // A contact's law, evaluated: what it adds to each grain.
   struct Evaluated {
@@ -149,7 +148,7 @@ class BulletEngine final : public Engine {
   struct List {
     std::vector<std::pair<std::uint64_t, std::uint32_t>> order;  // canonical key, record; the kept ones after the law
     std::vector<Evaluated> evaluated;                            // per kept entry
-    std::vector<ContactHistory> history;                         // per kept entry: the new history
+    std::vector<HistoryEntry> history;                           // per kept entry: the new history
     DeepestContact deepest;                                      // the first deepest of the list
   };
   struct alignas(64) Block {

@@ -99,9 +99,9 @@ void DemEngine::setGrains(const std::vector<GrainState>& grains) {
 }
 
 // Layout: per grain x(3) q(4: w x y z) v(3) L(3) F(3) T(3) contacts(1) = 20 doubles; then time
-// and pose (3); then the tangential history of the contacts of the last force evaluation:
-// their count, and per pair (child a, child b, F_t, dashpot) and per wall entry (3 child +
-// wall, F_t, dashpot).
+// and pose (3); then the law's history of the contacts of the last force evaluation: their
+// count, and per pair (child a, child b, h) and per wall entry (3 child + wall, h), h the
+// law's historySize values (the paper's law: F_t and the normal dashpot's force).
 // Child indices are below 2^53, exact as doubles.
 std::vector<double> DemEngine::saveState() const {
   std::vector<double> out;
@@ -117,12 +117,14 @@ std::vector<double> DemEngine::saveState() const {
   out.push_back(time_);
   out.push_back(pose_.offset);
   out.push_back(pose_.velocity);
+  const long h = laws_.grain().historySize;
   const std::size_t pairCountAt = out.size();
   out.push_back(0.0);
   for (std::size_t p = 0; p < pairs_.size(); ++p) {
     if (!pairActive_[p]) continue;
-    const Vec3& f = pairResults_[p].tangential;
-    for (double v : {double(pairs_[p].a), double(pairs_[p].b), f.x(), f.y(), f.z(), pairResults_[p].damping}) out.push_back(v);
+    out.push_back(double(pairs_[p].a));
+    out.push_back(double(pairs_[p].b));
+    out.insert(out.end(), pairResults_[p].history.values.begin(), pairResults_[p].history.values.begin() + h);
     out[pairCountAt] += 1.0;
   }
   const std::size_t wallCountAt = out.size();
@@ -132,9 +134,8 @@ std::vector<double> DemEngine::saveState() const {
     if (!nearWall_[c / k]) continue;
     for (int w = 0; w < 3; ++w) {
       if (!wallActive_[c][w]) continue;
-      const Vec3& f = wallResults_[c][w].tangential;
-      for (double v : {double(3 * c + static_cast<std::size_t>(w)), f.x(), f.y(), f.z(), wallResults_[c][w].damping})
-        out.push_back(v);
+      out.push_back(double(3 * c + static_cast<std::size_t>(w)));
+      out.insert(out.end(), wallResults_[c][w].history.values.begin(), wallResults_[c][w].history.values.begin() + h);
       out[wallCountAt] += 1.0;
     }
   }
@@ -160,10 +161,11 @@ void DemEngine::restoreState(const std::vector<double>& state) {
   time_ = state[n * 20];
   pose_ = {state[n * 20 + 1], state[n * 20 + 2]};
   const std::size_t pairEntries = static_cast<std::size_t>(state[head]);
-  const std::size_t wallAt = head + 1 + 6 * pairEntries;
+  const std::size_t h = static_cast<std::size_t>(laws_.grain().historySize);
+  const std::size_t wallAt = head + 1 + (2 + h) * pairEntries;
   if (state.size() < wallAt + 1) corrupt();
   const std::size_t wallEntries = static_cast<std::size_t>(state[wallAt]);
-  if (state.size() != wallAt + 1 + 5 * wallEntries) corrupt();
+  if (state.size() != wallAt + 1 + (1 + h) * wallEntries) corrupt();
 
   predictedVelocity_ = velocity_;
   predictedAngularVelocity_ = angularVelocity_;
@@ -180,7 +182,7 @@ void DemEngine::restoreState(const std::vector<double>& state) {
   contactCount_ = counts;
   std::fill(pairActive_.begin(), pairActive_.end(), 0);
   for (std::size_t e = 0; e < pairEntries; ++e) {
-    const double* s = &state[head + 1 + 6 * e];
+    const double* s = &state[head + 1 + (2 + h) * e];
     const ChildPair key{static_cast<int>(s[0]), static_cast<int>(s[1])};
     auto it = std::lower_bound(pairs_.begin(), pairs_.end(), key, [](const ChildPair& x, const ChildPair& y) {
       return x.a != y.a ? x.a < y.a : x.b < y.b;
@@ -188,19 +190,17 @@ void DemEngine::restoreState(const std::vector<double>& state) {
     if (it == pairs_.end() || it->a != key.a || it->b != key.b) corrupt();
     const std::size_t p = static_cast<std::size_t>(it - pairs_.begin());
     pairActive_[p] = 1;
-    pairResults_[p].tangential = Vec3(s[2], s[3], s[4]);
-    pairResults_[p].damping = s[5];
+    std::copy(s + 2, s + 2 + h, pairResults_[p].history.values.begin());
   }
   for (auto& active : wallActive_) active = {0, 0, 0};
   const std::size_t k = static_cast<std::size_t>(childrenPerGrain_);
   for (std::size_t e = 0; e < wallEntries; ++e) {
-    const double* s = &state[wallAt + 1 + 5 * e];
+    const double* s = &state[wallAt + 1 + (1 + h) * e];
     const std::size_t index = static_cast<std::size_t>(s[0]);
     if (index / 3 >= wallResults_.size()) corrupt();
     PairResult& r = wallResults_[index / 3][index % 3];
     wallActive_[index / 3][index % 3] = 1;
-    r.tangential = Vec3(s[1], s[2], s[3]);
-    r.damping = s[4];
+    std::copy(s + 1, s + 1 + h, r.history.values.begin());
     nearWall_[index / 3 / k] = 1;
   }
 }
@@ -325,15 +325,14 @@ void DemEngine::rebuildNeighbourList() {
   ++counters_.neighbourRebuilds;
   positionAtBuild_ = position_;
   orientationAtBuild_ = orientation_;
-  // The active pairs' tangential history moves to the new list (both sorted by (a, b)).
+  // The active pairs' history moves to the new list (both sorted by (a, b)).
   struct History {
     ChildPair pair;
-    Vec3 tangential;
-    double damping;
+    contact::ContactHistory history;
   };
   std::vector<History> history;
   for (std::size_t p = 0; p < pairs_.size(); ++p)
-    if (pairActive_[p]) history.push_back({pairs_[p], pairResults_[p].tangential, pairResults_[p].damping});
+    if (pairActive_[p]) history.push_back({pairs_[p], pairResults_[p].history});
   pairs_.clear();
   const int k = childrenPerGrain_;
   // Pairs within the skin, and at least within this step's window reach: a skin thinner than
@@ -425,8 +424,7 @@ void DemEngine::rebuildNeighbourList() {
     while (next < pairs_.size() && (pairs_[next].a < pair.a || (pairs_[next].a == pair.a && pairs_[next].b < pair.b))) ++next;
     if (next < pairs_.size() && pairs_[next].a == pair.a && pairs_[next].b == pair.b) {
       pairActive_[next] = 1;
-      pairResults_[next].tangential = entry.tangential;
-      pairResults_[next].damping = entry.damping;
+      pairResults_[next].history = entry.history;
     }
   }
 
@@ -457,17 +455,14 @@ __attribute__((always_inline)) inline bool DemEngine::applyLaw(const contact::Pa
   in.overlap = r.touch.overlap;
   in.normal = r.touch.normal;
   in.relativeVelocity = relative;
-  if (wasActive) {
-    in.previousDamping = r.damping;
-    in.previousTangential = r.tangential;
-  }
+  if (wasActive) in.previous = r.history;
   in.normalMobility = contacts * mobility_.normal;
   in.tangentialMobility = contacts * mobility_.tangential;
   const contact::ContactForce f = contact::evaluate(law, in, dt);
   if (!(f.fraction > 0.0)) return false;  // the window does not reach it: no contact, no call counted
   r.normalForce = f.normalForce;
-  r.damping = f.damping;
   r.tangential = f.tangential;
+  r.history = f.history;
   return true;
 }
 

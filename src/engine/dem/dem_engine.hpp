@@ -68,11 +68,11 @@ class DemEngine final : public Engine {
     contact::Touch touch;       // overlap, normal (from b or the wall to a), point
     Vec3 tangential = Vec3::Zero();  // on the grain of child a
     double normalForce = 0.0;
-    double damping = 0.0;  // the dashpot part of normalForce (history of the implicit dashpot)
+    contact::ContactHistory history;  // what the law carries to the next step (opaque here)
   };
 
   // The contact's force on the grain of child a (or the grain at the wall), from its parts:
-  // computed where it is summed rather than stored, so that a slot stays 96 bytes.
+  // computed where it is summed rather than stored, so that a slot stays 120 bytes.
   static Vec3 force(const PairResult& r) { return r.normalForce * r.touch.normal + r.tangential; }
   static ContactRecord toRecord(const PairResult& r, int grainA, int childA, int grainB, int childB);
   void updateChildPositions();
@@ -134,8 +134,8 @@ class DemEngine final : public Engine {
   std::vector<ChildPair> pairs_;
   std::vector<PairResult> pairResults_;
   std::vector<unsigned char> pairActive_;  // 1 if the pair had a force in the last evaluation
-  // PairResult::tangential and ::damping of an active pair (and wall entry) are the history the
-  // implicit dashpots start from; they survive neighbour-list rebuilds.
+  // PairResult::history of an active pair (and wall entry) is what the law starts the next
+  // step from; it survives neighbour-list rebuilds.
   std::vector<int> grainPairStart_, grainPairEntries_;
   // One thread: the pair forces, torques and contact counts per grain, summed by pairPass.
   std::vector<Vec3> pairForce_, pairTorque_;
