@@ -3,12 +3,12 @@
 #include <memory>
 
 #include "app_commands.hpp"
-#include "runner/analyze.hpp"
+#include "commands/analyze.hpp"
 
 namespace interlock::app {
 
 void registerAnalyze(CLI::App& app) {
-  auto options = std::make_shared<runner::AnalyzeOptions>();
+  auto options = std::make_shared<commands::AnalyzeOptions>();
   CLI::App* cmd = app.add_subcommand("analyze", "Summarise a run file: eta0, eta, Z, C, mu_r, lambda, C/lambda and "
                                                 "the eq. (4) fit; works on a run in progress");
   cmd->add_option("file", options->file, "Run file (HDF5) written by interlock run")->required();
@@ -24,7 +24,7 @@ void registerAnalyze(CLI::App& app) {
         return v.empty() || v[0] == '-' ? std::string("a tap number, 0 or more, not " + v) : std::string();
       });
   perTap->excludes(cmd->get_option("--json"));
-  cmd->callback([options]() { setExitCode(runner::analyzeFile(*options, std::cout, std::cerr)); });
+  cmd->callback([options]() { setExitCode(commands::analyzeFile(*options, std::cout, std::cerr)); });
 }
 
 }  // namespace interlock::app

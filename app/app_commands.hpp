@@ -3,7 +3,7 @@
 #include <CLI/CLI.hpp>
 #include <memory>
 
-#include "runner/runner.hpp"
+#include "commands/run.hpp"
 
 namespace interlock::app {
 
@@ -20,6 +20,6 @@ void registerPlan(CLI::App& app);
 void registerMeasure(CLI::App& app);
 
 /// `--seed` (shared by run and plan): a whole number 0 .. 2^63 - 1 into options->seed.
-void addSeedOption(CLI::App* cmd, const std::shared_ptr<runner::RunOptions>& options);
+void addSeedOption(CLI::App* cmd, const std::shared_ptr<commands::RunOptions>& options);
 
 }  // namespace interlock::app

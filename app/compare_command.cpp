@@ -3,12 +3,12 @@
 #include <memory>
 
 #include "app_commands.hpp"
-#include "runner/compare.hpp"
+#include "commands/compare.hpp"
 
 namespace interlock::app {
 
 void registerCompare(CLI::App& app) {
-  auto options = std::make_shared<runner::CompareOptions>();
+  auto options = std::make_shared<commands::CompareOptions>();
   CLI::App* cmd = app.add_subcommand("compare", "Run both engines on the same scene and seeds and compare them");
   cmd->add_option("scene", options->scenePath, "Scene file (TOML)")->required();
   cmd->add_option("--seeds", options->seeds, "Seeds per engine (tapping scenes)")->capture_default_str();
@@ -20,7 +20,7 @@ void registerCompare(CLI::App& app) {
   cmd->add_flag("--reuse", options->reuse,
                 "Use complete run files already in the output directory made from the same scene, overrides and seed");
   cmd->add_flag("--json", options->json, "One JSON object (rows with mean, se, n per engine; the verdict) on stdout");
-  cmd->callback([options]() { setExitCode(runner::compare(*options, std::cout, std::cerr)); });
+  cmd->callback([options]() { setExitCode(commands::compare(*options, std::cout, std::cerr)); });
 }
 
 }  // namespace interlock::app

@@ -10,7 +10,7 @@
 #include <iostream>
 
 #include "app_commands.hpp"
-#include "runner/exit_codes.hpp"
+#include "commands/exit_codes.hpp"
 
 namespace interlock::app {
 namespace {
@@ -60,13 +60,13 @@ int main(int argc, char** argv) {
         for (const CLI::App* s : app.get_subcommands({}))
           if (s->get_name() == argv[2]) sub = s;
       std::cout << (sub ? sub->help() : app.help());
-      return argc >= 3 && !sub ? interlock::runner::kExitBadInput : 0;
+      return argc >= 3 && !sub ? interlock::commands::kExitBadInput : 0;
     }
     if (std::find(commands.begin(), commands.end(), word) == commands.end()) {
       std::string known;
       for (const std::string& c : commands) known += (known.empty() ? "" : ", ") + c;
       std::cerr << "interlock: unknown command '" << word << "' (commands: " << known << "; interlock --help)\n";
-      return interlock::runner::kExitBadInput;
+      return interlock::commands::kExitBadInput;
     }
   }
   int code = 0;
@@ -76,11 +76,11 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     // --help and --version are ParseErrors of code 0; every real one (a typo in an option, a
     // value of the wrong type) is bad input: the documented exit code 2, not CLI11's own.
-    code = app.exit(e) == 0 ? 0 : interlock::runner::kExitBadInput;
+    code = app.exit(e) == 0 ? 0 : interlock::commands::kExitBadInput;
   } catch (const std::exception& e) {
     // Whatever a command did not handle itself: one message and its documented code, never an abort.
     std::cerr << command() << ": " << e.what() << "\n";
-    code = interlock::runner::exitCodeFor(e);
+    code = interlock::commands::exitCodeFor(e);
   }
   // Standard output is what some commands make (a CSV, JSON, a plan): a write to it that failed
   // (a full disk, /dev/full) is an I/O error, never a silent success with a cut file. A reader
@@ -92,7 +92,7 @@ int main(int argc, char** argv) {
     if (errno == EPIPE) return 128 + SIGPIPE;
     std::cerr << command() << ": cannot write to standard output" << (errno ? std::string(" (") + std::strerror(errno) + ")" : "")
               << "; what it printed is incomplete\n";
-    return interlock::runner::kExitIo;
+    return interlock::commands::kExitIo;
   }
   return code;
 }

@@ -3,12 +3,12 @@
 #include <memory>
 
 #include "app_commands.hpp"
-#include "runner/plan.hpp"
+#include "commands/plan.hpp"
 
 namespace interlock::app {
 
 void registerPlan(CLI::App& app) {
-  auto options = std::make_shared<runner::RunOptions>();
+  auto options = std::make_shared<commands::RunOptions>();
   auto json = std::make_shared<bool>(false);
   auto placement = std::make_shared<bool>(false);
   CLI::App* cmd = app.add_subcommand("plan", "Print what a run of the scene would do (dt, contact times, laws, "
@@ -24,7 +24,7 @@ void registerPlan(CLI::App& app) {
                 "placement (to start the same run in another code)")
       ->needs("--json");
   cmd->callback([options, json, placement]() {
-    setExitCode(runner::printPlan(*options, *json, *placement, std::cout, std::cerr));
+    setExitCode(commands::printPlan(*options, *json, *placement, std::cout, std::cerr));
   });
 }
 

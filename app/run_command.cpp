@@ -5,13 +5,13 @@
 #include <memory>
 
 #include "app_commands.hpp"
-#include "runner/runner.hpp"
+#include "commands/run.hpp"
 
 namespace interlock::app {
 
 // The seed: a whole number 0 .. 2^63 - 1 (the range of a TOML integer, so that the recorded
 // scene can hold it), digits only: "-1", "1.5" and "1e23" are bad input, not some other seed.
-void addSeedOption(CLI::App* cmd, const std::shared_ptr<runner::RunOptions>& options) {
+void addSeedOption(CLI::App* cmd, const std::shared_ptr<commands::RunOptions>& options) {
   cmd->add_option_function<std::string>(
          "--seed",
          [options](const std::string& text) { options->seed = std::stoull(text); },
@@ -28,7 +28,7 @@ void addSeedOption(CLI::App* cmd, const std::shared_ptr<runner::RunOptions>& opt
 }
 
 void registerRun(CLI::App& app) {
-  auto options = std::make_shared<runner::RunOptions>();
+  auto options = std::make_shared<commands::RunOptions>();
   CLI::App* cmd = app.add_subcommand("run", "Run a scene (fill, taps, relaxations) and record it in HDF5");
   cmd->add_option("scene", options->scenePath,
                   "Scene file (TOML), e.g. data/scenes/quick.toml; with --resume it may be left out (the run's "
@@ -65,7 +65,7 @@ void registerRun(CLI::App& app) {
   cmd->callback([options, cmd]() {
     options->outputGiven = cmd->count("--output") > 0;
     options->version = INTERLOCK_VERSION " (" INTERLOCK_GIT_HASH ")";
-    setExitCode(runner::runScene(*options, std::cout, std::cerr));
+    setExitCode(commands::runScene(*options, std::cout, std::cerr));
   });
 }
 

@@ -3,12 +3,12 @@
 #include <memory>
 
 #include "app_commands.hpp"
-#include "runner/shape.hpp"
+#include "commands/shape.hpp"
 
 namespace interlock::app {
 
 void registerShape(CLI::App& app) {
-  auto options = std::make_shared<runner::ShapeOptions>();
+  auto options = std::make_shared<commands::ShapeOptions>();
   CLI::App* cmd = app.add_subcommand("shape", "Print a grain (of a given sphericity, or from a spheres file): "
                                               "volume, area, sphericity, Feret widths, inertia, child centres");
   auto* phi = cmd->add_option("--sphericity,-s", options->sphericity,
@@ -23,7 +23,7 @@ void registerShape(CLI::App& app) {
   cmd->add_option("--diameter,-D", options->diameter, "Volume-equivalent diameter D (unit: m)")
       ->capture_default_str();
   cmd->add_flag("--json", options->json, "Print one JSON object, lengths in units of D");
-  cmd->callback([options]() { setExitCode(runner::printShape(*options, std::cout, std::cerr)); });
+  cmd->callback([options]() { setExitCode(commands::printShape(*options, std::cout, std::cerr)); });
 }
 
 }  // namespace interlock::app

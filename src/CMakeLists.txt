@@ -46,33 +46,37 @@ add_library(interlock_protocol
   protocol/protocol.cpp
   protocol/pour.cpp
   protocol/run_plan.cpp)
-target_link_libraries(interlock_protocol PUBLIC interlock_engine_core interlock_scene PRIVATE interlock_flags)
+target_link_libraries(interlock_protocol PUBLIC interlock_engine_core interlock_scene PRIVATE interlock_analysis interlock_flags)
 
 add_library(interlock_analysis
   analysis/coordination.cpp
-  analysis/observables.cpp)
+  analysis/observables.cpp
+  analysis/registry.cpp)
 target_link_libraries(interlock_analysis PUBLIC interlock_engine_core PRIVATE interlock_flags)
 
 add_library(interlock_scene
   scene/scene.cpp
   scene/spheres_file.cpp)
-target_link_libraries(interlock_scene PUBLIC interlock_contact PRIVATE toml11::toml11 interlock_flags)
+target_link_libraries(interlock_scene PUBLIC interlock_contact PRIVATE interlock_analysis toml11::toml11 interlock_flags)
 
 add_library(interlock_io
   io/run_file.cpp)
 target_include_directories(interlock_io PRIVATE ${HDF5_INCLUDE_DIRS})
-target_link_libraries(interlock_io PUBLIC interlock_types PRIVATE ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES} interlock_flags)
+target_link_libraries(interlock_io PUBLIC interlock_types PRIVATE interlock_analysis ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES} interlock_flags)
 
-# A whole run: scene, engine, protocol, observables and output together.
-add_library(interlock_runner
-  runner/exit_codes.cpp
-  runner/plan.cpp
-  runner/measure.cpp
-  runner/rest_state.cpp
-  runner/runner.cpp
-  runner/analyze.cpp
-  runner/bench.cpp
-  runner/compare.cpp
-  runner/shape.cpp)
-target_link_libraries(interlock_runner PUBLIC interlock_scene
+# Every command's logic (run, analyze, compare, bench, plan, shape, measure); app/ only parses the
+# command line and calls it.
+add_library(interlock_commands
+  commands/exit_codes.cpp
+  commands/plan.cpp
+  commands/measure.cpp
+  commands/rest_state.cpp
+  commands/run.cpp
+  commands/run_checks.cpp
+  commands/output_guard.cpp
+  commands/analyze.cpp
+  commands/bench.cpp
+  commands/compare.cpp
+  commands/shape.cpp)
+target_link_libraries(interlock_commands PUBLIC interlock_scene
   PRIVATE interlock_engines interlock_protocol interlock_analysis interlock_io interlock_flags)

@@ -31,7 +31,7 @@ gtest_discover_tests(test_effects DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "O
 # Tier 3: whole runs.
 add_executable(test_run run_test.cpp)
 target_include_directories(test_run PRIVATE ${HDF5_INCLUDE_DIRS})
-target_link_libraries(test_run PRIVATE interlock_runner interlock_io interlock_analysis ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES}
+target_link_libraries(test_run PRIVATE interlock_commands interlock_io interlock_analysis ${HDF5_CXX_LIBRARIES} ${HDF5_LIBRARIES}
   GTest::gtest_main interlock_flags)
 target_compile_definitions(test_run PRIVATE INTERLOCK_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 gtest_discover_tests(test_run DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")
@@ -82,7 +82,7 @@ gtest_discover_tests(test_data_safety DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMEN
 # Working with runs: analyze --per-tap --csv, units on every dataset, run --from.
 add_executable(test_working_with_runs working_with_runs_test.cpp)
 target_include_directories(test_working_with_runs PRIVATE ${HDF5_INCLUDE_DIRS})
-target_link_libraries(test_working_with_runs PRIVATE interlock_runner interlock_io ${HDF5_LIBRARIES} GTest::gtest_main
+target_link_libraries(test_working_with_runs PRIVATE interlock_commands interlock_io ${HDF5_LIBRARIES} GTest::gtest_main
   interlock_flags)
 target_compile_definitions(test_working_with_runs PRIVATE INTERLOCK_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 gtest_discover_tests(test_working_with_runs DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")
@@ -94,6 +94,6 @@ add_test(NAME Xdmf.ReadBackByMeshio
 
 # The golden regression test: eta, Z, C per rest state of a small run, per engine (tests/golden/).
 add_executable(test_golden golden_test.cpp)
-target_link_libraries(test_golden PRIVATE interlock_runner interlock_io GTest::gtest_main interlock_flags)
+target_link_libraries(test_golden PRIVATE interlock_commands interlock_io GTest::gtest_main interlock_flags)
 target_compile_definitions(test_golden PRIVATE INTERLOCK_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 gtest_discover_tests(test_golden DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")

@@ -5,6 +5,7 @@
 
 #include "analysis/coordination.hpp"
 #include "analysis/observables.hpp"
+#include "analysis/registry.hpp"
 
 using namespace interlock;
 using engine::GrainState;
@@ -54,6 +55,30 @@ TEST(Analysis, PackingFractionOfALatticeColumn) {
   const double expected = grains.size() * sphere.volume / (kPi * 0.05 * 0.05 * 0.1);
   EXPECT_NEAR(p.eta / expected, 1.0, 0.015);
   EXPECT_NEAR(p.surfaceHeight, 0.1, 0.0015);
+}
+
+// The registry's eta_profile (issue: extension points): a cubic lattice of spheres, layers one
+// D apart, puts the same volume in every slice one D thick: each layer's N_layer V over the slice
+// volume π R² D, exactly (the slices are aligned with the layers; the spheres lie whole in one
+// each). Ten layers and a surface at 10 D (PackingFractionOfALatticeColumn): ten slices.
+TEST(Analysis, EtaProfileOfALatticeIsEachLayersVolumeOverItsSlice) {
+  const geometry::GrainShape sphere = geometry::makeGrainFromSphericity(1.0, 0.01);
+  const engine::ContainerSpec container{0.05, 0.0, std::nullopt};
+  const auto grains = cubicLattice(0.05, 0.01, 10);
+  analysis::RestState::Inputs in;
+  in.shape = &sphere;
+  in.container = &container;
+  in.grains = &grains;
+  analysis::RestState state(in);
+  const analysis::Measured m = analysis::measureObservables({"eta_profile"}, state);
+  ASSERT_EQ(m.profiles.count("eta_profile"), 1u);
+  const std::vector<double>& profile = m.profiles.at("eta_profile");
+  ASSERT_EQ(profile.size(), 10u);
+  const double layer = static_cast<double>(grains.size()) / 10 * sphere.volume / (kPi * 0.05 * 0.05 * 0.01);
+  for (double phi : profile) EXPECT_NEAR(phi / layer, 1.0, 1e-9);
+  EXPECT_TRUE(m.columns.empty());  // only what was asked for
+  // The table knows its unit for the run file, and the scene accepts its name.
+  EXPECT_EQ(analysis::observedUnit("eta_profile"), std::optional<std::string>("1"));
 }
 
 TEST(Analysis, LoneGrainOnTopDoesNotMoveTheSurface) {

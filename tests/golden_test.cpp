@@ -18,7 +18,7 @@
 #include <sstream>
 
 #include "io/run_file.hpp"
-#include "runner/runner.hpp"
+#include "commands/run.hpp"
 
 using namespace interlock;
 namespace fs = std::filesystem;
@@ -34,7 +34,7 @@ class Golden : public ::testing::TestWithParam<std::string> {};
 TEST_P(Golden, SmallRunMatchesTheStoredValues) {
   const fs::path dir = fs::temp_directory_path() / "interlock-tests";
   fs::create_directories(dir);
-  runner::RunOptions o;
+  commands::RunOptions o;
   o.scenePath = (kSource / "tests/scenes/kill-resume.toml").string();
   o.engine = GetParam();
   o.taps = 2;
@@ -42,7 +42,7 @@ TEST_P(Golden, SmallRunMatchesTheStoredValues) {
   o.force = true;
   o.progress = false;
   std::ostringstream out, err;
-  ASSERT_EQ(runner::runScene(o, out, err), 0) << err.str();
+  ASSERT_EQ(commands::runScene(o, out, err), 0) << err.str();
   const io::RunRecord r = io::readRun(o.output);
   const fs::path golden = kSource / "tests/golden" / ("kill-resume-2-taps-" + GetParam() + ".txt");
   const char* names[] = {"eta", "Z", "C"};

@@ -44,6 +44,18 @@ void expectSameBits(const std::vector<double>& a, const std::vector<double>& b, 
   EXPECT_EQ(std::memcmp(a.data(), b.data(), a.size() * sizeof(double)), 0) << what << " differs";
 }
 
+// The per-rest-state profiles (eta_profile): every row back through each resume's read.
+void expectSameProfiles(const io::RunRecord& a, const io::RunRecord& b) {
+  ASSERT_EQ(a.profiles.count("eta_profile"), 1u);  // the scene observes it (the default: all)
+  ASSERT_EQ(a.profiles.size(), b.profiles.size());
+  for (const auto& [name, rows] : a.profiles) {
+    ASSERT_EQ(rows.size(), a.tapCount()) << name;
+    ASSERT_EQ(b.profiles.at(name).size(), rows.size()) << name;
+    for (std::size_t t = 0; t < rows.size(); ++t)
+      expectSameBits(rows[t], b.profiles.at(name)[t], "/profiles/" + name + " row " + std::to_string(t));
+  }
+}
+
 std::vector<double> flatten(const std::vector<engine::GrainState>& grains) {
   std::vector<double> out;
   for (const auto& s : grains)
@@ -122,6 +134,7 @@ TEST_P(Resume, KilledDuringTheFillAndTheTapsAndResumedEqualsTheUninterruptedRun)
     if (name == "wall_seconds") continue;  // wall-clock time is the one thing that may differ
     expectSameBits(a.taps.at(name), b.taps.at(name), "/taps/" + name);
   }
+  expectSameProfiles(a, b);
   ASSERT_EQ(a.snapshots.size(), b.snapshots.size());
   for (std::size_t s = 0; s < a.snapshots.size(); ++s) {
     EXPECT_EQ(a.snapshots[s].tap, b.snapshots[s].tap);
@@ -206,6 +219,7 @@ TEST(ResumeContract, ExtendsAFinishedRunAndRefusesAnotherRun) {
     if (name == "wall_seconds") continue;
     expectSameBits(a.taps.at(name), b.taps.at(name), "/taps/" + name);
   }
+  expectSameProfiles(a, b);
   ASSERT_EQ(a.snapshots.size(), b.snapshots.size());
   for (std::size_t s = 0; s < a.snapshots.size(); ++s) {
     EXPECT_EQ(a.snapshots[s].tap, b.snapshots[s].tap);

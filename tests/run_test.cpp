@@ -13,7 +13,7 @@
 #include "analysis/coordination.hpp"
 #include "geometry/grain.hpp"
 #include "io/run_file.hpp"
-#include "runner/runner.hpp"
+#include "commands/run.hpp"
 
 using namespace interlock;
 namespace fs = std::filesystem;
@@ -30,7 +30,7 @@ std::string tempFile(const std::string& name) {
 
 int run(const std::string& scene, const std::string& engineName, const std::string& output,
         std::vector<std::string> overrides = {}) {
-  runner::RunOptions o;
+  commands::RunOptions o;
   o.scenePath = scene;
   o.engine = engineName;
   o.output = output;
@@ -38,7 +38,7 @@ int run(const std::string& scene, const std::string& engineName, const std::stri
   o.overrides = std::move(overrides);
   o.progress = false;
   std::ostringstream out, err;
-  const int code = runner::runScene(o, out, err);
+  const int code = commands::runScene(o, out, err);
   EXPECT_EQ(code, 0) << err.str();
   return code;
 }
@@ -196,13 +196,13 @@ TEST_P(Run, TheFamilysSpheresFromAFileRunBitForBitAsTheSphericity) {
   ASSERT_EQ(run(scene, GetParam(), b, {"tapping.taps=1"}), 0);
   fs::remove(csv);  // the run holds its spheres: it is extended without the file
   {
-    runner::RunOptions o;
+    commands::RunOptions o;
     o.output = b;
     o.resume = true;
     o.taps = 2;
     o.progress = false;
     std::ostringstream out, err;
-    ASSERT_EQ(runner::runScene(o, out, err), 0) << err.str();
+    ASSERT_EQ(commands::runScene(o, out, err), 0) << err.str();
   }
   const io::RunRecord family_ = io::readRun(a), listed = io::readRun(b);
   ASSERT_EQ(family_.tapCount(), 3u);

@@ -14,10 +14,10 @@
 
 #include "analysis/observables.hpp"
 #include "io/run_file.hpp"
-#include "runner/analyze.hpp"
-#include "runner/measure.hpp"
-#include "runner/plan.hpp"
-#include "runner/runner.hpp"
+#include "commands/analyze.hpp"
+#include "commands/measure.hpp"
+#include "commands/plan.hpp"
+#include "commands/run.hpp"
 #include "protocol/run_plan.hpp"
 #include "scene/scene.hpp"
 
@@ -36,7 +36,7 @@ std::string tempFile(const std::string& name) {
 }
 
 int run(const std::string& output, std::vector<std::string> overrides, const std::string& from = "") {
-  runner::RunOptions o;
+  commands::RunOptions o;
   o.scenePath = kScene;
   o.output = output;
   o.force = true;
@@ -44,7 +44,7 @@ int run(const std::string& output, std::vector<std::string> overrides, const std
   o.from = from;
   o.progress = false;
   std::ostringstream out, err;
-  const int code = runner::runScene(o, out, err);
+  const int code = commands::runScene(o, out, err);
   if (code != 0) ADD_FAILURE() << err.str();
   return code;
 }
@@ -83,11 +83,11 @@ double jsonField(const std::string& json, const std::string& key) {
 // --per-tap --csv: a header naming the columns, then one row per rest state whose values are
 // the file's /taps columns (printed with 10 significant digits, so compared to 1e-9).
 TEST(WorkingWithRuns, PerTapCsvHasAHeaderAndOneRowPerRestState) {
-  runner::AnalyzeOptions o;
+  commands::AnalyzeOptions o;
   o.file = shortRun();
   o.perTap = o.csv = true;
   std::ostringstream out, err;
-  ASSERT_EQ(runner::analyzeFile(o, out, err), 0) << err.str();
+  ASSERT_EQ(commands::analyzeFile(o, out, err), 0) << err.str();
   const std::vector<std::string> lines = split(out.str(), '\n');
   ASSERT_EQ(lines.size(), 5u) << out.str();
   EXPECT_EQ(lines[0], "tap,time,eta,eta_bulk,Z,C,mu_r,lambda,C_over_lambda,relax_reached_rest");
@@ -117,12 +117,12 @@ TEST(WorkingWithRuns, UpToIsTheRunAsItStoodAfterThatTap) {
   ASSERT_EQ(run(path, {"tapping.taps=5"}), 0);
   const io::RunRecord r = io::readRun(path);
   auto analyze = [&](long upTo, int expectedCode) {
-    runner::AnalyzeOptions o;
+    commands::AnalyzeOptions o;
     o.file = path;
     o.json = true;
     o.upTo = upTo;
     std::ostringstream out, err;
-    EXPECT_EQ(runner::analyzeFile(o, out, err), expectedCode) << err.str();
+    EXPECT_EQ(commands::analyzeFile(o, out, err), expectedCode) << err.str();
     return expectedCode == 0 ? out.str() : err.str();
   };
   const std::string cut = analyze(3, 0), whole = analyze(-1, 0);
@@ -221,7 +221,7 @@ TEST(WorkingWithRuns, FromStartsAtTheSourcesLastRestState) {
   EXPECT_EQ(moving, 0);
   EXPECT_NE(b.startedFrom.find("tap 3"), std::string::npos) << b.startedFrom;
 
-  runner::RunOptions o;
+  commands::RunOptions o;
   o.scenePath = kScene;
   o.output = tempFile("working-with-runs-bad.h5");
   o.force = true;
@@ -229,18 +229,18 @@ TEST(WorkingWithRuns, FromStartsAtTheSourcesLastRestState) {
   o.from = shortRun();
   o.progress = false;
   std::ostringstream out, err;
-  EXPECT_EQ(runner::runScene(o, out, err), 2);
+  EXPECT_EQ(commands::runScene(o, out, err), 2);
   EXPECT_NE(err.str().find("holds 60 grains"), std::string::npos) << err.str();
 }
 
 // `interlock plan --json` gives what the run then does: the same dt as the run file records,
 // t_c = 10 dt at the scene's dt_fraction, and the effects the run lists.
 TEST(WorkingWithRuns, PlanGivesTheRunsStepAndEffects) {
-  runner::RunOptions o;
+  commands::RunOptions o;
   o.scenePath = kScene;
   o.taps = 3;
   std::ostringstream out, err;
-  ASSERT_EQ(runner::printPlan(o, true, false, out, err), 0) << err.str();
+  ASSERT_EQ(commands::printPlan(o, true, false, out, err), 0) << err.str();
   const std::string json = out.str();
   auto value = [&](const std::string& key) {
     const std::size_t at = json.find("\"" + key + "\": ");
@@ -261,11 +261,11 @@ TEST(WorkingWithRuns, PlanGivesTheRunsStepAndEffects) {
 // to 17 digits so that it reads back bit for bit; another seed places the grains elsewhere.
 TEST(WorkingWithRuns, PlanPlacementIsTheRunsStartToTheBit) {
   auto placement = [](std::uint64_t seed) {
-    runner::RunOptions o;
+    commands::RunOptions o;
     o.scenePath = kScene;
     o.seed = seed;
     std::ostringstream out, err;
-    EXPECT_EQ(runner::printPlan(o, true, true, out, err), 0) << err.str();
+    EXPECT_EQ(commands::printPlan(o, true, true, out, err), 0) << err.str();
     const std::string json = out.str();
     std::vector<double> numbers;
     const std::size_t at = json.find("\"placement\": {\"position\": [");
@@ -279,10 +279,10 @@ TEST(WorkingWithRuns, PlanPlacementIsTheRunsStartToTheBit) {
     }
     return numbers;
   };
-  runner::RunOptions o;
+  commands::RunOptions o;
   o.scenePath = kScene;
   o.seed = 1;
-  const protocol::RunPlan plan = protocol::plan(scene::loadScene(kScene, runner::runOverrides(o)));
+  const protocol::RunPlan plan = protocol::plan(scene::loadScene(kScene, commands::runOverrides(o)));
   const std::vector<double> numbers = placement(1);
   const std::size_t n = plan.world.grains.size();
   ASSERT_EQ(numbers.size(), 7 * n);
@@ -313,10 +313,10 @@ TEST(WorkingWithRuns, MeasureRecomputesTheObservablesOfAPeersFile) {
   for (io::Snapshot& s : peer.snapshots) s.histogramEdges.clear(), s.histogramDensity.clear();
   const std::string copy = tempFile("measure-peer-" + std::to_string(getpid()) + ".h5");
   io::writeRun(copy, peer);
-  runner::MeasureOptions o;
+  commands::MeasureOptions o;
   o.file = copy;
   std::ostringstream out, err;
-  ASSERT_EQ(runner::measureRun(o, out, err), 0) << err.str();
+  ASSERT_EQ(commands::measureRun(o, out, err), 0) << err.str();
   EXPECT_NE(out.str().find("3 of 3 rest states"), std::string::npos) << out.str();
   const io::RunRecord back = io::readRun(copy);
   for (const std::string& name : measured) {

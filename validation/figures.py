@@ -1,5 +1,6 @@
 #!/usr/bin/python3
-"""Figures 1-6 and Table I of Ludewig & Vandewalle (2012) from interlock run files.
+"""Figures 1-6 and Table I of Ludewig & Vandewalle (2012) from interlock run files, and the
+vertical profile of the solid fraction (eta_profile.png) where the runs observed it.
 
     /usr/bin/python3 validation/figures.py RUN.h5 [RUN.h5 ...] --out DIR [--interlock BIN]
 
@@ -223,6 +224,26 @@ def main():
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(os.path.join(args.out, "fig6_force_pdf.png"), dpi=110)
+
+    # The solid fraction's vertical profile (the eta_profile observable: slices one D thick, floor
+    # to surface) after the fill and after the last tap, for each group's first run that has it.
+    profiled = [(key, group[0]) for key, group in sorted(groups.items())
+                if "profiles" in group[0]["file"] and "eta_profile" in group[0]["file"]["profiles"]]
+    if profiled:
+        fig, ax = plt.subplots(figsize=(6, 4.2))
+        for (engine, phi), r in profiled:
+            rows = r["file"]["profiles"]["eta_profile"][:]
+            for index, style in ((0, ":"), (len(rows) - 1, styles.get(engine, "-"))):
+                row = rows[index][~np.isnan(rows[index])]  # the NaN padding beyond the surface
+                if row.size:
+                    ax.plot(row, np.arange(row.size) + 0.5, style, color=colors[phi],
+                            label=f"{engine}, φ = {phi}, " + ("after the fill" if index == 0 else f"tap {index}"))
+        ax.set_xlabel("solid fraction of the slice")
+        ax.set_ylabel("height above the floor (D), slice centres")
+        ax.set_title("Vertical profile of the solid fraction (eta_profile)")
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        fig.savefig(os.path.join(args.out, "eta_profile.png"), dpi=110)
 
     # Fig. 1-like picture: the most interlocked shape's grain with the most contacts, its neighbours
     # and every contact point (a neighbour touched more than once is the interlocking).

@@ -1,5 +1,7 @@
 #include "io/run_file.hpp"
 
+#include "analysis/registry.hpp"
+
 
 #include <H5Cpp.h>
 
@@ -22,12 +24,12 @@
 namespace interlock::io {
 
 std::string unitsOf(const std::string& name) {
+  // The observables' columns and profiles: their registry's units.
+  if (const std::optional<std::string> unit = analysis::observedUnit(name)) return *unit;
   static const std::map<std::string, std::string> units = {
-      // /taps columns
+      // /taps columns of the protocol
       {"relax_time", "s"}, {"relax_reached_rest", "1"}, {"relax_max_speed", "m/s"}, {"time", "s"}, {"steps", "1"},
-      {"wall_seconds", "s"}, {"eta", "1"}, {"surface_height", "m"}, {"eta_bulk", "1"}, {"eta_bulk_error", "1"},
-      {"Z", "1"}, {"C", "1"}, {"rattler_fraction", "1"}, {"wall_contacts", "1"}, {"mu_r", "rad"},
-      {"lambda", "1/(m g)"}, {"mean_force_over_mg", "m g"}, {"C_over_lambda", "m g"},
+      {"wall_seconds", "s"},
       // grains (snapshots, trajectory, last_good, checkpoint)
       {"position", "m"}, {"orientation", "1 (unit quaternion w x y z)"}, {"velocity", "m/s"},
       {"angular_velocity", "rad/s"}, {"contacts", "1"}, {"neighbours", "1"}, {"grain_id", "1"},
@@ -296,8 +298,15 @@ void writeXdmf(const std::string& written, const RunRecord& r) {
 
 }  // namespace
 
-void RunRecord::addTap(const std::map<std::string, double>& values) {
+void RunRecord::addTap(const std::map<std::string, double>& values,
+                       const std::map<std::string, std::vector<double>>& rowProfiles) {
   const std::size_t before = tapCount();
+  for (const auto& [name, row] : rowProfiles) profiles[name].resize(before);
+  for (auto& [name, rows] : profiles) {
+    rows.resize(before);
+    const auto it = rowProfiles.find(name);
+    rows.push_back(it == rowProfiles.end() ? std::vector<double>{} : it->second);
+  }
   for (const auto& [name, value] : values) {
     if (!taps.count(name)) {
       tapNames.push_back(name);
@@ -417,6 +426,16 @@ std::vector<char> runFileImage(const RunRecord& r) {
     H5::Group taps = file.createGroup("/taps");
     for (const std::string& name : r.tapNames) writeArray(taps, name, r.taps.at(name), {});
 
+    if (!r.profiles.empty()) {
+      H5::Group profiles = file.createGroup("/profiles");
+      for (const auto& [name, rows] : r.profiles) {
+        std::size_t width = 1;
+        for (const auto& row : rows) width = std::max(width, row.size());
+        std::vector<double> padded(rows.size() * width, std::numeric_limits<double>::quiet_NaN());
+        for (std::size_t i = 0; i < rows.size(); ++i) std::copy(rows[i].begin(), rows[i].end(), padded.begin() + static_cast<long>(i * width));
+        writeArray(profiles, name, padded, {rows.size(), width});
+      }
+    }
     H5::Group snapshots = file.createGroup("/snapshots");
     H5::Group forces = file.createGroup("/forces");
     const std::size_t k = r.childCenters.size();
@@ -586,6 +605,22 @@ RunRecord readRun(const std::string& path) {
       const std::string name = taps.getObjnameByIdx(i);
       r.tapNames.push_back(name);
       r.taps[name] = readArray(taps, name);
+    }
+    if (file.nameExists("/profiles")) {
+      H5::Group profiles = file.openGroup("/profiles");
+      for (hsize_t i = 0; i < profiles.getNumObjs(); ++i) {
+        const std::string name = profiles.getObjnameByIdx(i);
+        std::vector<hsize_t> dims;
+        const std::vector<double> padded = readArray(profiles, name, &dims);
+        if (dims.size() != 2) throw std::runtime_error(path + ": /profiles/" + name + " is not a table of rows");
+        std::vector<std::vector<double>>& rows = r.profiles[name];
+        for (hsize_t row = 0; row < dims[0]; ++row) {
+          const auto begin = padded.begin() + static_cast<long>(row * dims[1]);
+          auto end = begin + static_cast<long>(dims[1]);
+          while (end != begin && std::isnan(*(end - 1))) --end;  // the padding
+          rows.emplace_back(begin, end);
+        }
+      }
     }
     H5::Group snapshots = file.openGroup("/snapshots");
     for (hsize_t i = 0; i < snapshots.getNumObjs(); ++i) {

@@ -85,6 +85,10 @@ struct RunRecord {
   // /taps/<name>: one value per rest state, index 0 = after the fill. Names in insertion order.
   std::vector<std::string> tapNames;
   std::map<std::string, std::vector<double>> taps;
+  /// /profiles/<name>: an array per rest state (analysis/registry.hpp: eta_profile), stored as
+  /// one row per rest state, NaN beyond a row's own length; read back without that padding. A
+  /// rest state measured before the profile existed (or without it) has an empty row.
+  std::map<std::string, std::vector<std::vector<double>>> profiles;
   std::vector<Snapshot> snapshots;
   Trajectory trajectory;
   std::optional<Checkpoint> checkpoint;
@@ -100,7 +104,8 @@ struct RunRecord {
   std::string failure;
 
   /// Append one rest state's values (a name never seen before starts a new column).
-  void addTap(const std::map<std::string, double>& values);
+  void addTap(const std::map<std::string, double>& values,
+              const std::map<std::string, std::vector<double>>& rowProfiles = {});
   std::size_t tapCount() const;
 };
 

@@ -5,6 +5,7 @@
 
 #include <Eigen/Eigenvalues>
 
+#include "analysis/registry.hpp"
 #include "contact/contact_law.hpp"
 #include "protocol/world_builder.hpp"
 
@@ -55,12 +56,8 @@ RunPlan plan(const scene::Scene& scene, const std::function<void(std::size_t, do
 
   ObservableSet& o = p.observables;
   o.names = scene.output.observables;
-  o.eta = scene.observes(scene::observable::kEta);
-  o.etaBulk = scene.observes(scene::observable::kEtaBulk);
-  o.Z = scene.observes(scene::observable::kZ);
-  o.C = scene.observes(scene::observable::kC);
-  o.muR = scene.observes(scene::observable::kMuR);
-  o.forces = scene.observes(scene::observable::kForces);
+  for (const std::string& name : o.names)
+    o.contacts = o.contacts || (analysis::findObservable(name)->needs & (analysis::kNeedsContacts | analysis::kNeedsForces));
   return p;
 }
 

@@ -38,9 +38,9 @@ struct ProtocolSettings {
 
 /// The observables computed at each rest state: only these are computed.
 struct ObservableSet {
-  bool eta = false, etaBulk = false, Z = false, C = false, muR = false, forces = false;
-  std::vector<std::string> names;  ///< as the scene lists them
-  bool contacts() const { return Z || C || forces; }
+  std::vector<std::string> names;  ///< as the scene lists them (analysis/registry.hpp)
+  /// Some listed observable reads the contacts (the engine refreshes them at each rest state).
+  bool contacts = false;
 };
 
 struct RunPlan {

@@ -2,6 +2,7 @@
 
 #include <toml.hpp>
 
+#include "analysis/registry.hpp"
 #include "contact/models.hpp"
 #include "scene/spheres_file.hpp"
 
@@ -573,8 +574,7 @@ Scene readScene(Value data, const std::string& name, const std::string& original
 }  // namespace
 
 const std::vector<std::string>& knownObservables() {
-  static const std::vector<std::string> names = {observable::kEta, observable::kEtaBulk, observable::kZ,
-                                                 observable::kC,   observable::kMuR,     observable::kForces};
+  static const std::vector<std::string> names = analysis::observableNames();
   return names;
 }
 

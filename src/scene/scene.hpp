@@ -113,18 +113,7 @@ struct ExplicitGrain {
   std::array<double, 3> angularVelocity{};  ///< (unit: rad/s)
 };
 
-/// The observables [output] observables may list: their one spelling (an observable's scalar
-/// is also its /taps column).
-namespace observable {
-inline constexpr char kEta[] = "eta";
-inline constexpr char kEtaBulk[] = "eta_bulk";
-inline constexpr char kZ[] = "Z";
-inline constexpr char kC[] = "C";
-inline constexpr char kMuR[] = "mu_r";
-inline constexpr char kForces[] = "forces";
-}  // namespace observable
-
-/// Every observable name [output] observables accepts, in the order above.
+/// Every observable name [output] observables accepts: the registry's (analysis/registry.hpp).
 const std::vector<std::string>& knownObservables();
 
 /// [output]

@@ -3,7 +3,7 @@
 
 #include <exception>
 
-namespace interlock::runner {
+namespace interlock::commands {
 
 enum ExitCode : int {
   kExitOk = 0,
@@ -16,4 +16,4 @@ enum ExitCode : int {
 /// protocol::InstabilityError → 3, anything else → 4. Signals exit with 128 + the signal.
 int exitCodeFor(const std::exception& error);
 
-}  // namespace interlock::runner
+}  // namespace interlock::commands

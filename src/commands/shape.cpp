@@ -1,4 +1,4 @@
-#include "runner/shape.hpp"
+#include "commands/shape.hpp"
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
@@ -8,11 +8,11 @@
 #include <sstream>
 
 #include "geometry/grain.hpp"
-#include "runner/json.hpp"
+#include "commands/json.hpp"
 #include "scene/scene.hpp"
 #include "scene/spheres_file.hpp"
 
-namespace interlock::runner {
+namespace interlock::commands {
 namespace {
 
 // printf-style, into `out`.
@@ -129,4 +129,4 @@ int printShape(const ShapeOptions& options, std::ostream& out, std::ostream& err
   }
 }
 
-}  // namespace interlock::runner
+}  // namespace interlock::commands

@@ -5,9 +5,9 @@
 
 #include <iosfwd>
 
-#include "runner/runner.hpp"
+#include "commands/run.hpp"
 
-namespace interlock::runner {
+namespace interlock::commands {
 
 /// Uses the scene, --set, --engine, --taps and --seed of `options`. Exit codes as runScene.
 /// `placement` (JSON only) adds what another code needs to start the same run
@@ -15,4 +15,4 @@ namespace interlock::runner {
 /// the tap's frequency and the fill's initial placement, to 17 digits.
 int printPlan(const RunOptions& options, bool json, bool placement, std::ostream& out, std::ostream& err);
 
-}  // namespace interlock::runner
+}  // namespace interlock::commands

@@ -1,5 +1,5 @@
 #pragma once
-// A whole run: scene -> world -> engine -> protocol -> observables -> HDF5, with a checkpoint
+// `interlock run`: scene -> world -> engine -> protocol -> observables -> HDF5, with a checkpoint
 // after every rest state and exact resume. `interlock run` is a thin wrapper around runScene.
 
 #include <cstdint>
@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-namespace interlock::runner {
+namespace interlock::commands {
 
 struct RunOptions {
   std::string scenePath;
@@ -44,4 +44,4 @@ std::string threadsNote(long threads);
 /// The same overrides as a run file records them (attribute `overrides`, one per line).
 std::string recordedOverrides(const RunOptions& options);
 
-}  // namespace interlock::runner
+}  // namespace interlock::commands

@@ -1,4 +1,4 @@
-#include "runner/compare.hpp"
+#include "commands/compare.hpp"
 
 #include <unistd.h>
 
@@ -10,13 +10,14 @@
 #include <sstream>
 
 #include "engine/engine.hpp"
+#include "analysis/registry.hpp"
 #include "io/run_file.hpp"
-#include "runner/exit_codes.hpp"
-#include "runner/json.hpp"
-#include "runner/runner.hpp"
+#include "commands/exit_codes.hpp"
+#include "commands/json.hpp"
+#include "commands/run.hpp"
 #include "scene/scene.hpp"
 
-namespace interlock::runner {
+namespace interlock::commands {
 namespace {
 
 struct Statistic {
@@ -130,7 +131,7 @@ int compare(const CompareOptions& o, std::ostream& out, std::ostream& err) {
     if (!o.json) out << line;
     json << ", \"seeds\": " << seeds << ", \"rows\": [";
     bool firstRow = true;
-    for (const char* name : {"eta", "eta_bulk", "Z", "C", "mu_r", "lambda", "C_over_lambda"}) {
+    for (const std::string& name : analysis::tableColumns()) {
       for (const bool lastTap : {false, true}) {
         std::vector<double> values[2];
         int k = 0;
@@ -148,7 +149,7 @@ int compare(const CompareOptions& o, std::ostream& out, std::ostream& err) {
         const double combined = std::sqrt(a.standardError * a.standardError + b.standardError * b.standardError);
         const double z = combined > 0.0 ? (a.mean - b.mean) / combined : (a.mean == b.mean ? 0.0 : INFINITY);
         const bool beyond = std::abs(z) > o.threshold;
-        std::snprintf(line, sizeof line, "%-16s %-6s %12.5f +- %7.5f %12.5f +- %7.5f %10.2f%s\n", name,
+        std::snprintf(line, sizeof line, "%-16s %-6s %12.5f +- %7.5f %12.5f +- %7.5f %10.2f%s\n", name.c_str(),
                       lastTap ? "last" : "0", a.mean, a.standardError, b.mean, b.standardError, z,
                       beyond ? "  <-- beyond threshold" : "");
         if (!o.json) out << line;
@@ -171,4 +172,4 @@ int compare(const CompareOptions& o, std::ostream& out, std::ostream& err) {
   return failed ? 1 : 0;
 }
 
-}  // namespace interlock::runner
+}  // namespace interlock::commands

@@ -6,7 +6,7 @@
 #include <iosfwd>
 #include <string>
 
-namespace interlock::runner {
+namespace interlock::commands {
 
 struct AnalyzeOptions {
   std::string file;
@@ -17,7 +17,7 @@ struct AnalyzeOptions {
 };
 
 /// Exit codes: 0; 2 if upTo is beyond the file's last tap; 4 if the file cannot be read
-/// (runner/exit_codes.hpp).
+/// (commands/exit_codes.hpp).
 int analyzeFile(const AnalyzeOptions& options, std::ostream& out, std::ostream& err);
 
-}  // namespace interlock::runner
+}  // namespace interlock::commands

@@ -10,14 +10,14 @@
 #include <iosfwd>
 #include <string>
 
-namespace interlock::runner {
+namespace interlock::commands {
 
 struct MeasureOptions {
   std::string file;
 };
 
-/// Exit codes as every command (runner/exit_codes.hpp): 2 for a file without the scene or
+/// Exit codes as every command (commands/exit_codes.hpp): 2 for a file without the scene or
 /// container it needs, 4 for a file that cannot be read or written.
 int measureRun(const MeasureOptions& options, std::ostream& out, std::ostream& err);
 
-}  // namespace interlock::runner
+}  // namespace interlock::commands

@@ -1,4 +1,4 @@
-#include "runner/bench.hpp"
+#include "commands/bench.hpp"
 
 #include <sys/resource.h>
 
@@ -15,7 +15,7 @@
 #include "protocol/run_plan.hpp"
 #include "scene/scene.hpp"
 
-namespace interlock::runner {
+namespace interlock::commands {
 
 int bench(const BenchOptions& o, std::ostream& out, std::ostream& err) {
   char line[8192];  // a packing path (at most PATH_MAX, 4096) and the fields always fit
@@ -29,7 +29,7 @@ int bench(const BenchOptions& o, std::ostream& out, std::ostream& err) {
   }
   for (const std::string& path : o.packings) {
     // Errors (an unreadable packing, a bad --set, an unknown engine) go to the command line's
-    // one mapping of errors to exit codes (runner/exit_codes.hpp).
+    // one mapping of errors to exit codes (commands/exit_codes.hpp).
     const io::RunRecord record = io::readRun(path);
     const scene::Scene scene = scene::parseScene(record.sceneText, path + ":/scene", o.overrides);
     if (record.snapshots.empty()) {
@@ -100,4 +100,4 @@ int bench(const BenchOptions& o, std::ostream& out, std::ostream& err) {
   return 0;
 }
 
-}  // namespace interlock::runner
+}  // namespace interlock::commands

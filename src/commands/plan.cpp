@@ -1,4 +1,4 @@
-#include "runner/plan.hpp"
+#include "commands/plan.hpp"
 
 #include <cmath>
 #include <cstdio>
@@ -8,11 +8,11 @@
 #include "contact/models.hpp"
 #include "engine/engine.hpp"
 #include "protocol/run_plan.hpp"
-#include "runner/exit_codes.hpp"
-#include "runner/json.hpp"
+#include "commands/exit_codes.hpp"
+#include "commands/json.hpp"
 #include "scene/scene.hpp"
 
-namespace interlock::runner {
+namespace interlock::commands {
 namespace {
 
 std::string number(double v) { return jsonNumber(v, 10); }
@@ -172,4 +172,4 @@ int printPlan(const RunOptions& options, bool json, bool placement, std::ostream
   }
 }
 
-}  // namespace interlock::runner
+}  // namespace interlock::commands

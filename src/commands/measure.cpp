@@ -1,4 +1,4 @@
-#include "runner/measure.hpp"
+#include "commands/measure.hpp"
 
 #include <limits>
 #include <map>
@@ -8,13 +8,14 @@
 
 #include "analysis/coordination.hpp"
 #include "analysis/observables.hpp"
+#include "analysis/registry.hpp"
 #include "io/run_file.hpp"
 #include "protocol/run_plan.hpp"
-#include "runner/exit_codes.hpp"
-#include "runner/rest_state.hpp"
+#include "commands/exit_codes.hpp"
+#include "commands/rest_state.hpp"
 #include "scene/scene.hpp"
 
-namespace interlock::runner {
+namespace interlock::commands {
 
 int measureRun(const MeasureOptions& o, std::ostream& out, std::ostream& err) {
   try {
@@ -25,7 +26,6 @@ int measureRun(const MeasureOptions& o, std::ostream& out, std::ostream& err) {
                                "; not measured");
     // The shape, container and observables of the run's own scene, as interlock would run it.
     const protocol::RunPlan plan = protocol::plan(scene::parseScene(record.sceneText, o.file + ":/scene", {}));
-    const protocol::ObservableSet& observe = plan.observables;
     const std::optional<engine::ContainerSpec>& container = plan.world.container;
     if (!container) throw scene::SceneError(o.file + ": the recorded scene has no [container]: no packing fraction");
     const geometry::GrainShape& shape = plan.world.shape;
@@ -45,15 +45,24 @@ int measureRun(const MeasureOptions& o, std::ostream& out, std::ostream& err) {
       if (t < 0 || t >= n) throw std::runtime_error(o.file + ": snapshot of rest state " + std::to_string(t) +
                                                     " beyond the " + std::to_string(n) + " rest states of /taps");
       const auto i = static_cast<std::size_t>(t);
-      std::map<std::string, double> values;
-      measurePacking(plan, snap.grains, values);
-      if (observe.muR && t > 0 && byTap.count(t - 1))
-        values[scene::observable::kMuR] = analysis::rotationalMobility(byTap.at(t - 1)->grains, snap.grains);
-      if (observe.forces && snap.forcesObserved) {
-        const double meanC = record.taps.count(scene::observable::kC) ? record.taps.at(scene::observable::kC)[i]
-                                                                        : std::numeric_limits<double>::quiet_NaN();
-        measureForces(snap.normalForcesOverWeight, meanC, values, &snap);
+      // The run's observables on the snapshot: no contacts (the file has their forces, if the run
+      // observed them), the previous rest state only if it has a snapshot too.
+      analysis::RestState::Inputs in;
+      in.shape = &shape;
+      in.container = &*container;
+      in.grains = &snap.grains;
+      in.previous = t > 0 && byTap.count(t - 1) ? &byTap.at(t - 1)->grains : nullptr;
+      in.recordedForces = snap.forcesObserved ? &snap.normalForcesOverWeight : nullptr;
+      if (record.taps.count("C")) in.recordedMeanC = record.taps.at("C")[i];
+      analysis::RestState state(in);
+      analysis::Measured result = analysis::measureObservables(plan.observables.names, state, /*skipUnmet=*/true);
+      const std::map<std::string, double> values = result.columns;
+      for (const auto& [name, row] : result.profiles) {
+        std::vector<std::vector<double>>& rows = record.profiles[name];
+        rows.resize(static_cast<std::size_t>(n));
+        rows[i] = row;
       }
+      keepSnapshotData(std::move(result), snap);
       for (const auto& [name, value] : values) column(name)[i] = value;
       if (record.childSpheres) attachView(snap, shape);
       ++measured;
@@ -68,4 +77,4 @@ int measureRun(const MeasureOptions& o, std::ostream& out, std::ostream& err) {
   }
 }
 
-}  // namespace interlock::runner
+}  // namespace interlock::commands

@@ -1,4 +1,4 @@
-#include "runner/runner.hpp"
+#include "commands/run.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -10,36 +10,30 @@
 #include <sstream>
 #include <tuple>
 
-#include <cerrno>
-#include <csignal>
 #include <cstdio>
 #include <cstring>
-#include <fcntl.h>
-#include <sys/file.h>
-#include <unistd.h>
+#include <unistd.h>  // isatty
 
 #include "analysis/coordination.hpp"
 #include "analysis/observables.hpp"
+#include "analysis/registry.hpp"
+#include "commands/exit_codes.hpp"
+#include "commands/output_guard.hpp"
+#include "commands/rest_state.hpp"
+#include "commands/run_checks.hpp"
 #include "engine/engine.hpp"
 #include "io/run_file.hpp"
 #include "protocol/pour.hpp"
 #include "protocol/protocol.hpp"
 #include "protocol/run_plan.hpp"
 #include "protocol/world_builder.hpp"
-#include "runner/exit_codes.hpp"
-#include "runner/rest_state.hpp"
 #include "scene/scene.hpp"
 
-namespace interlock::runner {
+namespace interlock::commands {
 namespace {
 
 using Clock = std::chrono::steady_clock;
 
-std::string join(const std::vector<std::string>& items, const char* sep) {
-  std::string out;
-  for (const auto& s : items) out += (out.empty() ? "" : sep) + s;
-  return out;
-}
 
 std::vector<engine::GrainState> statesOf(const engine::Engine& e) {
   std::vector<engine::GrainState> out;
@@ -48,348 +42,32 @@ std::vector<engine::GrainState> statesOf(const engine::Engine& e) {
   return out;
 }
 
-/// Everything measured at one rest state; only what the scene lists is computed.
-std::map<std::string, double> measure(const protocol::RunPlan& plan, engine::Engine& e,
+/// Everything measured at one rest state: the observables the scene lists (analysis/registry.hpp),
+/// their /taps values and profiles, their snapshot data into `snapshot` if there is one.
+using Profiles = std::map<std::string, std::vector<double>>;
+std::pair<std::map<std::string, double>, Profiles> measure(const protocol::RunPlan& plan, engine::Engine& e,
                                       const std::vector<engine::GrainState>& states,
                                       const std::vector<engine::GrainState>* previous, io::Snapshot* snapshot) {
-  std::map<std::string, double> v;
-  const double nan = std::numeric_limits<double>::quiet_NaN();
-  const protocol::ObservableSet& observe = plan.observables;
-  measurePacking(plan, states, v);
-  if (observe.contacts()) {
-    const auto contacts = analysis::contactsOf(e);
-    const analysis::Coordination c = analysis::coordination(states.size(), contacts);
-    if (observe.Z || observe.C) {
-      v[scene::observable::kZ] = c.meanZ;
-      v[scene::observable::kC] = c.meanC;
-      v["rattler_fraction"] = c.rattlerFraction;
-      v["wall_contacts"] = c.meanWallContacts;
-      if (snapshot) {
-        snapshot->contacts = c.contacts;
-        snapshot->neighbours = c.neighbours;
-      }
-    }
-    if (observe.forces) {
-      const double weight = e.grainMass() * plan.gravity;
-      std::vector<double> forces = analysis::normalForcesOverWeight(contacts, weight);
-      measureForces(forces, c.meanC, v, snapshot);
-      if (snapshot) {
-        snapshot->forcesObserved = true;
-        snapshot->normalForcesOverWeight = std::move(forces);
-      }
-    }
-  }
-  if (observe.muR) v[scene::observable::kMuR] = previous ? analysis::rotationalMobility(*previous, states) : nan;
-  return v;
-}
-
-// SIGINT and SIGTERM: the run file on disk is always a complete set of rest states (it is
-// replaced atomically after each), so the handler only says where the run stopped and how to go
-// on, with async-signal-safe calls, and exits with 128 + the signal.
-volatile std::sig_atomic_t gInterruptedTap = -1;  // the tap in progress (0: the fill), or -1
-volatile std::sig_atomic_t gFillCheckpointed = 0;  // the file holds a checkpoint of the fill
-char gResumeHint[512] = "";
-char gLockPath[4096] = "";  // the output's lock file, removed by the handler before it exits
-
-void onInterrupt(int signal) {
-  if (gLockPath[0]) ::unlink(gLockPath);  // async-signal-safe; the kernel drops the flock at exit
-  char message[640];
-  std::size_t length = 0;
-  auto put = [&](const char* text) {
-    while (*text && length + 1 < sizeof message) message[length++] = *text++;
-  };
-  put("\ninterlock run: interrupted ");
-  const long tap = gInterruptedTap;
-  if (tap == 0 && gFillCheckpointed) {
-    put("during the fill; the file holds its last checkpoint");
-  } else if (tap <= 0) {
-    put(tap == 0 ? "during the fill, before its first checkpoint: nothing to resume, start it again\n"
-                 : "before the first step (while the grains were placed): nothing to resume, start it again\n");
-    if (write(STDERR_FILENO, message, length) < 0) {
-    }
-    _exit(128 + signal);
-  } else {
-    char digits[24];
-    int n = 0;
-    for (long t = tap; t > 0 && n < 23; t /= 10) digits[n++] = static_cast<char>('0' + t % 10);
-    put("at tap ");
-    while (n > 0 && length + 1 < sizeof message) message[length++] = digits[--n];
-  }
-  if (tap > 0) put("; the file holds every completed rest state");
-  put("; resume with --resume");
-  put(gResumeHint);
-  put("\n");
-  if (write(STDERR_FILENO, message, length) < 0) {
-  }
-  _exit(128 + signal);
-}
-
-// flock on OUTPUT.lock for the run's duration (released by the kernel if the process dies; the
-// file is removed when the run ends normally). The holder's pid is written into it.
-class OutputLock {
- public:
-  explicit OutputLock(std::string path) : path_(std::move(path)) {
-    fd_ = ::open(path_.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
-    if (fd_ < 0) {
-      openError_ = errno;
-      return;
-    }
-    if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
-      char buf[32] = {};
-      if (::read(fd_, buf, sizeof buf - 1) > 0) holder_ = "pid " + std::string(buf);
-      ::close(fd_);
-      fd_ = -1;
-      return;
-    }
-    const std::string pid = std::to_string(::getpid());
-    if (::ftruncate(fd_, 0) != 0 || ::write(fd_, pid.data(), pid.size()) < 0) {
-    }
-  }
-  ~OutputLock() {
-    if (fd_ < 0) return;
-    gLockPath[0] = '\0';  // no later interrupt removes a lock file another run may have made
-    ::unlink(path_.c_str());
-    ::close(fd_);
-  }
-  OutputLock(const OutputLock&) = delete;
-  OutputLock& operator=(const OutputLock&) = delete;
-  bool held() const { return fd_ >= 0; }
-  /// The lock file could not be created at all (errno), as opposed to being held by another run.
-  int openError() const { return openError_; }
-  std::string holder() const { return holder_.empty() ? "lock " + path_ + " held" : holder_ + ", lock " + path_; }
-
- private:
-  std::string path_;
-  std::string holder_;
-  int fd_ = -1;
-  int openError_ = 0;
-};
-
-// `--from RUN.h5`: put that run's last rest state into `world` (velocities zeroed) and return
-// "RUN.h5, tap k". The scene must have a [fill] of the same count, the same grain shape, and a
-// container that holds every child (within the overlap guard). Throws SceneError (2) if not.
-std::string startingPoint(const std::string& path, protocol::RunPlan& plan) {
-  const io::RunRecord source = io::readRun(path);
-  engine::WorldSpec& world = plan.world;
-  if (!plan.protocol.fill || !plan.protocol.tapping)
-    throw scene::SceneError("--from " + path + ": the scene needs [fill] (its count) and [tapping] to start from a packing");
-  std::vector<engine::GrainState> grains;
-  long tap = 0;
-  if (source.checkpoint && !source.checkpoint->inFill && !source.checkpoint->lastRest.empty()) {
-    grains = source.checkpoint->lastRest;
-    tap = source.checkpoint->tapsDone;
-  } else if (!source.snapshots.empty()) {
-    grains = source.snapshots.back().grains;
-    tap = source.snapshots.back().tap;
-  } else {
-    throw scene::SceneError("--from " + path + ": the run has no rest state yet");
-  }
-  if (static_cast<long>(grains.size()) != plan.protocol.fill->count)
-    throw scene::SceneError("--from " + path + ": it holds " + std::to_string(grains.size()) + " grains, the scene's [fill] count is " +
-                            std::to_string(plan.protocol.fill->count));
-  bool sameShape = source.childCenters.size() == world.shape.childCenters.size();
-  for (std::size_t c = 0; sameShape && c < source.childCenters.size(); ++c)
-    sameShape = (source.childCenters[c] - world.shape.childCenters[c]).norm() <= 1e-9 * world.shape.diameter &&
-                std::abs(source.childRadii[c] - world.shape.childRadii[c]) <= 1e-9 * world.shape.diameter;
-  if (!sameShape) {
-    std::ostringstream os;
-    os << "--from " << path << ": its grains (phi = " << source.sphericity << ", D = " << source.diameter
-       << " m) are not the scene's (phi = " << world.shape.sphericity << ", D = " << world.shape.diameter << " m)";
-    throw scene::SceneError(os.str());
-  }
-  if (world.container) {
-    // Resting grains press into the walls by far less than the overlap guard.
-    const double guard = plan.protocol.maxOverlap;
-    for (std::size_t i = 0; i < grains.size(); ++i)
-      if (const char* where = protocol::outsideContainer(world.shape, grains[i], *world.container, guard))
-        throw scene::SceneError("--from " + path + ": grain " + std::to_string(i) + " lies outside the scene's container (" +
-                                where + ", radius " + std::to_string(world.container->radius) + " m)");
-  }
-  for (auto& g : grains) g.velocity = g.angularVelocity = engine::Vec3::Zero();
-  world.grains = grains;
-  return path + ", tap " + std::to_string(tap);
+  const std::vector<engine::ContactRecord> contacts =
+      plan.observables.contacts ? analysis::contactsOf(e) : std::vector<engine::ContactRecord>{};
+  analysis::RestState::Inputs in;
+  in.shape = &plan.world.shape;
+  in.container = plan.world.container ? &*plan.world.container : nullptr;
+  in.grains = &states;
+  in.previous = previous;
+  in.contacts = plan.observables.contacts ? &contacts : nullptr;
+  in.weight = e.grainMass() * plan.gravity;
+  analysis::RestState state(in);
+  analysis::Measured m = analysis::measureObservables(plan.observables.names, state);
+  std::pair<std::map<std::string, double>, Profiles> out{std::move(m.columns), std::move(m.profiles)};
+  if (snapshot) keepSnapshotData(std::move(m), *snapshot);
+  return out;
 }
 
 // Whether rest state `tap` gets a snapshot: the first, the last and every snapshot_every-th.
 bool isSnapshotTap(const scene::Scene& s, long tap, long lastTap) {
   if (tap == 0 || tap == lastTap) return true;
   return s.output.snapshotEvery > 0 && tap % s.output.snapshotEvery == 0;
-}
-
-enum class OutputCheck { kOk, kFresh, kBadInput, kIo };
-
-// The output's directory must exist and be writable (else I/O error, 4); an existing file is
-// never replaced silently (bad input, 2); a resume of a file that does not exist starts it
-// (kFresh) if there is a scene to start from.
-OutputCheck checkOutput(const RunOptions& options, const std::string& outputPath, bool recordedScene, std::ostream& out,
-                        std::ostream& err) {
-  namespace fs = std::filesystem;
-  const fs::path parent = fs::path(outputPath).parent_path().empty() ? fs::path(".") : fs::path(outputPath).parent_path();
-  std::error_code ec;
-  if (!fs::is_directory(parent, ec)) {
-    err << "interlock run: cannot write " << outputPath << ": the directory " << parent.string() << " does not exist\n";
-    return OutputCheck::kIo;
-  }
-  if (access(parent.c_str(), W_OK) != 0) {
-    err << "interlock run: cannot write " << outputPath << ": the directory " << parent.string() << " is not writable\n";
-    return OutputCheck::kIo;
-  }
-  // What is at the path: only a regular file is ever written over (atomically, by a rename onto
-  // it), and with --force only one that is a run file or empty; a link is refused, not replaced.
-  const fs::file_status link = fs::symlink_status(outputPath, ec);
-  if (fs::is_symlink(link)) {
-    err << "interlock run: " << outputPath << " is a symbolic link (to " << fs::read_symlink(outputPath, ec).string()
-        << "); give the file itself as the output, a run never replaces a link\n";
-    return OutputCheck::kBadInput;
-  }
-  const bool exists = fs::exists(link);
-  if (exists && !fs::is_regular_file(link)) {
-    err << "interlock run: " << outputPath << " is " << (fs::is_directory(link) ? "a directory" : "not a regular file")
-        << "; a run writes only a regular file\n";
-    return OutputCheck::kBadInput;
-  }
-  // The output must not be one of the inputs: the scene, or the packing a run starts from.
-  for (const std::string& input : {options.scenePath, options.from}) {
-    if (!exists || input.empty() || !fs::exists(input, ec)) continue;
-    if (fs::equivalent(input, outputPath, ec)) {
-      err << "interlock run: the output " << outputPath << " is the run's input " << input
-          << "; choose another output\n";
-      return OutputCheck::kBadInput;
-    }
-  }
-  if (exists && options.force && !options.resume && fs::file_size(outputPath, ec) > 0 && !io::isRunFile(outputPath)) {
-    err << "interlock run: " << outputPath << " is not an interlock run file; --force replaces only a run file"
-        << " (or an empty file)\n";
-    return OutputCheck::kBadInput;
-  }
-  if (options.resume && !exists && recordedScene) {
-    err << "interlock run: " << outputPath << " does not exist, and without a scene file there is nothing to start\n";
-    return OutputCheck::kBadInput;
-  }
-  if (options.resume && !exists) {
-    out << "interlock run: " << outputPath << " does not exist: starting the run\n";
-    return OutputCheck::kFresh;
-  }
-  if (!options.resume && exists && !options.force) {
-    err << "interlock run: " << outputPath << " exists: --resume continues it, --force replaces it\n";
-    return OutputCheck::kBadInput;
-  }
-  return OutputCheck::kOk;
-}
-
-// `--resume`: the run file's record, and the scene it continues with. What the command asks for
-// must be what the file records (scene, --set, --seed, --engine), but for the number of taps,
-// which may grow (the run is then extended; the record then describes the longer run).
-// `complete`: the file is finished and nothing is to be run. Throws on a mismatch or a damaged file.
-// What differs between two canonical scenes (scene::Scene::canonical), as "section.key: the
-// file's value against this command's", at most three keys.
-std::string sceneDifference(const std::string& recorded, const std::string& asked) {
-  auto keys = [](const std::string& text) {
-    std::map<std::string, std::string> out;
-    std::string section, line;
-    for (std::istringstream in(text); std::getline(in, line);) {
-      if (line.empty()) continue;
-      if (line.front() == '[') {
-        section = line.substr(line.find_first_not_of('['), line.find(']') - line.find_first_not_of('['));
-        continue;
-      }
-      const std::size_t eq = line.find('=');
-      if (eq == std::string::npos) continue;
-      std::string key = line.substr(0, eq), value = line.substr(eq + 1);
-      key.erase(key.find_last_not_of(' ') + 1);
-      value.erase(0, value.find_first_not_of(' '));
-      out[(section.empty() ? "" : section + ".") + key] = value;
-    }
-    return out;
-  };
-  const auto a = keys(recorded), b = keys(asked);
-  std::vector<std::string> differences;
-  for (const auto& [key, value] : a) {
-    const auto other = b.find(key);
-    if (other == b.end()) differences.push_back(key + ": " + value + " in the file, absent here");
-    else if (other->second != value) differences.push_back(key + ": " + value + " in the file, " + other->second + " here");
-  }
-  for (const auto& [key, value] : b)
-    if (!a.count(key)) differences.push_back(key + ": absent in the file, " + value + " here");
-  if (differences.empty()) return "the scenes differ";
-  if (differences.size() > 3) {
-    const std::size_t more = differences.size() - 3;
-    differences.resize(3);
-    differences.push_back("and " + std::to_string(more) + " more");
-  }
-  return join(differences, "; ");
-}
-
-scene::Scene sceneToResume(const RunOptions& options, const std::string& outputPath, bool recordedScene,
-                           const std::vector<std::string>& overrides, io::RunRecord& record, std::ostream& out,
-                           bool& complete) {
-  record = io::readRun(outputPath);
-  if (!record.damaged.empty())
-    throw std::runtime_error(outputPath + ": damaged datasets (their checksums fail): " + join(record.damaged, ", ") +
-                             "; the run cannot be resumed from it (`interlock analyze` reads the rest)");
-  if (!record.checkpointDamage.empty())
-    throw std::runtime_error(record.checkpointDamage + "; the run cannot be resumed from it. `interlock analyze` "
-                             "still reads its rest states");
-  if (!record.failure.empty())
-    throw scene::SceneError(outputPath + " stopped on a failure (" + record.failure +
-                            "); a failed run is not resumed: start it again with other settings");
-  if (!record.checkpoint) throw std::runtime_error(outputPath + " has no checkpoint to resume from");
-  // Strict: what this command asks for must be what the file records (scene, --set, --seed,
-  // --engine), but for the number of taps, which may grow (the run is then extended).
-  std::vector<std::string> recorded;
-  for (std::istringstream lines(record.overrides); std::getline(lines, recorded.emplace_back());) {
-  }
-  recorded.pop_back();
-  auto withoutTaps = [](std::vector<std::string> v) {
-    v.erase(std::remove_if(v.begin(), v.end(), [](const std::string& o) { return o.rfind("tapping.taps=", 0) == 0; }),
-            v.end());
-    return v;
-  };
-  // The run this command asks for (its scene file, or the recorded scene, with its own
-  // overrides) must mean the run the file holds, but for the number of taps: an override that
-  // repeats a recorded value (`--seed 1` on a seed-1 run) or a scene file that differs only by
-  // comments or layout asks for the same run. What differs is named.
-  const scene::Scene before = scene::parseScene(record.sceneText, outputPath + ":/scene");
-  const long recordedTaps = before.tapping ? before.tapping->taps : 0;
-  std::vector<std::string> asked = withoutTaps(overrides);
-  if (before.tapping) asked.push_back("tapping.taps=" + std::to_string(recordedTaps));
-  const scene::Scene wanted = recordedScene ? scene::parseScene(record.sceneText, outputPath + ":/scene", asked)
-                                            : scene::loadScene(options.scenePath, asked);
-  if (wanted.canonical != before.canonical)
-    throw scene::SceneError("--resume: this command asks for another run than " + outputPath + " holds (" +
-                            sceneDifference(before.canonical, wanted.canonical) + "); the run is left as it is");
-  if (options.taps && *options.taps < recordedTaps)
-    throw scene::SceneError("--resume: --taps " + std::to_string(*options.taps) + " is fewer than the " +
-                            std::to_string(recordedTaps) + " taps " + outputPath +
-                            " was made for; a resume may only extend a run");
-  const bool extend = options.taps && *options.taps != recordedTaps;
-  if (record.complete && !extend) {
-    out << "interlock run: " << outputPath << " is already complete; nothing to resume\n";
-    complete = true;
-    return before;
-  }
-  scene::Scene scene = extend ? scene::parseScene(record.sceneText, outputPath + ":/scene",
-                                     {"tapping.taps=" + std::to_string(*options.taps)})
-                 : before;
-  if (extend) {
-    // The file describes what is run: the new number of taps and overrides. The old last
-    // tap's snapshot goes unless it is a regular one (as an uninterrupted run would have it).
-    std::vector<std::string> kept = withoutTaps(recorded);
-    kept.push_back("tapping.taps=" + std::to_string(*options.taps));
-    record.overrides = join(kept, "\n");
-    record.sceneText = scene.text;
-    record.complete = false;
-    const long every = scene.output.snapshotEvery;
-    record.snapshots.erase(std::remove_if(record.snapshots.begin(), record.snapshots.end(),
-                                          [&](const io::Snapshot& snap) {
-                                            return snap.tap == recordedTaps && snap.tap != 0 &&
-                                                   !(every > 0 && snap.tap % every == 0);
-                                          }),
-                           record.snapshots.end());
-    out << "interlock run: extending " << outputPath << " from " << recordedTaps << " to " << *options.taps
-        << " taps\n";
-  }
-  return scene;
 }
 
 // What a new run file records about the run: the scene, its overrides, the engine and the
@@ -510,8 +188,8 @@ class RunLoop {
       restState(0, protocol::RelaxResult{0.0, true, 0.0});
       firstTap = 1;
     } else if (plan_.protocol.fill && (!options_.resume || record_.checkpoint->inFill)) {
-      gInterruptedTap = 0;
-      gFillCheckpointed = options_.resume ? 1 : 0;
+      interruptAtTap(0);
+      interruptFillCheckpointed(options_.resume);
       const io::Checkpoint* c = options_.resume ? &*record_.checkpoint : nullptr;
       const protocol::RelaxCursor cursor = c ? protocol::RelaxCursor{c->relaxStart, c->restSince, c->maxSpeed}
                                              : protocol::RelaxCursor{engine_.time(), -1.0, 0.0};
@@ -521,7 +199,7 @@ class RunLoop {
     if (!plan_.protocol.fill) return runDuration();
     for (long tap = firstTap; tap <= totalTaps_; ++tap) {
       tapInProgress_ = tap;
-      gInterruptedTap = tap;
+      interruptAtTap(tap);
       restState(tap, proto_.tap());
     }
   }
@@ -576,9 +254,8 @@ class RunLoop {
 
   // Trajectory samples and progress, per step.
   void observeSteps() {
-    std::snprintf(gResumeHint, sizeof gResumeHint, " (-o %s)", outputPath_.c_str());
-    std::signal(SIGINT, onInterrupt);
-    std::signal(SIGTERM, onInterrupt);
+    interruptNamesOutput(outputPath_);
+    installInterruptHandler();
     lastPrint_ = Clock::now();
     proto_.setStepObserver([this](const engine::Engine& e, long step) {
       const long every = scene_.output.trajectoryEvery;
@@ -625,7 +302,7 @@ class RunLoop {
     io::Snapshot snap;
     snap.tap = tap;
     const bool snapshotHere = isSnapshotTap(scene_, tap, totalTaps_);
-    auto values = measure(plan_, engine_, states, tap > 0 ? &lastRest_ : nullptr, snapshotHere ? &snap : nullptr);
+    auto [values, profiles] = measure(plan_, engine_, states, tap > 0 ? &lastRest_ : nullptr, snapshotHere ? &snap : nullptr);
     values["relax_time"] = relax.duration;
     values["relax_reached_rest"] = relax.reachedRest ? 1.0 : 0.0;
     // After the fill: the landing speed (the pour's slabs included).
@@ -633,7 +310,7 @@ class RunLoop {
     values["time"] = engine_.time();
     values["steps"] = static_cast<double>(proto_.steps());
     values["wall_seconds"] = wallSeconds();
-    record_.addTap(values);
+    record_.addTap(values, profiles);
     if (snapshotHere) {
       snap.grains = states;
       if (record_.childSpheres) attachView(snap, plan_.world.shape);
@@ -677,7 +354,7 @@ class RunLoop {
     record_.checkpoint = c;
     record_.complete = false;
     io::writeRun(outputPath_, record_);
-    gFillCheckpointed = 1;
+    interruptFillCheckpointed(true);
     lastSave_ = Clock::now();
   }
 
@@ -696,11 +373,11 @@ class RunLoop {
   void runDuration() {
     proto_.runFor(*plan_.protocol.duration);
     const std::vector<engine::GrainState> states = statesOf(engine_);
-    auto values = measure(plan_, engine_, states, nullptr, nullptr);
+    auto [values, profiles] = measure(plan_, engine_, states, nullptr, nullptr);
     values["time"] = engine_.time();
     values["steps"] = static_cast<double>(proto_.steps());
     values["wall_seconds"] = wallSeconds();
-    record_.addTap(values);
+    record_.addTap(values, profiles);
     io::Snapshot snap;
     snap.tap = 0;
     snap.grains = states;
@@ -779,9 +456,8 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   }
   // From here an interrupt (the placement of a large fill takes seconds) says where the run
   // stopped, and takes the lock file with it.
-  std::snprintf(gLockPath, sizeof gLockPath, "%s.lock", outputPath.c_str());
-  std::signal(SIGINT, onInterrupt);
-  std::signal(SIGTERM, onInterrupt);
+  interruptRemovesLock(outputPath);
+  installInterruptHandler();
 
   // The scene (from the file with overrides, or on resume exactly as the run recorded it), the
   // plan and the engine.
@@ -825,4 +501,4 @@ int runScene(const RunOptions& options, std::ostream& out, std::ostream& err) {
   return 0;
 }
 
-}  // namespace interlock::runner
+}  // namespace interlock::commands

@@ -4,7 +4,7 @@
 #include <cstdio>
 #include <string>
 
-namespace interlock::runner {
+namespace interlock::commands {
 
 inline std::string jsonNumber(double v, int digits = 8) {
   if (!std::isfinite(v)) return "null";
@@ -36,4 +36,4 @@ inline std::string jsonString(const std::string& text) {
   return out + "\"";
 }
 
-}  // namespace interlock::runner
+}  // namespace interlock::commands

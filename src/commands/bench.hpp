@@ -6,7 +6,7 @@
 
 #include "engine/engine.hpp"
 
-namespace interlock::runner {
+namespace interlock::commands {
 
 struct BenchOptions {
   std::vector<std::string> packings;        ///< run files (HDF5); the last snapshot is the packing
@@ -22,4 +22,4 @@ struct BenchOptions {
 
 int bench(const BenchOptions& options, std::ostream& out, std::ostream& err);
 
-}  // namespace interlock::runner
+}  // namespace interlock::commands

@@ -1,4 +1,4 @@
-#include "runner/analyze.hpp"
+#include "commands/analyze.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -8,18 +8,24 @@
 #include <vector>
 
 #include "analysis/observables.hpp"
+#include "analysis/registry.hpp"
 #include "io/run_file.hpp"
-#include "runner/exit_codes.hpp"
-#include "runner/json.hpp"
+#include "commands/exit_codes.hpp"
+#include "commands/json.hpp"
 
-namespace interlock::runner {
+namespace interlock::commands {
 namespace {
 
 std::string number(double v) { return jsonNumber(v, 8); }
 
-// The per-tap table's columns, in order (each a /taps name, or "tap").
-const std::vector<std::string> kPerTap = {"tap",    "time",   "eta",           "eta_bulk",          "Z", "C",
-                                          "mu_r",   "lambda", "C_over_lambda", "relax_reached_rest"};
+// The per-tap table's columns, in order (each a /taps name, or "tap"): the observables' table
+// columns (analysis/registry.hpp) between the protocol's.
+const std::vector<std::string> kPerTap = [] {
+  std::vector<std::string> columns = {"tap", "time"};
+  for (const std::string& name : analysis::tableColumns()) columns.push_back(name);
+  columns.push_back("relax_reached_rest");
+  return columns;
+}();
 
 // Why a summary value is NaN, in words ("" if it is not).
 std::string whyNaN(const io::RunRecord& r, const std::string& name, std::size_t index) {
@@ -223,4 +229,4 @@ int analyzeFile(const AnalyzeOptions& o, std::ostream& out, std::ostream& err) {
   return 0;
 }
 
-}  // namespace interlock::runner
+}  // namespace interlock::commands

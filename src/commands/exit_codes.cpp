@@ -1,11 +1,11 @@
-#include "runner/exit_codes.hpp"
+#include "commands/exit_codes.hpp"
 
 #include <stdexcept>
 
 #include "protocol/protocol.hpp"
 #include "scene/scene.hpp"
 
-namespace interlock::runner {
+namespace interlock::commands {
 
 int exitCodeFor(const std::exception& error) {
   if (dynamic_cast<const scene::SceneError*>(&error) || dynamic_cast<const std::invalid_argument*>(&error))
@@ -14,4 +14,4 @@ int exitCodeFor(const std::exception& error) {
   return kExitIo;
 }
 
-}  // namespace interlock::runner
+}  // namespace interlock::commands

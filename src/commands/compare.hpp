@@ -4,7 +4,7 @@
 #include <string>
 #include <vector>
 
-namespace interlock::runner {
+namespace interlock::commands {
 
 struct CompareOptions {
   std::string scenePath;
@@ -24,4 +24,4 @@ struct CompareOptions {
 
 int compare(const CompareOptions& options, std::ostream& out, std::ostream& err);
 
-}  // namespace interlock::runner
+}  // namespace interlock::commands

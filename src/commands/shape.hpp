@@ -5,7 +5,7 @@
 #include <optional>
 #include <string>
 
-namespace interlock::runner {
+namespace interlock::commands {
 
 struct ShapeOptions {
   std::string sphericity;  ///< as typed, parsed here so that "abc" gets our message
@@ -18,4 +18,4 @@ struct ShapeOptions {
 /// Print the grain `options` name. Exit code: 0, or 2 for a bad or missing sphericity or file.
 int printShape(const ShapeOptions& options, std::ostream& out, std::ostream& err);
 
-}  // namespace interlock::runner
+}  // namespace interlock::commands
