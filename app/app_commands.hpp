@@ -18,6 +18,7 @@ void registerBench(CLI::App& app);
 void registerCompare(CLI::App& app);
 void registerPlan(CLI::App& app);
 void registerMeasure(CLI::App& app);
+void registerExport(CLI::App& app);
 
 /// `--seed` (shared by run and plan): a whole number 0 .. 2^63 - 1 into options->seed.
 void addSeedOption(CLI::App* cmd, const std::shared_ptr<commands::RunOptions>& options);

@@ -44,6 +44,7 @@ int main(int argc, char** argv) {
   interlock::app::registerCompare(app);
   interlock::app::registerPlan(app);
   interlock::app::registerMeasure(app);
+  interlock::app::registerExport(app);
   const auto command = [&app] {
     const auto used = app.get_subcommands();
     return std::string("interlock") + (used.empty() ? "" : " " + used.front()->get_name());

@@ -77,6 +77,7 @@ add_library(interlock_commands
   commands/analyze.cpp
   commands/bench.cpp
   commands/compare.cpp
-  commands/shape.cpp)
+  commands/shape.cpp
+  commands/export_lammps.cpp)
 target_link_libraries(interlock_commands PUBLIC interlock_scene
   PRIVATE interlock_engines interlock_protocol interlock_analysis interlock_io interlock_flags)

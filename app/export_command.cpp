@@ -1,0 +1,32 @@
+// `interlock export lammps`: parse the command line and call the deck's writer.
+#include <iostream>
+#include <memory>
+
+#include "app_commands.hpp"
+#include "commands/export_lammps.hpp"
+
+namespace interlock::app {
+
+void registerExport(CLI::App& app) {
+  auto options = std::make_shared<commands::RunOptions>();
+  auto directory = std::make_shared<std::string>();
+  CLI::App* cmd = app.add_subcommand("export", "Write a scene's protocol as another code's input");
+  cmd->require_subcommand(1);
+  CLI::App* lammps = cmd->add_subcommand(
+      "lammps", "A LAMMPS input deck (GRANULAR, RIGID) running the scene's protocol: the fill's placement, the law, "
+                "the walls, the taps and the relaxations; runs on one core or with mpirun");
+  lammps->add_option("scene", options->scenePath, "Scene file (TOML)")->required();
+  lammps->add_option("--taps", options->taps, "Number of taps (overrides [tapping] taps)");
+  addSeedOption(lammps, options);
+  lammps->add_option("--set", options->overrides, "Override a scene key: section.key=value (TOML value); repeatable");
+  lammps->add_option("--from", options->from,
+                     "Start from this run file's last rest state (velocities zeroed) instead of the fill, "
+                     "e.g. data/packings/settled-phi0.494-n1000.h5");
+  lammps->add_option("-o,--output", *directory, "Directory to write (created if absent)")->required();
+  lammps->callback([options, directory]() {
+    options->version = INTERLOCK_VERSION " (" INTERLOCK_GIT_HASH ")";
+    setExitCode(commands::exportLammps(*options, *directory, std::cout, std::cerr));
+  });
+}
+
+}  // namespace interlock::app
