@@ -154,6 +154,51 @@ SUMMARY_COLUMNS = ["eta", "eta_bulk", "Z", "C", "mu_r", "wall_contacts", "relax_
                    "steps", "wall_seconds"]
 
 
+def write_peer_run(path, plan, engine, version, dt, taps, snapshots, centres, radii, mass, scene_file, overrides,
+                   complete=True):
+    """A run of another code in interlock's layout (docs/output.md, "Run files from another code"):
+    `plan` the scene's `interlock plan --json --placement`, `taps` name -> one value per rest state,
+    `snapshots` a list of dicts (tap, position, orientation, velocity, angular_velocity, contacts,
+    neighbours, and optionally forces: normal forces over m g), the grain's body-frame child centres
+    and radii and its mass. Written to PATH.tmp, then renamed: a reader never sees half a file."""
+    tmp = path + ".tmp"
+    with h5py.File(tmp, "w") as f:
+        # Strings as interlock writes them: variable-length, ASCII character set (UTF-8 bytes).
+        text = {"scene": plan["scene_text"], "scene_file": scene_file, "engine": engine, "version": version,
+                "effects": " ".join(plan["effects"]), "overrides": overrides}
+        for key, value in text.items():
+            f.attrs.create(key, value.encode("utf-8"), dtype=h5py.string_dtype("ascii"))
+        f.attrs["seed"] = np.uint64(plan["seed"])
+        f.attrs["dt"] = float(dt)
+        f.attrs["threads"] = np.uint64(1)
+        f.attrs["complete"] = np.uint64(1 if complete else 0)
+        g = f.create_group("grain")
+        g.attrs["sphericity"] = float(plan["sphericity"])
+        g.attrs["diameter"] = float(plan["diameter"])
+        g["child_centers"] = centres
+        g["child_radii"] = radii
+        g["mass"] = np.array([mass])
+        g["inertia"] = np.array(plan["inertia"])
+        c = f.create_group("container")
+        c["radius"] = np.array([plan["container"]["radius"]])
+        c["floor_z"] = np.array([plan["container"]["floor_z"]])
+        t = f.create_group("taps")
+        for key, values in taps.items():
+            t[key] = np.array(values, dtype=float)
+        f.create_group("forces")  # present even without forces, as in interlock's own files
+        for s in snapshots:
+            name = f"{s['tap']:05d}"
+            sg = f.create_group(f"snapshots/{name}")
+            for key in ("position", "orientation", "velocity", "angular_velocity"):
+                sg[key] = s[key]
+            sg["grain_id"] = np.arange(len(s["position"]), dtype=np.int32)
+            sg["contacts"] = np.asarray(s["contacts"], dtype=np.int32)
+            sg["neighbours"] = np.asarray(s["neighbours"], dtype=np.int32)
+            if s.get("forces") is not None:
+                f[f"forces/{name}/normal_over_mg"] = s["forces"]
+    os.replace(tmp, path)
+
+
 def summary(path):
     """A compact, committable summary of a run: who ran it, its per-rest-state columns that the
     reports use, and its cost (a few kB, where the run file holds a checkpoint and snapshots)."""

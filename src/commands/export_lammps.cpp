@@ -196,8 +196,8 @@ int exportLammps(const RunOptions& options, const std::string& directory, std::o
         << "  if \"$(step-v_held_from) >= " << minSteps << "\" then \"variable reached equal 1\" \"jump SELF relax_end\"\n"
         << "  jump SELF relax_wait\n"
         << "label relax_end\n"
-        << "print \"${rest_index} $(time) $(time-v_relax_start) ${reached} $(v_ke_per_grain) $(v_max_speed)\" append rest.txt screen no\n"
-        << "write_dump all custom rest/children.${rest_index} id mol x y z radius modify sort id\n"
+        << "print \"${rest_index} $(time) $(time-v_relax_start) ${reached} $(v_ke_per_grain) $(v_max_speed) $(step)\" append rest.txt screen no\n"
+        << "write_dump all custom rest/children.${rest_index} id mol x y z radius modify sort id format float %.17g\n"
         << "# Every grain-grain contact (two child spheres of two grains closer than the sum of their\n"
         << "# radii: the same neighbour list and cutoff for both computes, so their rows match), for Z and C.\n"
         << "compute contact_pairs all property/local patom1 patom2 cutoff radius\n"
@@ -245,12 +245,12 @@ int exportLammps(const RunOptions& options, const std::string& directory, std::o
       << "compute fastest all reduce max v_point_speed\nvariable max_speed equal c_fastest\n"
       << "variable at_rest equal (v_ke_per_grain<" << exact(relax.kineticEnergy) << ")&&(v_max_speed<" << exact(relax.maxSpeed)
       << ")\nthermo_style custom step time v_ke_per_grain v_max_speed\nthermo 0\n"
-      << "shell mkdir rest\nprint \"# rest_state time_s relaxation_s at_rest ke_per_grain_J max_speed_m_per_s\" file rest.txt screen no\n\n"
+      << "shell mkdir rest\nprint \"# rest_state time_s relaxation_s at_rest ke_per_grain_J max_speed_m_per_s step\" file rest.txt screen no\n\n"
       << (startedFrom.empty() ? "# The fill: the column falls and comes to rest.\nvariable rest_index equal 0\ninclude relax.lmp\n"
                               : "# Rest state 0: the stored packing " + startedFrom + ", as it is (velocities zero).\n"
                                 "variable rest_index equal 0\nvariable relax_start equal $(time)\nvariable reached equal 1\n"
-                                "run 0\nprint \"0 $(time) 0 1 $(v_ke_per_grain) $(v_max_speed)\" append rest.txt screen no\n"
-                                "write_dump all custom rest/children.0 id mol x y z radius modify sort id\n");
+                                "run 0\nprint \"0 $(time) 0 1 $(v_ke_per_grain) $(v_max_speed) $(step)\" append rest.txt screen no\n"
+                                "write_dump all custom rest/children.0 id mol x y z radius modify sort id format float %.17g\n");
     if (tap) {
       d << "\n# " << tap->taps << " taps: Gamma = " << exact(tap->gamma) << ", A = " << exact(tap->amplitude) << " m, w = "
         << exact(tap->omega) << " rad/s, " << tap->stepsPerTap << " steps each.\n"

@@ -298,45 +298,12 @@ class Run:
         sys.stderr.flush()
 
     def write(self, path, complete):
-        plan = self.plan
         version = subprocess.run([self.a.interlock, "--version"], capture_output=True, text=True).stdout.strip()
-        tmp = path + ".tmp"
-        with h5py.File(tmp, "w") as f:
-            # Strings as interlock writes them: variable-length, ASCII character set (UTF-8 bytes).
-            text = {"scene": plan["scene_text"], "scene_file": self.a.scene, "engine": "yade",
-                    "version": f"yade {yade_version()}, validation/peers/yade_run.py (verlet_dist {self.a.verlet_dist:g}), "
-                               f"constants from {version}",
-                    "effects": " ".join(plan["effects"]),
-                    "overrides": "\n".join(self.a.sets + ([f"run.seed={self.a.seed}"] if self.a.seed is not None else []))}
-            for key, value in text.items():
-                f.attrs.create(key, value.encode("utf-8"), dtype=h5py.string_dtype("ascii"))
-            f.attrs["seed"] = np.uint64(plan["seed"])
-            f.attrs["dt"] = float(self.dt)
-            f.attrs["threads"] = np.uint64(1)
-            f.attrs["complete"] = np.uint64(1 if complete else 0)
-            g = f.create_group("grain")
-            g.attrs["sphericity"] = float(plan["sphericity"])
-            g.attrs["diameter"] = float(plan["diameter"])
-            g["child_centers"] = self.centres
-            g["child_radii"] = self.radii
-            g["mass"] = np.array([self.mass])
-            g["inertia"] = np.array(plan["inertia"])
-            c = f.create_group("container")
-            c["radius"] = np.array([plan["container"]["radius"]])
-            c["floor_z"] = np.array([plan["container"]["floor_z"]])
-            t = f.create_group("taps")
-            for key, values in self.record["taps"].items():
-                t[key] = np.array(values)
-            for s in self.record["snapshots"]:
-                name = f"{s['tap']:05d}"
-                sg = f.create_group(f"snapshots/{name}")
-                for key in ("position", "orientation", "velocity", "angular_velocity"):
-                    sg[key] = s[key]
-                sg["grain_id"] = np.arange(len(s["position"]), dtype=np.int32)
-                sg["contacts"] = s["contacts"]
-                sg["neighbours"] = s["neighbours"]
-                f[f"forces/{name}/normal_over_mg"] = s["forces"]
-        os.replace(tmp, path)
+        runfile.write_peer_run(
+            path, self.plan, "yade",
+            f"yade {yade_version()}, validation/peers/yade_run.py (verlet_dist {self.a.verlet_dist:g}), constants from {version}",
+            self.dt, self.record["taps"], self.record["snapshots"], self.centres, self.radii, self.mass, self.a.scene,
+            "\n".join(self.a.sets + ([f"run.seed={self.a.seed}"] if self.a.seed is not None else [])), complete)
 
     # --- checkpoints -------------------------------------------------------------------------
     def identity(self):

@@ -1,0 +1,143 @@
+#!/usr/bin/env python3
+"""A scene's protocol in LAMMPS, written as an interlock run file.
+
+    python3 validation/peers/lammps_run.py SCENE -o OUT.h5 [--set KEY=VALUE ...] [--seed S]
+        [--from RUN.h5] [--taps N] [--ranks R] [--work DIR] [--interlock BIN]
+
+`interlock export lammps` writes the deck (docs/lammps.md); LAMMPS runs it (`lmp`, one rank, or
+`mpirun -np R`); its rest states (rest.txt, rest/children.K, rest/contacts.K) become an
+interlock run file (engine "lammps", a snapshot at every rest state): each grain's centre is its
+children's mass centre, its orientation the rotation that takes the body-frame children onto
+theirs (least squares), Z and C per grain from the dumped contacts; then `interlock measure`
+adds interlock's eta, eta_bulk and mu_r. The dumps hold no velocities (zero in the file) and no
+forces (no lambda). A run interrupted is run again (the work directory is rewritten).
+"""
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+import runfile  # noqa: E402
+
+
+def arguments():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("scene")
+    p.add_argument("-o", "--output", required=True)
+    p.add_argument("--set", dest="sets", action="append", default=[], help="a scene override, section.key=value")
+    p.add_argument("--seed", type=int)
+    p.add_argument("--from", dest="start", help="start from this run file's last rest state")
+    p.add_argument("--taps", type=int)
+    p.add_argument("--ranks", type=int, default=1)
+    p.add_argument("--work", help="the deck's directory (default: a temporary one, removed after)")
+    p.add_argument("--interlock", default=runfile.BIN)
+    return p.parse_args()
+
+
+def fail(message):
+    sys.stderr.write(f"lammps_run: {message}\n")
+    sys.exit(2)
+
+
+def read_dump(path):
+    """A LAMMPS text dump's entries as (column names, rows)."""
+    with open(path) as f:
+        lines = f.read().splitlines()
+    at = next(i for i, line in enumerate(lines) if line.startswith("ITEM: ATOMS") or line.startswith("ITEM: ENTRIES"))
+    names = lines[at].split()[2:]
+    rows = np.array([[float(x) for x in line.split()] for line in lines[at + 1:] if line.strip()])
+    return names, rows.reshape(-1, len(names))
+
+
+def orientation(body, world, weights):
+    """The unit quaternion (w, x, y, z) of the rotation R minimising sum w |R b - x|^2 (Kabsch)."""
+    h = (weights[:, None] * body).T @ world
+    u, _, vt = np.linalg.svd(h)
+    d = np.sign(np.linalg.det(vt.T @ u.T))
+    r = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
+    w = np.sqrt(max(0.0, 1.0 + r[0, 0] + r[1, 1] + r[2, 2])) / 2.0
+    if w > 1e-6:
+        q = np.array([w, (r[2, 1] - r[1, 2]) / (4 * w), (r[0, 2] - r[2, 0]) / (4 * w), (r[1, 0] - r[0, 1]) / (4 * w)])
+    else:  # a half turn: from the largest diagonal element
+        i = int(np.argmax(np.diag(r)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = np.sqrt(max(0.0, 1.0 + r[i, i] - r[j, j] - r[k, k])) * 2.0
+        q = np.zeros(4)
+        q[0] = (r[k, j] - r[j, k]) / s
+        q[1 + i], q[1 + j], q[1 + k] = 0.25 * s, (r[j, i] + r[i, j]) / s, (r[k, i] + r[i, k]) / s
+    q /= np.linalg.norm(q)
+    return q if q[0] >= 0 else -q
+
+
+def main():
+    a = arguments()
+    common = [f"--set={s}" for s in a.sets] + ([f"--seed={a.seed}"] if a.seed is not None else []) + \
+        ([f"--taps={a.taps}"] if a.taps is not None else [])
+    plan = runfile.plan(a.scene, sets=a.sets, binary=a.interlock, placement=True, seed=a.seed, taps=a.taps)
+    work = a.work or tempfile.mkdtemp(prefix="lammps-run-")
+    shutil.rmtree(work, ignore_errors=True)
+    export = [a.interlock, "export", "lammps", a.scene, "-o", work] + common + (["--from", a.start] if a.start else [])
+    subprocess.run(export, check=True, stdout=sys.stderr)
+    cmd = ["lmp", "-in", "in.interlock", "-log", "log.lammps", "-screen", "none"]
+    if a.ranks > 1:
+        cmd = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-np", str(a.ranks)] + cmd
+    env = dict(os.environ, OMP_NUM_THREADS="1", OMPI_MCA_btl_vader_single_copy_mechanism="none")
+    start = time.perf_counter()
+    if subprocess.run(cmd, cwd=work, env=env).returncode != 0:
+        fail(f"LAMMPS failed: {os.path.join(work, 'log.lammps')}")
+    wall = time.perf_counter() - start
+
+    centres, radii, mass = np.array(plan["child_centers"]), np.array(plan["child_radii"]), plan["mass"]
+    k, n = len(radii), plan["grains"]
+    weights = radii ** 3 / (radii ** 3).sum()  # the deck's child masses: in proportion to their volumes
+    rest = np.loadtxt(os.path.join(work, "rest.txt"), ndmin=2)
+    taps = {key: [] for key in ("time", "steps", "relax_time", "relax_reached_rest", "relax_max_speed", "wall_seconds",
+                                "Z", "C", "rattler_fraction")}
+    snapshots = []
+    for index, t, relaxation, reached, _, fastest, steps in rest:
+        tap = int(index)
+        _, atoms = read_dump(os.path.join(work, "rest", f"children.{tap}"))
+        world = atoms[np.argsort(atoms[:, 0]), 2:5].reshape(n, k, 3)
+        position = np.einsum("c,gcx->gx", weights, world)
+        quat = np.array([orientation(centres, world[g] - position[g], weights) for g in range(n)]) if k > 1 \
+            else np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
+        _, pairs = read_dump(os.path.join(work, "rest", f"contacts.{tap}"))
+        contacts = np.zeros(n, dtype=np.int32)
+        touching = set()
+        for _, i, j, _ in pairs:
+            gi, gj = (int(i) - 1) // k, (int(j) - 1) // k
+            contacts[gi] += 1
+            contacts[gj] += 1
+            touching.add((min(gi, gj), max(gi, gj)))
+        neighbours = np.zeros(n, dtype=np.int32)
+        for gi, gj in touching:
+            neighbours[gi] += 1
+            neighbours[gj] += 1
+        row = {"time": t, "steps": steps, "relax_time": relaxation, "relax_reached_rest": reached,
+               "relax_max_speed": fastest, "wall_seconds": wall if tap == int(rest[-1, 0]) else np.nan,
+               "Z": neighbours.mean(), "C": contacts.mean(), "rattler_fraction": float((contacts == 0).mean())}
+        for key, value in row.items():
+            taps[key].append(float(value))
+        snapshots.append(dict(tap=tap, position=position, orientation=quat, velocity=np.zeros((n, 3)),
+                              angular_velocity=np.zeros((n, 3)), contacts=contacts, neighbours=neighbours))
+    lammps = subprocess.run(["lmp", "-h"], capture_output=True, text=True).stdout.splitlines()
+    version = next((line.strip() for line in lammps if "LAMMPS" in line and "(" in line), "LAMMPS")
+    ours = subprocess.run([a.interlock, "--version"], capture_output=True, text=True).stdout.strip()
+    part = a.output + ".part"
+    runfile.write_peer_run(part, plan, "lammps", f"{version}, validation/peers/lammps_run.py, deck from {ours}",
+                           plan["dt"], taps, snapshots, centres, radii, mass, a.scene, "\n".join(a.sets), True)
+    subprocess.run([a.interlock, "measure", part], check=True, stdout=sys.stderr)
+    os.replace(part, a.output)
+    if not a.work:
+        shutil.rmtree(work, ignore_errors=True)
+    sys.stderr.write(f"lammps_run: {a.output}: {len(snapshots)} rest states, {wall:.0f} s of LAMMPS\n")
+
+
+if __name__ == "__main__":
+    main()
