@@ -196,15 +196,20 @@ int exportLammps(const RunOptions& options, const std::string& directory, std::o
         << "  if \"$(step-v_held_from) >= " << minSteps << "\" then \"variable reached equal 1\" \"jump SELF relax_end\"\n"
         << "  jump SELF relax_wait\n"
         << "label relax_end\n"
-        << "print \"${rest_index} $(time) $(time-v_relax_start) ${reached} $(v_ke_per_grain) $(v_max_speed) $(step)\" append rest.txt screen no\n"
-        << "write_dump all custom rest/children.${rest_index} id mol x y z radius modify sort id format float %.17g\n"
-        << "# Every grain-grain contact (two child spheres of two grains closer than the sum of their\n"
-        << "# radii: the same neighbour list and cutoff for both computes, so their rows match), for Z and C.\n"
-        << "compute contact_pairs all property/local patom1 patom2 cutoff radius\n"
-        << "compute contact_gap all pair/local dist cutoff radius\n"
-        << "dump contacts all local 1 rest/contacts.${rest_index} index c_contact_pairs[1] c_contact_pairs[2] c_contact_gap\n"
-        << "run 0\nundump contacts\nuncompute contact_gap\nuncompute contact_pairs\n";
+        << "include rest_state.lmp\n";
       writeFile(dir / "relax.lmp", r.str());
+      // What each rest state records: one line of rest.txt, every child sphere, every contact.
+      std::ostringstream state;
+      state << "# One rest state recorded (included by relax.lmp, and for a stored packing's rest state 0).\n"
+            << "print \"${rest_index} $(time) $(time-v_relax_start) ${reached} $(v_ke_per_grain) $(v_max_speed) $(step)\" append rest.txt screen no\n"
+            << "write_dump all custom rest/children.${rest_index} id mol x y z radius modify sort id format float %.17g\n"
+            << "# Every grain-grain contact (two child spheres of two grains closer than the sum of their\n"
+            << "# radii: the same neighbour list and cutoff for both computes, so their rows match), for Z and C.\n"
+            << "compute contact_pairs all property/local patom1 patom2 cutoff radius\n"
+            << "compute contact_gap all pair/local dist cutoff radius\n"
+            << "dump contacts all local 1 rest/contacts.${rest_index} index c_contact_pairs[1] c_contact_pairs[2] c_contact_gap\n"
+            << "run 0\nundump contacts\nuncompute contact_gap\nuncompute contact_pairs\n";
+      writeFile(dir / "rest_state.lmp", state.str());
     }
 
     const std::optional<protocol::TapSettings>& tap = plan.protocol.tapping;
@@ -249,8 +254,7 @@ int exportLammps(const RunOptions& options, const std::string& directory, std::o
       << (startedFrom.empty() ? "# The fill: the column falls and comes to rest.\nvariable rest_index equal 0\ninclude relax.lmp\n"
                               : "# Rest state 0: the stored packing " + startedFrom + ", as it is (velocities zero).\n"
                                 "variable rest_index equal 0\nvariable relax_start equal $(time)\nvariable reached equal 1\n"
-                                "run 0\nprint \"0 $(time) 0 1 $(v_ke_per_grain) $(v_max_speed) $(step)\" append rest.txt screen no\n"
-                                "write_dump all custom rest/children.0 id mol x y z radius modify sort id format float %.17g\n");
+                                "run 0\ninclude rest_state.lmp\n");
     if (tap) {
       d << "\n# " << tap->taps << " taps: Gamma = " << exact(tap->gamma) << ", A = " << exact(tap->amplitude) << " m, w = "
         << exact(tap->omega) << " rad/s, " << tap->stepsPerTap << " steps each.\n"
@@ -280,7 +284,7 @@ int exportLammps(const RunOptions& options, const std::string& directory, std::o
            << "The deck's header says what the time step is and how the tap is applied; docs/lammps.md in interlock\n"
            << "says what differs from interlock's engines.\n";
     writeFile(dir / "README.md", readme.str());
-    out << "interlock export lammps: " << directory << ": in.interlock, relax.lmp, grains.data (" << n * k
+    out << "interlock export lammps: " << directory << ": in.interlock, relax.lmp, rest_state.lmp, grains.data (" << n * k
         << " child spheres), bodies.txt, README.md\n";
     return kExitOk;
   } catch (const std::exception& e) {

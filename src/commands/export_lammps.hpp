@@ -23,7 +23,7 @@ struct TapPhase {
 std::vector<TapPhase> lammpsTapPhases(double amplitude, double omega, long stepsPerTap, double dt);
 
 /// Writes DIR/in.interlock (the deck), DIR/relax.lmp (the relaxation it includes after the fill
-/// and each tap), DIR/grains.data (every child sphere of the initial placement), DIR/bodies.txt
+/// and each tap), DIR/rest_state.lmp (what each rest state records), DIR/grains.data (every child sphere of the initial placement), DIR/bodies.txt
 /// (each grain's exact union mass, centre and inertia, `fix rigid/small ... infile`) and
 /// DIR/README.md. Uses the scene, --set and --seed of `options`. Exit codes as runScene (2: a
 /// bad scene or a scene LAMMPS cannot run as given; 4: DIR cannot be written).
