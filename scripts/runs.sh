@@ -9,6 +9,9 @@
 #   bash scripts/runs.sh stop              # stop them: each keeps every completed tap
 #   bash scripts/runs.sh status            # each run: taps done, at rest, steps, hours, rate, left
 #   bash scripts/runs.sh binary            # build the campaign's engine; prints its path
+#   bash scripts/runs.sh dynamics [--cores N]  # the relaxation study's runs (validation/dynamics.py,
+#                                          # data/dynamics) in the background, below the grid's
+#                                          # priority; log in out/dynamics.log
 #   bash scripts/runs.sh sensitivity [ARG ...]  # the sensitivity study's missing runs in the
 #                                          # background (validation/sensitivity.py --jobs 1 ARG ...,
 #                                          # niced like the grid); log in out/sensitivity.log
@@ -59,7 +62,7 @@ running() { pgrep -f "$pattern" > /dev/null; }
 # The side studies: the sensitivity driver and its runs (out/sensitivity), the three-code runs
 # (out/validation/three-codes: interlock's and YADE's; their Snakemake stops with the grid's).
 side_drivers="validation/sensitivity.py --study sensitivity"
-side_runs="interlock run .*$root/out/sensitivity/|$root/out/validation/three-codes/"
+side_runs="interlock run .*$root/out/sensitivity/|$root/out/validation/three-codes/|interlock run .*$root/data/dynamics/"
 
 # The three-code runs Snakemake would still run, from its dry run (the list lives in the Snakefile).
 three_missing() {
@@ -128,6 +131,9 @@ status)
     else waiting=$((waiting + 1)); fi
   done
   [ "$waiting" -eq 0 ] || echo "  $waiting not begun"
+  echo
+  echo "relaxation study (data/dynamics): $(/usr/bin/python3 validation/dynamics.py --runs | wc -l) runs not complete"
+  ls data/dynamics/*.h5 > /dev/null 2>&1 && /usr/bin/python3 validation/runfile.py status data/dynamics/*.h5
   ;;
 sensitivity)
   shift
@@ -167,13 +173,36 @@ three-codes)
     >> out/three-codes.log 2>&1 &
   echo "runs.sh: three-code runs started (Snakemake pid $!); progress: bash scripts/runs.sh status, log out/three-codes.log"
   ;;
+dynamics)
+  shift
+  cores=1
+  if [ "${1:-}" = "--cores" ]; then cores=${2:-}; shift 2 || shift; fi
+  [[ "$cores" =~ ^[1-9][0-9]*$ ]] || { echo "runs.sh: dynamics --cores takes a positive whole number, not '$cores'" >&2; exit 2; }
+  INTERLOCK_VALIDATION_DEPS=1 bash scripts/install-deps.sh  # Snakemake, on a fresh machine
+  if pgrep -f "snakemake .*dynamics" > /dev/null; then
+    echo "runs.sh: the relaxation study is already going (bash scripts/runs.sh stop first)" >&2
+    exit 2
+  fi
+  binary
+  # The study's order (dynamics.ORDER: phi = 0.494 strict first): its next two runs go first
+  # (Snakemake's --prioritize, two at most: see `start`).
+  first=()
+  while read -r criterion phi seed _; do
+    first+=("$root/out/dynamics/phi$phi-$criterion-seed$seed.done")
+  done < <(/usr/bin/python3 validation/dynamics.py --runs | head -2)
+  # Below the grid's priority (the long runs' order: Bullet's protocol, LAMMPS, then this).
+  nohup nice -n 9 snakemake -s validation/Snakefile --cores "$cores" --rerun-incomplete --keep-going \
+    ${first[@]+--prioritize "${first[@]}"} -- ${first[@]+"${first[@]}"} dynamics \
+    >> out/dynamics.log 2>&1 &
+  echo "runs.sh: relaxation study started (Snakemake pid $!); progress: bash scripts/runs.sh status, log out/dynamics.log"
+  ;;
 binary)
   INTERLOCK_VALIDATION_DEPS=1 bash scripts/install-deps.sh > /dev/null
   binary
   echo "$bin"
   ;;
 *)
-  echo "usage: bash scripts/runs.sh start [RUN ...] | sensitivity [ARG ...] | three-codes [--cores N] [RUN ...] | stop | status | binary" >&2
+  echo "usage: bash scripts/runs.sh start [RUN ...] | sensitivity [ARG ...] | three-codes [--cores N] [RUN ...] | dynamics [--cores N] | stop | status | binary" >&2
   exit 2
   ;;
 esac
