@@ -172,7 +172,7 @@ def rest_by_code(runs):
 
 def cost(runs):
     lines = ["| kind | code | runs | steps per run | wall s per run | dt (s) |", "| --- | --- | --- | --- | --- | --- |"]
-    for kind in ["fill", "taps"]:
+    for kind in ["fill", "taps", "spring"]:
         for c in CODES:
             g = [r for r in runs if r["kind"] == kind and r["code"] == c and r["complete"]]
             if g:
@@ -287,10 +287,16 @@ def section():
     L += ["### 200 grains in a 6 D cylinder, fill + 10 taps (data/scenes/paper.toml with fill.count = 200, "
           "container.radius = 0.03)", ""]
     L += taps + [""]
+    springs, verdict_s = table(runs, "spring", ["0.798", "0.494"],
+                              [("eta", 0, "η0", 3), ("Z", 0, "Z0", 2), ("C", 0, "C0", 2),
+                               ("relax_time", 0, "fill's relaxation (s)", 2)], explain=False)
+    L += ["### With friction: 500-grain fills with the tangential spring (`friction.model = \"spring\"`, k_s = 2/7 k_n, "
+          "no tangential dashpot; YADE's ViscElMat ks > 0, cs = 0, the same spring with Coulomb slip)", ""]
+    L += springs + [""]
     L += ["### Cost (wall time on a shared machine: indicative; the steps are exact)", ""] + cost(runs) + [""]
     # A pair of codes is judged only where both have two seeds or more (a standard error each).
-    beyond = verdict_f[0] + verdict_t[0]
-    judged, unjudged = verdict_f[1] + verdict_t[1], verdict_f[2] + verdict_t[2]
+    beyond = verdict_f[0] + verdict_t[0] + verdict_s[0]
+    judged, unjudged = verdict_f[1] + verdict_t[1] + verdict_s[1], verdict_f[2] + verdict_t[2] + verdict_s[2]
     L.append(f"Pairwise comparisons judged (both codes with two seeds or more): {judged} of {judged + unjudged} "
              f"(fills {verdict_f[1]} of {verdict_f[1] + verdict_f[2]}). Beyond {THRESHOLD:g} combined standard errors: "
              + (", ".join(beyond) if beyond else "none") + ".")

@@ -120,7 +120,13 @@ class Run:
         if not plan["clamp_attractive"]:
             fail(f"{a.scene}: YADE's ViscEl law never pulls; run with --set contact.clamp_attractive=true "
                  "(interlock's engines then use the same clamped law)")
-        if (plan["k_t"] or 0.0) > 0.0 and (plan["friction"] or 0.0) > 0.0 and not a.allow_unbounded_tangential:
+        # The tangential model (interlock plan's contact_models; a plan without it is eq. (3)'s).
+        tangential = (plan.get("contact_models") or {}).get("tangential") or {}
+        self.spring = tangential.get("model") == "spring"
+        if self.spring and tangential.get("damping", 0.0) > 0.0:
+            fail(f"{a.scene}: [friction] damping > 0: YADE's ViscEl spring takes its tangential dashpot without a "
+                 "Coulomb bound on it; run the spring with damping = 0 (ks > 0, cs = 0: the spring with Coulomb slip)")
+        if not self.spring and (plan["k_t"] or 0.0) > 0.0 and (plan["friction"] or 0.0) > 0.0 and not a.allow_unbounded_tangential:
             fail(f"{a.scene}: YADE's ViscEl law does not bound its viscous tangential force by Coulomb when ks = 0 "
                  "(measured: a sphere launched at 1 m/s on the floor rolls without slipping within 0.01 s, where "
                  "interlock's bounded force takes 0.073 s), so it cannot run the paper's tangential law: run with "
@@ -154,6 +160,13 @@ class Run:
     def build(self):
         plan, a = self.plan, self.a
         k_n, k_t, mu = plan["k_n"], plan["k_t"] or 0.0, plan["friction"] or 0.0
+        # The Cundall-Strack spring ([friction] model = "spring"): ViscElMat's ks > 0 and cs = 0 is
+        # that spring with Coulomb slip (its shear displacement turned with the contact, as
+        # interlock's); in series like kn, so each material carries 2 k_s, the walls too (a
+        # grain-wall pair then gets k_s, as in interlock's wall law).
+        k_s = (plan["contact_models"]["tangential"]["stiffness"] if self.spring else 0.0)
+        if self.spring:
+            k_t = 0.0
         gamma_pair, gamma_wall = plan["gamma_n_continuum"], plan["gamma_n_wall_continuum"]
         # ViscElMat combines two materials in series (x1 x2 / (x1 + x2), measured: the pair's kn
         # and cn come out as one half of equal materials'): the grains' material carries twice
@@ -161,11 +174,12 @@ class Run:
         # interlock (m_eff = m: gamma_n of the wall, the grains' k_n, and k_t, mu if the walls
         # are frictional).
         density = self.mass / (math.pi * plan["diameter"] ** 3 / 6.0)  # members' masses are replaced below
-        grain = O.materials.append(ViscElMat(kn=2 * k_n, cn=2 * gamma_pair, ks=0.0, cs=2 * k_t,
+        grain = O.materials.append(ViscElMat(kn=2 * k_n, cn=2 * gamma_pair, ks=2 * k_s, cs=2 * k_t,
                                              frictionAngle=math.atan(mu), density=density))
-        frictional = plan["frictional_walls"] and k_t > 0
+        frictional = plan["frictional_walls"] and (k_t > 0 or k_s > 0)
         wall_cn = 1.0 / (1.0 / gamma_wall - 1.0 / (2 * gamma_pair))
-        wall = O.materials.append(ViscElMat(kn=2 * k_n, cn=wall_cn, ks=0.0, cs=2 * k_t if frictional else 0.0,
+        wall = O.materials.append(ViscElMat(kn=2 * k_n, cn=wall_cn, ks=2 * k_s if frictional else 0.0,
+                                            cs=2 * k_t if frictional else 0.0,
                                             frictionAngle=math.atan(mu) if frictional else 0.0, density=density))
         self.grain_of = {}
         self.clumps = []
