@@ -11,7 +11,12 @@ void registerExport(CLI::App& app) {
   auto options = std::make_shared<commands::RunOptions>();
   auto directory = std::make_shared<std::string>();
   CLI::App* cmd = app.add_subcommand("export", "Write a scene's protocol as another code's input");
-  cmd->require_subcommand(1);
+  // Without the code's name, say which there is (CLI11's own message names none).
+  cmd->callback([cmd]() {
+    if (!cmd->get_subcommands().empty()) return;
+    std::cerr << "interlock export: name the code: interlock export lammps SCENE -o DIR (LAMMPS is the only one)\n";
+    setExitCode(2);
+  });
   CLI::App* lammps = cmd->add_subcommand(
       "lammps", "A LAMMPS input deck (GRANULAR, RIGID) running the scene's protocol: the fill's placement, the law, "
                 "the walls, the taps and the relaxations; runs on one core or with mpirun");

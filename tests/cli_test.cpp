@@ -167,6 +167,52 @@ TEST(Cli, ShapeRejectsBadSphericities) {
   EXPECT_EQ(runCli("shape --sphericity 0.494 --json").code, 0);
 }
 
+// A grain from a spheres file: its properties for the shipped clumps; a bad file is one line
+// naming the file, the line and what is wrong, exit 2 (tried by breaking each).
+TEST(Cli, ShapeOfASpheresFileAndItsBadInput) {
+  const Result dimer = runCli("shape --spheres " + (kSource / "data/grains/dimer.csv").string() + " --json");
+  EXPECT_EQ(dimer.code, 0) << dimer.err;
+  EXPECT_NE(dimer.out.find("\"feret_ratio\": 1.6,"), std::string::npos) << dimer.out;  // 1.6 D long, 1 D wide
+  EXPECT_NE(dimer.out.find("\"arm_ratio\": null"), std::string::npos) << dimer.out;
+  EXPECT_EQ(runCli("shape --spheres " + (kSource / "data/grains/tetrahedron.csv").string()).code, 0);
+  const fs::path dir = fs::temp_directory_path() / "interlock-cli-spheres";
+  fs::create_directories(dir);
+  const std::pair<const char*, const char*> bad[] = {
+      {"# units: m\n0, 0, 0\n", "bad.csv:2: expected 4 values (x, y, z, radius), got 3"},
+      {"# units: mm\n0, 0, 0, 1\n", "bad.csv:1: unknown unit 'mm'"},
+      {"0, 0, 0, 1\n", "bad.csv:1: the first line must state the units"},
+      {"# units: m\n0, 0, zero, 1\n", "bad.csv:2: column 3: 'zero' is not a finite number"},
+      {"# units: m\n0, 0, 0, 1\n0, 0, 9, 1\n", "sphere 2 touches none of the spheres joined to sphere 1"},
+  };
+  for (const auto& [text, expected] : bad) {
+    std::ofstream(dir / "bad.csv") << text;
+    const Result r = runCli("shape --spheres " + (dir / "bad.csv").string());
+    EXPECT_EQ(r.code, 2) << text;
+    EXPECT_NE(r.err.find(expected), std::string::npos) << text << "\n" << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+  }
+  EXPECT_EQ(runCli("shape --spheres nonesuch.csv").code, 2);
+}
+
+// export: a subcommand is required, and a deck needs a directory; a scene LAMMPS cannot run is
+// refused with exit 2.
+TEST(Cli, ExportSaysWhatItNeeds) {
+  const Result none = runCli("export");
+  EXPECT_EQ(none.code, 2);
+  EXPECT_NE(none.err.find("lammps"), std::string::npos) << none.err;
+  const Result noDir = runCli("export lammps " + (kSource / "data/scenes/quick.toml").string());
+  EXPECT_EQ(noDir.code, 2);
+  EXPECT_NE(noDir.err.find("--output"), std::string::npos) << noDir.err;
+  const fs::path dir = fs::temp_directory_path() / ("interlock-cli-export-" + std::to_string(getpid()));
+  const Result ok = runCli("export lammps " + (kSource / "data/scenes/quick.toml").string() + " -o " + dir.string());
+  EXPECT_EQ(ok.code, 0) << ok.err;
+  EXPECT_TRUE(fs::exists(dir / "in.interlock"));
+  const Result clamped = runCli("export lammps " + (kSource / "data/scenes/quick.toml").string() +
+                                " --set contact.clamp_attractive=true -o " + dir.string());
+  EXPECT_EQ(clamped.code, 2);
+  EXPECT_NE(clamped.err.find("clamp_attractive"), std::string::npos) << clamped.err;
+}
+
 // compare --reuse stands a complete run file in for a run only when it was made from the same
 // scene text, overrides, engine and seed; anything else is run again (and said so).
 TEST(Cli, CompareReusesOnlyMatchingRunFiles) {
