@@ -13,7 +13,8 @@ and, on a smaller grid (PACKING_GRID below; each run is a fill and 20 taps of 30
       against the finest setting (k_n = 1e6 N/m, the paper's, at the largest n of the grid), for
       the DEM at n in {5, 10, 20, 40} and k_n in {1e4, 1e5, 1e6}, with a looser relaxation
       criterion at the default, and for Bullet at the default.
-The packing runs are kept in out/accuracy/ and reused, so an interrupted study resumes.
+The packing runs (c) and the rest scan (e) are kept in data/accuracy/ (committed, compact) and reused, so an
+interrupted study resumes on any machine.
 and (e) whether a pile at rest is a stable state of the step (validation/step_stability.py on the
 reference runs, and short runs at n between 10 and 20 that test what it predicts).
 Writes docs/accuracy.md, docs/accuracy.png and docs/accuracy_packing.png.
@@ -84,7 +85,8 @@ def collision(engine, n, k, restitution, tmp):
 def packing_path(setting, seed):
     engine, k, n, extra, _ = setting
     tag = "-loose" if extra else ""
-    return os.path.join(ROOT, "out", "accuracy", f"pack-{engine}-k{k:.0e}-n{n}{tag}-seed{seed}.h5")
+    # Committed (compact: two snapshots, no child spheres), so that the study resumes on any machine.
+    return os.path.join(ROOT, "data", "accuracy", f"pack-{engine}-k{k:.0e}-n{n}{tag}-seed{seed}.h5")
 
 
 def packing_run(job):
@@ -95,8 +97,8 @@ def packing_run(job):
     if os.path.exists(out) or os.path.exists(out + ".guard"):
         return out
     scene = os.path.join(ROOT, "data/scenes/paper.toml")
-    cmd = [BIN, "run", scene, "--engine", engine, "--seed", str(seed), "--taps", str(PACKING_TAPS), "-o", out + ".part",
-           "--no-progress"]
+    cmd = ["nice", BIN, "run", scene, "--engine", engine, "--seed", str(seed), "--taps", str(PACKING_TAPS), "-o",
+           out + ".part", "--no-progress", "--set", "output.child_spheres=false"]
     for s in PACKING_SETS + [f"contact.normal_stiffness={k}", f"integration.dt_fraction={n}"] + list(extra):
         cmd += ["--set", s]
     done = None
@@ -123,9 +125,9 @@ def packing_run(job):
 
 def packing_study(jobs, run=True):
     """(c): run the grid (in parallel, `jobs` runs at a time; with run=False only what is already
-    in out/accuracy/ is used), return one row per setting."""
+    in data/accuracy/ is used), return one row per setting."""
     from concurrent.futures import ThreadPoolExecutor
-    os.makedirs(os.path.join(ROOT, "out", "accuracy"), exist_ok=True)
+    os.makedirs(os.path.join(ROOT, "data", "accuracy"), exist_ok=True)
     todo = [(setting, seed) for setting in PACKING_GRID for seed in seeds_of(setting)] if run else []
     # The reference and the default first (every comparison needs the one, the docs the other),
     # then Bullet (its runs are the longest), then the cheapest: a run costs ~ n sqrt(k_n) steps.
@@ -155,6 +157,9 @@ def packing_study(jobs, run=True):
                              "Z": t["Z"][-1], "C": t["C"][-1], "mu_r": float(np.nanmean(t["mu_r"][1:])),
                              "wall": t["wall_seconds"][-1],
                              "dt": r["dt"], "steps": t["steps"][-1],
+                             # what a tap costs: its relaxation (simulated s) and its steps, tap and relaxation
+                             "relax_per_tap": float(np.mean(t["relax_time"][1:])),
+                             "steps_per_tap": float((t["steps"][-1] - t["steps"][0]) / (len(t["steps"]) - 1)),
                              "m_min": runfile.plan_of_run(packing_path(setting, seed))["smallest_effective_mass"],
                              "rest": float(np.mean(t["relax_reached_rest"][:]))})
         if len(per_seed) >= 2:
@@ -183,7 +188,7 @@ def packing_study(jobs, run=True):
                "tangential_damping": values[setting][0]["tangential_damping"], "wall": float(np.mean([v["wall"] for v in values[setting]])),
                "steps": float(np.mean([v["steps"] for v in values[setting]])),
                "rest": float(np.mean([v["rest"] for v in values[setting]]))}
-        for key in ["eta0", "Z0", "C0", "eta", "Z", "C", "mu_r"]:
+        for key in ["eta0", "Z0", "C0", "eta", "Z", "C", "mu_r", "relax_per_tap", "steps_per_tap"]:
             x = np.array([v[key] for v in values[setting]])
             ref = np.array([v[key] for v in values[reference(setting)]])
             row[key] = float(x.mean())
@@ -226,24 +231,27 @@ def packing_section(rows, ms_per_step):
            "", "k_t dt/m_min ≥ 1 (marked ⚠) means the viscous tangential law was integrated beyond its stability "
            "limit (docs/physics.md): those runs were made before `interlock run` refused such a dt, and are kept "
            "because they show what the instability does to a packing.", "",
-           "Δμr: the rotational mobility (eq. 6), mean over the taps.", "",
+           "Δμr: the rotational mobility (eq. 6), mean over the taps. Per tap: the relaxation's simulated "
+           "duration (its Δ against the reference in brackets) and the steps of a tap and its relaxation: what "
+           "the step and k_n cost in the relaxation, not only in the packing.", "",
            "| engine | k_n | n | dt (s) | k_t dt/m_min | η0 | Δη0 | ΔZ0 | ΔC0 | η (20 taps) | Δη | ΔZ | ΔC | Δμr (rad) | "
-           "wall s per sim s | steps (fill + 20 taps) | cost: steps × ms/step (s) | relaxations at rest | wall s per run |", "| --- " * 19 + "|"]
+           "relaxation per tap (s) | steps per tap | "
+           "wall s per sim s | steps (fill + 20 taps) | cost: steps × ms/step (s) | relaxations at rest | wall s per run |", "| --- " * 21 + "|"]
     for r in rows:
         name = f"{r['n']}" + (f" ({r['label']})" if r["label"] else "") + (
             f" ({r['seeds']} seeds)" if r.get("seeds", len(PACKING_SEEDS)) != len(PACKING_SEEDS) else "")
         if "stopped" in r:
             out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | | stopped by the guard "
                        f"({len(r['stopped'])} of {len(PACKING_SEEDS)} seeds): {guard_summary(r['stopped'][0])} "
-                       "| | | | | | | | | | | | | | |")
+                       "| | | | | | | | | | | | | | | | |")
             continue
         if "missing" in r:
-            text = "not finished in this session"
+            text = "not run yet (`validation/accuracy_study.py`: its (c) runs go to data/accuracy/)"
             if r["partial"]:
                 rests = np.concatenate([p[1] for p in r["partial"]])
                 text += (f": {len(r['partial'])} seeds reached taps {', '.join(str(p[0]) for p in r['partial'])}; "
                          f"{int(rests.sum())} of {len(rests)} relaxations met the rest criterion before max_time")
-            out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | | {text} | | | | | | | | | | | | | | |")
+            out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | | {text} | | | | | | | | | | | | | | | | |")
             continue
         cost = ms_per_step[r["engine"]] * 1e-3 / r["dt"]
 
@@ -252,7 +260,8 @@ def packing_section(rows, ms_per_step):
         gamma = tangential_number(r)
         flag = f"{gamma:.2f}" + (" ⚠" if gamma >= 1 else "")
         out.append(f"| {r['engine']} | {r['k_n']:.0e} | {name} | {r['dt']:.2e} | {flag} | {r['eta0']:.3f} | {d('eta0')} | "
-                   f"{d('Z0')} | {d('C0')} | {r['eta']:.3f} | {d('eta')} | {d('Z')} | {d('C')} | {d('mu_r')} | {cost:.0f} | "
+                   f"{d('Z0')} | {d('C0')} | {r['eta']:.3f} | {d('eta')} | {d('Z')} | {d('C')} | {d('mu_r')} | "
+                   f"{r['relax_per_tap']:.3f} ({r['drelax_per_tap']:+.3f}) | {r['steps_per_tap']:.0f} | {cost:.0f} | "
                    f"{r['steps']:.3g} | {ms_per_step[r['engine']] * 1e-3 * r['steps']:.0f} | {r['rest']:.0%} | {r['wall']:.0f} |")
     finest = {r["engine"]: r for r in rows if "eta" in r and (r["engine"],) + FINEST[1:] == (r["engine"], r["k_n"], r["n"], (), r["label"])}
     if len(finest) == 2:
@@ -307,7 +316,7 @@ SCAN_TAPS = 2
 
 
 def scan_path(n):
-    return os.path.join(ROOT, "out", "accuracy", f"scan-dem-k1e+06-n{n}-seed1.h5")
+    return os.path.join(ROOT, "data", "accuracy", f"scan-dem-k1e+06-n{n}-seed1.h5")
 
 
 def scan_run(n):
@@ -316,8 +325,9 @@ def scan_run(n):
     out = scan_path(n)
     if os.path.exists(out):
         return out
-    cmd = [BIN, "run", os.path.join(ROOT, "data/scenes/paper.toml"), "--engine", "dem", "--seed", "1", "--taps",
-           str(SCAN_TAPS), "-o", out, "--no-progress", "--force"]
+    os.makedirs(os.path.dirname(out), exist_ok=True)
+    cmd = ["nice", BIN, "run", os.path.join(ROOT, "data/scenes/paper.toml"), "--engine", "dem", "--seed", "1", "--taps",
+           str(SCAN_TAPS), "-o", out, "--no-progress", "--force", "--set", "output.child_spheres=false"]
     for x in PACKING_SETS + [f"integration.dt_fraction={n}"]:
         cmd += ["--set", x]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
@@ -445,7 +455,7 @@ def main():
     p.add_argument("--jobs", type=int, default=2, help="packing runs at a time (c)")
     p.add_argument("--interlock", default=BIN, help="the interlock binary")
     p.add_argument("--no-packing-runs", action="store_true",
-                   help="(c) from the runs already in out/accuracy/ only; settings without them are listed as not run")
+                   help="(c) from the runs already in data/accuracy/ only; settings without them are listed as not run")
     args = p.parse_args()
     BIN = args.interlock
     packing_rows = packing_study(args.jobs, run=not args.no_packing_runs)
