@@ -13,6 +13,7 @@
 #include "analysis/coordination.hpp"
 #include "geometry/grain.hpp"
 #include "io/run_file.hpp"
+#include "commands/measure.hpp"
 #include "commands/run.hpp"
 
 using namespace interlock;
@@ -203,6 +204,13 @@ TEST_P(Run, TheFamilysSpheresFromAFileRunBitForBitAsTheSphericity) {
     o.progress = false;
     std::ostringstream out, err;
     ASSERT_EQ(commands::runScene(o, out, err), 0) << err.str();
+  }
+  {
+    // `interlock measure` re-reads the grain from the run's recorded scene, not from the file.
+    commands::MeasureOptions m;
+    m.file = b;
+    std::ostringstream out, err;
+    EXPECT_EQ(commands::measureRun(m, out, err), 0) << err.str();
   }
   const io::RunRecord family_ = io::readRun(a), listed = io::readRun(b);
   ASSERT_EQ(family_.tapCount(), 3u);
