@@ -8,7 +8,7 @@
 #                                          # phi0.798-dem-seed2) go first; log in out/full.log
 #   bash scripts/runs.sh stop              # stop them: each keeps every completed tap
 #   bash scripts/runs.sh status            # each run: taps done, at rest, steps, hours, rate, left
-#   bash scripts/runs.sh binary            # build the campaign's engine; prints its path
+#   bash scripts/runs.sh binary [COMMIT]   # build the campaign's engine (or COMMIT's); prints its path
 #   bash scripts/runs.sh dynamics [--cores N]  # the relaxation study's runs (validation/dynamics.py,
 #                                          # data/dynamics) in the background, below the grid's
 #                                          # priority; log in out/dynamics.log
@@ -198,6 +198,10 @@ dynamics)
   ;;
 binary)
   INTERLOCK_VALIDATION_DEPS=1 bash scripts/install-deps.sh > /dev/null
+  if [ -n "${2:-}" ]; then  # another commit's build, the same way (scripts/same_bits.sh)
+    pin=$(git rev-parse --verify -q "$2^{commit}") || { echo "runs.sh: binary: '$2' is not a commit of this clone" >&2; exit 2; }
+    bin=$root/out/pinned/$pin/interlock
+  fi
   binary
   echo "$bin"
   ;;
