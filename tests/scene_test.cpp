@@ -90,6 +90,26 @@ TEST(Scene, SetOverridesAreCheckedLikeTheFile) {
   EXPECT_THROW(parseScene("[fill]\n", "x.toml", {"grian.sphericity=0.5"}), SceneError);
 }
 
+// --set section={...} replaces the whole section: a key the file gives is gone (the viscous law's
+// k_t under the spring), the new section is checked like the file, a non-table is refused.
+TEST(Scene, ASetCanReplaceAWholeSection) {
+  const std::string text = "[fill]\n[friction]\ntangential_damping = 20.0\n";
+  EXPECT_THROW(parseScene(text, "s.toml", {"friction.model=\"spring\""}), SceneError);  // k_t stays: refused
+  const Scene s = parseScene(text, "s.toml", {"friction={model = \"spring\", stiffness = 1e5}"});
+  EXPECT_EQ(s.contact.tangentialModel, "spring");
+  EXPECT_EQ(s.contact.springStiffness, 1e5);
+  EXPECT_NE(s.canonical.find("friction.model = \"spring\""), std::string::npos);
+  EXPECT_EQ(s.canonical.find("tangential_damping"), std::string::npos);
+  EXPECT_THROW(parseScene(text, "s.toml", {"friction=3"}), SceneError);
+  try {
+    parseScene(text, "s.toml", {"friction={model = \"sprung\"}"});
+    FAIL() << "a bad model in a replaced section was accepted";
+  } catch (const SceneError& e) {
+    EXPECT_NE(std::string(e.what()).find("--set friction={model = \"sprung\"}:1: [friction] model"), std::string::npos)
+        << e.what();
+  }
+}
+
 TEST(Scene, ShippedScenesParse) {
   for (const auto& entry : fs::directory_iterator(kSceneDir / ".." / ".." / "data" / "scenes")) {
     EXPECT_NO_THROW(loadScene(entry.path().string())) << entry.path();

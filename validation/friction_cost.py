@@ -27,7 +27,8 @@ SCENE = os.path.join(ROOT, "data", "scenes", "paper.toml")
 DATA = os.path.join(ROOT, "data", "friction")
 DOC = os.path.join(ROOT, "docs", "physics.md")
 BEGIN, END = "<!-- friction_cost.py: begin -->", "<!-- friction_cost.py: end -->"
-LAWS = {"viscous": [], "spring": ['friction.model="spring"', "friction.damping=0"]}
+# paper.toml gives the viscous law's k_t, so the spring replaces the whole section.
+LAWS = {"viscous": [], "spring": ['friction={model = "spring", coefficient = 0.4, damping = 0.0}']}
 SHAPES = ["0.798", "0.494"]
 SEEDS = [1, 2]
 TAPS = 10

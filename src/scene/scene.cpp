@@ -288,15 +288,34 @@ void applyOverride(Value& data, const std::string& assignment) {
   const std::string origin = "--set " + assignment;
   const auto equals = assignment.find('=');
   const auto dot = assignment.find('.');
-  if (equals == std::string::npos || dot == std::string::npos || dot > equals) {
-    throw SceneError(origin + ": expected section.key=value");
-  }
-  std::string section = assignment.substr(0, dot);
-  std::string key = assignment.substr(dot + 1, equals - dot - 1);
+  if (equals == std::string::npos) throw SceneError(origin + ": expected section.key=value or section={...}");
   auto trim = [](std::string& s) {
     s.erase(0, s.find_first_not_of(" \t"));
     s.erase(s.find_last_not_of(" \t") + 1);
   };
+  if (dot == std::string::npos || dot > equals) {
+    // section={key = value, ...}: the whole section replaced (so that a key the file gives can be
+    // left out, e.g. another tangential model's constant), checked like the file.
+    std::string section = assignment.substr(0, equals);
+    trim(section);
+    if (std::find(kSections.begin(), kSections.end(), section) == kSections.end())
+      throw SceneError(origin + ": expected section.key=value or section={...}; unknown section [" + section + "]" +
+                       suggestion(section, kSections) + "; known sections: " + joined(kSections));
+    std::istringstream snippet("replaced = " + assignment.substr(equals + 1) + "\n");
+    Value parsed;
+    try {
+      parsed = toml::parse<toml::discard_comments, std::map, std::vector>(snippet, origin);
+    } catch (const toml::syntax_error& e) {
+      throw SceneError(origin + ": not a TOML inline table: " + firstLine(e.what()));
+    }
+    const Value& table = parsed.as_table().at("replaced");
+    if (!table.is_table() || section == "grains")
+      throw SceneError(origin + ": [" + section + "] can only be replaced by an inline table, {key = value, ...}");
+    data.as_table()[section] = table;
+    return;
+  }
+  std::string section = assignment.substr(0, dot);
+  std::string key = assignment.substr(dot + 1, equals - dot - 1);
   trim(section);
   trim(key);
   std::istringstream snippet(key + " = " + assignment.substr(equals + 1) + "\n");
@@ -615,7 +634,8 @@ std::string Scene::origin(const std::string& sectionKey) const {
   for (auto o = overrides.rbegin(); o != overrides.rend(); ++o) {
     std::string key = o->substr(0, o->find('='));
     key.erase(std::remove(key.begin(), key.end(), ' '), key.end());
-    if (key == sectionKey) return "--set " + *o;
+    // The key itself, or its whole section replaced (--set section={...}).
+    if (key == sectionKey || key == sectionKey.substr(0, sectionKey.find('.'))) return "--set " + *o;
   }
   return fileName;
 }

@@ -137,7 +137,8 @@ struct Scene {
   /// The --set overrides applied, in order ("section.key=value").
   std::vector<std::string> overrides;
   /// Where the value of `sectionKey` ("container.radius") came from, for a message: the last
-  /// --set that gives it ("--set container.radius=0.001"), else the scene file.
+  /// --set that gives it ("--set container.radius=0.001") or replaces its section ("--set
+  /// container={...}"), else the scene file.
   std::string origin(const std::string& sectionKey) const;
   GrainSection grain;
   std::optional<FillSection> fill;
