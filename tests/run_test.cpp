@@ -22,6 +22,7 @@ namespace fs = std::filesystem;
 namespace {
 
 const fs::path kSource = INTERLOCK_SOURCE_DIR;
+constexpr double kDiameter = 0.01;  // the scenes' grain diameter (unit: m)
 
 std::string tempFile(const std::string& name) {
   const fs::path dir = fs::temp_directory_path() / "interlock-tests";
@@ -119,6 +120,25 @@ TEST_P(Run, ShortTappingRunWritesEveryName) {
     EXPECT_LE(r.taps.at("Z")[t], r.taps.at("C")[t]) << "tap " << t;
     EXPECT_GT(r.taps.at("eta")[t], 0.3) << "tap " << t;
     EXPECT_LT(r.taps.at("eta")[t], 0.7) << "tap " << t;
+  }
+  // The vertical profile (eta_profile): a row per rest state, one slice per diameter up to the
+  // surface, and below it the same grains as η. η divides every grain's volume by the volume up
+  // to the surface z_s; the mean over the full slices leaves out the part-filled slice at z_s and
+  // the grains above it: measured from 0.0003 above η to 0.022 below it for both engines, so a
+  // band of 0.01 above and 0.04 below, far narrower than a profile off by its normalisation or
+  // its slices' thickness would be.
+  ASSERT_EQ(r.profiles.count("eta_profile"), 1u);
+  const auto& rows = r.profiles.at("eta_profile");
+  ASSERT_EQ(rows.size(), r.tapCount());
+  for (std::size_t t = 0; t < rows.size(); ++t) {
+    const double surface = r.taps.at("surface_height")[t];
+    const auto full = static_cast<std::size_t>(surface / kDiameter);
+    EXPECT_EQ(rows[t].size(), static_cast<std::size_t>(std::ceil(surface / kDiameter))) << "tap " << t;
+    ASSERT_GE(full, 1u) << "tap " << t;
+    double mean = 0.0;
+    for (std::size_t k = 0; k < full; ++k) mean += rows[t][k] / static_cast<double>(full);
+    EXPECT_LT(mean, r.taps.at("eta")[t] + 0.01) << "tap " << t;
+    EXPECT_GT(mean, r.taps.at("eta")[t] - 0.04) << "tap " << t;
   }
 }
 
