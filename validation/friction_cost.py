@@ -88,11 +88,7 @@ def report():
                 cell([x["eta"][-1] for x in t], 3), cell([x["Z"][-1] for x in t], 2), cell([x["C"][-1] for x in t], 2),
                 cell([x["steps"][0] for x in t], 0), cell(tap_steps, 0)]) + f" | {rest}/{total} |")
     lines += ["", f"{have} of {len(LAWS) * len(SHAPES) * len(SEEDS)} runs done.", "", END]
-    text = open(DOC).read()
-    block = "\n".join(lines)
-    text = (text[:text.index(BEGIN)] + block + text[text.index(END) + len(END):]) if BEGIN in text \
-        else text.rstrip("\n") + "\n\n" + block + "\n"
-    open(DOC, "w").write(text)
+    runfile.write_block(DOC, BEGIN, END, "\n".join(lines))
     sys.stderr.write(f"friction_cost: {DOC}: {have} runs\n")
 
 

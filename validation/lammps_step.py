@@ -92,13 +92,7 @@ def report(fractions):
             lines.append(f"| {code} | {n} | {r['dt'] * 1e6:.3f} | {r['taps']} | {r['relax']:.3f} ± {r['relax_se']:.3f} | "
                          f"{r['at_rest']}/{r['taps']} | {r['Z']:.3f} | {r['C']:.3f} | {r['steps']:.0f} |")
     lines += ["", f"{have} of {len(CODES) * len(fractions)} runs done.", "", END]
-    text = open(DOC).read()
-    block = "\n".join(lines)
-    if BEGIN in text:
-        text = text[:text.index(BEGIN)] + block + text[text.index(END) + len(END):]
-    else:
-        text = text.rstrip("\n") + "\n\n" + block + "\n"
-    open(DOC, "w").write(text)
+    runfile.write_block(DOC, BEGIN, END, "\n".join(lines))
     sys.stderr.write(f"lammps_step: {DOC}: {have} runs\n")
 
 

@@ -199,6 +199,17 @@ def write_peer_run(path, plan, engine, version, dt, taps, snapshots, centres, ra
     os.replace(tmp, path)
 
 
+def write_block(path, begin, end, block):
+    """Put `block` (text starting with `begin`, ending with `end`) into the document at `path`:
+    in place of the block already between those markers, else appended."""
+    text = open(path).read()
+    if begin in text:
+        text = text[:text.index(begin)] + block + text[text.index(end) + len(end):]
+    else:
+        text = text.rstrip("\n") + "\n\n" + block + "\n"
+    open(path, "w").write(text)
+
+
 def summary(path):
     """A compact, committable summary of a run: who ran it, its per-rest-state columns that the
     reports use, and its cost (a few kB, where the run file holds a checkpoint and snapshots)."""
