@@ -68,6 +68,62 @@ TEST(LammpsExport, TheTapIsThePapersSinusoidInTheContainersFrame) {
   EXPECT_LT(coarse.position, 2.5e-3 * amplitude);
 }
 
+TEST(LammpsExport, InLammpsTheDecksTapMovesTheContainerAsASinusoid) {
+  // The deck itself run in LAMMPS through one tap: a grain resting on the floor, the floor
+  // removed as the tap begins, falls freely in the lab, so its height in the deck's frame plus
+  // the container's A sin(w t) must be the free fall -g t^2 / 2 at every step, to the one-step
+  // lag of the impulses (A w dt, as the closed-form test above bounds it), and its velocity at
+  // the end, the container at rest again, the lab's -g T. Half an impulse (the deck once had its
+  // forces after fix rigid/small, which then misses them at a run's first half-step) would leave
+  // the container moving at A w / 2 after the start: an error of A w t / 2, 80 times the bound.
+  if (std::system("command -v lmp > /dev/null 2>&1") != 0) GTEST_SKIP() << "Debian's lammps is not installed";
+  const fs::path dir = fs::temp_directory_path() / "interlock-tests" / "export-tap";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const fs::path scene = dir / "triangle.toml";
+  std::ofstream(scene) << "[grain]\nspheres = [[0.55, 0, 0, 0.5], [-0.275, 0.476314, 0, 0.5], [-0.275, -0.476314, 0, 0.5]]\n"
+                          "spheres_unit = \"diameters\"\ndiameter = 0.01\n[fill]\ncount = 1\n[container]\nradius = 0.05\n"
+                          "[gravity]\nacceleration = 9.81\n[friction]\n[tapping]\ntaps = 1\ngamma = 4.0\nfrequency = 25.0\n"
+                          "[relax]\nkinetic_energy = 1e-12\nmax_speed = 1e-4\nmin_duration = 0.01\nmax_time = 1.0\n";
+  commands::RunOptions o;
+  o.scenePath = scene.string();
+  std::ostringstream out, err;
+  ASSERT_EQ(commands::exportLammps(o, (dir / "deck").string(), out, err), 0) << err.str();
+  std::stringstream deck;
+  deck << std::ifstream(dir / "deck" / "in.interlock").rdbuf();
+  std::string text = deck.str();
+  const std::string tapStart = "variable t0 equal $(time)\n";
+  const std::size_t at = text.find(tapStart);
+  ASSERT_NE(at, std::string::npos);
+  text.insert(at + tapStart.size(), "  unfix floor\n  variable z0 equal $(xcm(all,z))\n"
+                                    "  fix track all print 1 \"$(time-v_t0) $(xcm(all,z)-v_z0) $(vcm(all,z))\" file tap.txt screen no\n");
+  const std::string tapEnd = "  variable rest_index equal ${tap}\n";
+  const std::size_t end = text.find(tapEnd);
+  ASSERT_NE(end, std::string::npos);
+  text.insert(end, "  unfix track\n  quit\n");  // the grain, without a floor, would fall through max_time
+  std::ofstream(dir / "deck" / "in.tap") << text;
+  const std::string command = "cd " + (dir / "deck").string() + " && lmp -in in.tap -log log.lammps -screen none";
+  ASSERT_EQ(std::system(command.c_str()), 0) << "LAMMPS failed: " << (dir / "deck" / "log.lammps");
+
+  const double g = 9.81, omega = 2 * kPi * 25, amplitude = 4 * g / (omega * omega), period = 2 * kPi / omega;
+  std::ifstream tap(dir / "deck" / "tap.txt");
+  std::string line;
+  std::getline(tap, line);  // fix print's header
+  double worst = 0.0, endTime = 0.0, endVelocity = 0.0, dt = 0.0, previous = 0.0;
+  long rows = 0;
+  for (double t, z, v; tap >> t >> z >> v;) {
+    if (dt > 0.0 && t > period + 0.5 * dt) break;  // the tap's whole steps end within dt/2 of the period
+    if (rows++ == 1) dt = t - previous;
+    previous = t;
+    worst = std::max(worst, std::abs(z + amplitude * std::sin(omega * t) + 0.5 * g * t * t));
+    endTime = t, endVelocity = v;
+  }
+  ASSERT_GT(rows, 100);
+  EXPECT_NEAR(endTime, period, 0.5 * dt);
+  EXPECT_LT(worst, 1.05 * amplitude * omega * dt);
+  EXPECT_NEAR(endVelocity, -g * endTime, 1e-3 * amplitude * omega);
+}
+
 TEST(LammpsExport, TheDeckRunsInLammpsAndRecordsEveryRestState) {
   if (std::system("command -v lmp > /dev/null 2>&1") != 0) GTEST_SKIP() << "Debian's lammps is not installed";
   const fs::path dir = fs::temp_directory_path() / "interlock-tests" / "export-lammps";
@@ -132,4 +188,64 @@ TEST(LammpsExport, ScenesLammpsCannotRunAsGivenAreRefused) {
   std::ostringstream out, err;
   EXPECT_EQ(commands::exportLammps(o, (dir / "export-clamped").string(), out, err), 2);
   EXPECT_NE(err.str().find("clamp_attractive"), std::string::npos) << err.str();
+}
+
+TEST(LammpsExport, AGrainSlidingOnTheFloorDeceleratesAtMuGInLammps) {
+  // The deck's law on the floor (fix wall/gran hooke, its tangential coefficient the scene's k_t
+  // per unit mass): a grain at rest on the floor, set sliding at v0 = 0.5 m/s towards the axis,
+  // decelerates at mu g until it stops (v0 / (mu g) = 0.127 s, 3.2 cm in a cylinder of radius
+  // 5 cm), for the Coulomb bound caps the viscous force (k_t v_t = 20 N s/m x 0.5 m/s against
+  // mu m g = 5e-3 N). The grain is a flat triangle of three overlapping spheres, which lies on
+  // all three and neither rolls nor tips (tipping needs mu above the ratio of its inradius to
+  // the centres' height, 0.55 here: mu = 0.4). Both engines pass the same closed form
+  // (engine_physics_test, AboveTheCoulombBoundEitherModelSlidesAtTheCoulombAcceleration).
+  if (std::system("command -v lmp > /dev/null 2>&1") != 0) GTEST_SKIP() << "Debian's lammps is not installed";
+  const fs::path dir = fs::temp_directory_path() / "interlock-tests" / "export-slide";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const fs::path scene = dir / "triangle.toml";
+  const double mu = 0.4, g = 9.81, v0 = 0.5;
+  std::ofstream(scene) << "[grain]\nspheres = [[0.55, 0, 0, 0.5], [-0.275, 0.476314, 0, 0.5], [-0.275, -0.476314, 0, 0.5]]\n"
+                          "spheres_unit = \"diameters\"\ndiameter = 0.01\n[fill]\ncount = 1\n[container]\nradius = 0.05\n"
+                          "[gravity]\nacceleration = 9.81\n[friction]\ncoefficient = 0.4\ntangential_damping = 20.0\n"
+                          "walls = true\n[relax]\nkinetic_energy = 1e-12\nmax_speed = 1e-4\nmin_duration = 0.01\nmax_time = 1.0\n";
+  commands::RunOptions o;
+  o.scenePath = scene.string();
+  std::ostringstream out, err;
+  ASSERT_EQ(commands::exportLammps(o, (dir / "deck").string(), out, err), 0) << err.str();
+  // After the fill's rest state: one step's impulse v0/dt towards the axis on every child (a
+  // uniform acceleration: no torque; a fix defined before fix rigid/small, as the deck's own
+  // forces are), then the slide, the centre's velocity along the push printed every 0.015 s.
+  std::stringstream deck;
+  deck << std::ifstream(dir / "deck" / "in.interlock").rdbuf();
+  std::string text = deck.str();
+  const std::size_t rigid = text.find("fix rigid all rigid/small");
+  ASSERT_NE(rigid, std::string::npos);
+  text.insert(rigid, "variable push equal 0\nvariable px equal 1\nvariable py equal 0\n"
+                     "fix push all gravity v_push vector v_px v_py 0\n");
+  std::ofstream(dir / "deck" / "in.slide")
+      << text << "\nvariable r equal $(sqrt(xcm(all,x)^2+xcm(all,y)^2))\n"
+      << "variable px equal $(-xcm(all,x)/v_r)\nvariable py equal $(-xcm(all,y)/v_r)\nvariable t0 equal $(time)\n"
+      << "variable push equal " << v0 << "/dt\nrun 1\nvariable push equal 0\n"
+      << "variable v equal vcm(all,x)*v_px+vcm(all,y)*v_py\nvariable every equal round(0.015/dt)\n"
+      << "fix slide all print ${every} \"$(time-v_t0) ${v}\" file slide.txt screen no\nrun $(6*v_every)\n";
+  const std::string command = "cd " + (dir / "deck").string() + " && lmp -in in.slide -log log.lammps -screen none";
+  ASSERT_EQ(std::system(command.c_str()), 0) << "LAMMPS failed: " << (dir / "deck" / "log.lammps");
+  std::ifstream rest(dir / "deck" / "rest.txt");
+  std::string line;
+  std::getline(rest, line);  // the header
+  int index = -1, atRest = -1;
+  double time = 0.0, relaxation = 0.0;
+  rest >> index >> time >> relaxation >> atRest;
+  ASSERT_EQ(atRest, 1) << "the triangle did not come to rest on the floor";
+  std::ifstream slide(dir / "deck" / "slide.txt");
+  std::getline(slide, line);  // fix print's header
+  int samples = 0;
+  for (double t, v; slide >> t >> v; ++samples) {
+    // v0 - mu g t at every sample, to 1% of v0 (the impulse's one step and the floor contacts'
+    // settling are 1e-5 s and their k_n vibration, so 0.2% here); the law as the engines have it
+    // would give the same line (k_t alone, uncapped, would stop it within 0.1 ms: m / (3 k_t) = 2e-5 s).
+    EXPECT_NEAR(v, v0 - mu * g * t, 0.01 * v0) << "at " << t << " s after the push";
+  }
+  EXPECT_EQ(samples, 6);
 }

@@ -234,7 +234,9 @@ int exportLammps(const RunOptions& options, const std::string& directory, std::o
       << "pair_style " << law.pairStyle << " " << exact(law.kn) << " " << exact(law.kt) << " " << exact(law.gammaNPair) << " "
       << exact(law.gammaTPair) << " " << exact(law.mu) << " 1\npair_coeff * *\n"
       << "timestep " << exact(dt) << "\n"
-      << "fix rigid all rigid/small molecule infile bodies.txt reinit no\n"
+      << "# Every fix that adds a force comes before fix rigid/small: at the setup of each `run` a body sums\n"
+      << "# the forces of the fixes defined before it, and would miss the others for that run's first\n"
+      << "# half-step (half of each tap's one-step impulses: measured, tests/export_test.cpp).\n"
       << "variable gravity equal " << exact(g) << "\n"
       << "fix gravity all gravity v_gravity vector 0 0 -1\n";
     const std::string wallLaw = law.wallStyle + " " + exact(law.kn) + " " + exact(law.kt) + " " + exact(law.gammaNWall) + " " +
@@ -242,6 +244,7 @@ int exportLammps(const RunOptions& options, const std::string& directory, std::o
     d << "fix floor all wall/gran " << wallLaw << " zplane " << exact(container.floorZ) << " NULL\n"
       << "fix cylinder all wall/gran " << wallLaw << " zcylinder " << exact(container.radius) << "\n";
     if (container.lidZ) d << "fix lid all wall/gran " << wallLaw << " zplane NULL " << exact(*container.lidZ) << "\n";
+    d << "fix rigid all rigid/small molecule infile bodies.txt reinit no\n";
     d << "\n# The rest test's quantities (relax.lmp).\n"
       << "compute translation all ke/rigid rigid\ncompute rotation all erotate/rigid rigid\n"
       << "variable ke_per_grain equal (c_translation+c_rotation)/" << n << "\n"
