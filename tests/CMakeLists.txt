@@ -102,3 +102,9 @@ add_executable(test_export export_test.cpp)
 target_link_libraries(test_export PRIVATE interlock_commands GTest::gtest_main interlock_flags)
 target_compile_definitions(test_export PRIVATE INTERLOCK_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 gtest_discover_tests(test_export DISCOVERY_TIMEOUT 60)
+
+# A 30-grain scene exported, run by LAMMPS on one rank and on two, read back by `interlock
+# analyze` (validation/peers/lammps_run.py; skipped without Debian's lammps).
+add_test(NAME LammpsRun.ThirtyGrainsOnOneAndTwoRanksReadBackAsRuns
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/lammps_run_test.py $<TARGET_FILE:interlock>)
+set_tests_properties(LammpsRun.ThirtyGrainsOnOneAndTwoRanksReadBackAsRuns PROPERTIES SKIP_RETURN_CODE 77)
