@@ -153,7 +153,7 @@ TEST(AdaptiveThreads, KeepsTheFasterSettingAndFollowsTheLoad) {
 
 TEST(AdaptiveThreads, ATrialOfTheSlowerSettingEndsEarly) {
   // Under load a two-thread step can take a hundred one-thread steps (a barrier waiting out
-  // time slices: docs/performance.md saw 44 steps a second against 18,000). A trial ends once it
+  // time slices). A trial ends once it
   // has taken longer than the window it is compared with, so even the first trial, before the
   // runs lengthen, costs about a window of one-thread steps: 1,000 steps (a benchmark's) cost
   // less than 1,000 + 2 windows of one thread. A trial that ran its whole window would cost 100

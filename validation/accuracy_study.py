@@ -356,6 +356,7 @@ def stability_section(run=True):
             if [r["n"] for r in result["steps"]] == ns:
                 return result
         result = step_stability.analyse(path, ns=ns)
+        os.makedirs(os.path.dirname(cache), exist_ok=True)
         json.dump(result, open(cache, "w"))
         return result
     if run:
@@ -506,13 +507,13 @@ def main():
                      f"{r['restitution_error_mean']:.2e} | {r['energy_error']:.2e} / {r['energy_error_mean']:.2e} | "
                      f"{r['wall_per_sim_second']:.0f} |")
     lines += ["", "![error against cost](accuracy.png)", "",
-              "**Reading the restitution curves.** The curves show the worst over the onset phases. Before the "
-              "impulse window (docs/physics.md) the dashpot force jumped to γ_n v_n when a contact began, a "
-              "first-order error whose size depended on the phase (5.5% at n = 25.5 down to 0.68% at 200.5); the "
-              "window averages the force over the part of the step in contact, so the worst phase now converges "
-              "at second order and γ_n for the step removes the scheme's bias at each n. Both engines show the "
-              "same numbers, because both evaluate the same law at the same positions and extrapolated "
-              "velocities.", "",
+              "**Reading the restitution curves.** The curves show the worst over the onset phases. A dashpot "
+              "force that jumps to γ_n v_n at the step where a contact begins has a first-order error whose size "
+              "depends on the phase (measured with that law, commit 1fcc276: 5.5% at n = 25.5 down to 0.68% at "
+              "200.5); the impulse window (docs/physics.md) averages the force over the part of the step in "
+              "contact, so the worst phase converges at second order, and γ_n for the step removes the scheme's "
+              "bias at each n. Both engines show the same numbers, because both evaluate the same law at the "
+              "same positions and extrapolated velocities.", "",
               ]
     lines += skin_section(run=not args.no_packing_runs)
     lines += packing_section(packing_rows, ms_per_step)
