@@ -63,20 +63,9 @@ def missing_runs():
     return out
 
 
-def eq4(t, eta_inf, eta0, tau):
-    return eta_inf - (eta_inf - eta0) / (1.0 + np.log(1.0 + t / tau))
-
-
 def free_fit(eta):
-    """Eq. (4) with eta0 free (scipy least squares); (tau, eta_inf, eta0) or None."""
-    from scipy.optimize import curve_fit
-    t = np.arange(len(eta), dtype=float)
-    try:
-        p, _ = curve_fit(eq4, t, eta, p0=(eta[-1] + 0.01, eta[0], 5.0),
-                         bounds=([0.0, 0.0, 1e-3], [1.0, 1.0, 1e6]), maxfev=20000)
-    except (RuntimeError, ValueError):
-        return None
-    return p[2], p[0], p[1]
+    """Eq. (4) with eta0 free; (tau, eta_inf, eta0) or None."""
+    return runfile.fit_eq4(eta, free=True)
 
 
 def group(criterion, phi):

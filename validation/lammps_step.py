@@ -11,12 +11,16 @@ phi = 0.494), T taps (default 3) at dt = t_c/n for each n, with
   false); where the two agree, what differs from interlock's own step is the dashpots, not the code;
 - `dem`: the DEM as shipped (implicit dashpots), the reference it is compared with.
 Each run is one file in data/lammps/ (committed; a finished one is not run again; an interrupted
-one is run again from the packing). The step is converged for a code where halving it moves the
-mean relaxation time per tap, Z and C by less than the tap-to-tap scatter. The report, with the
-step chosen and its evidence, goes to docs/lammps.md between the markers it owns.
+LAMMPS run resumes from its last tap, lammps_run.py --chunk 1; an interrupted DEM run is run again
+from the packing). LAMMPS's step is the largest at which halving it moves the relaxation time per
+tap, Z and C (each averaged over the taps) by at most 2 combined standard errors of those
+averages; it is written to data/lammps/step.json, which the comparison's LAMMPS runs read
+(validation/Snakefile, lammps_codes). The report, with the step chosen and its evidence, goes to
+docs/lammps.md between the markers it owns.
 """
 import argparse
 import concurrent.futures
+import json
 import os
 import subprocess
 import sys
@@ -47,7 +51,7 @@ def run_one(code, n, taps):
     log = open(out + ".log", "w")
     if code == "lammps":
         cmd = ["nice", "/usr/bin/python3", os.path.join(ROOT, "validation", "peers", "lammps_run.py"), SCENE, "-o",
-               out, "--from", PACKING, "--taps", str(taps), "--interlock", BIN] + sum((["--set", s] for s in sets), [])
+               out, "--from", PACKING, "--taps", str(taps), "--chunk", "1", "--interlock", BIN] + sum((["--set", s] for s in sets), [])
     else:
         cmd = ["nice", BIN, "run", SCENE, "--engine", "dem", "--from", PACKING, "--taps", str(taps), "--force",
                "--no-progress", "-o", out + ".part"] + sum((["--set", s] for s in sets), [])
@@ -74,6 +78,55 @@ def row(code, n):
                 steps=steps.mean() if len(steps) else np.nan)
 
 
+STEP = os.path.join(DATA, "step.json")
+QUANTITIES = (("relax_time", "relaxation per tap"), ("Z", "Z"), ("C", "C"))
+
+
+def per_tap(code, n):
+    """Mean ± standard error over the taps (rest states 1..T) of each quantity, or None."""
+    path = path_of(code, n)
+    if not os.path.exists(path):
+        return None
+    t = runfile.read_run(path)["taps"]
+    return {key: runfile.mean_se(list(t[key][1:])) for key, _ in QUANTITIES}
+
+
+def verdict(fractions):
+    """LAMMPS's step: the largest (the smallest n) at which halving it moves the relaxation per
+    tap, Z and C, each averaged over the taps, by at most 2 combined standard errors of those
+    averages (their tap-to-tap scatter). Written to data/lammps/step.json for the comparison's
+    runs (validation/Snakefile, lammps_codes); a Markdown paragraph for the report."""
+    lines, chosen, evidence = [], None, []
+    for n, m in zip(fractions, fractions[1:]):
+        a, b = per_tap("lammps", n), per_tap("lammps", m)
+        if a is None or b is None:
+            lines.append(f"- LAMMPS t_c/{n} against t_c/{m}: not both run.")
+            continue
+        moves = []
+        for key, label in QUANTITIES:
+            (ma, ea), (mb, eb) = a[key], b[key]
+            err = float(np.hypot(ea, eb))
+            moves.append((label, mb - ma, (abs(mb - ma) / err) if err > 0 else float("inf")))
+        ok = all(z <= 2.0 for _, _, z in moves)
+        lines.append(f"- LAMMPS t_c/{n} against t_c/{m}: " + ", ".join(
+            f"{label} {d:+.3f} ({z:.1f} s.e.)" for label, d, z in moves) + (": converged" if ok else ": not converged"))
+        evidence.append(dict(n=n, halved=m, moves=[dict(quantity=q, change=d, standard_errors=z) for q, d, z in moves],
+                             converged=ok))
+        if ok and chosen is None:
+            chosen = n
+    if chosen is not None:
+        json.dump(dict(fraction=chosen, evidence=evidence, packing=os.path.relpath(PACKING, ROOT)),
+                  open(STEP, "w"), indent=1)
+        lines.append(f"\n**LAMMPS's step: dt = t_c/{chosen}** (data/lammps/step.json; the comparison of "
+                     "docs/validation.md, section 5, runs at it).")
+    else:
+        if os.path.exists(STEP):
+            os.remove(STEP)
+        lines.append("\nNo step chosen yet: no halving left the three quantities within 2 standard errors.")
+    return ["Converged where halving the step moves the relaxation per tap, Z and C (each averaged over the "
+            "taps) by at most 2 combined standard errors:", ""] + lines
+
+
 def report(fractions):
     lines = [BEGIN, "", "## The step (validation/lammps_step.py)", "",
              "From data/packings/settled-phi0.494-n1000.h5, the same taps with each code at dt = t_c/n "
@@ -91,7 +144,8 @@ def report(fractions):
             have += 1
             lines.append(f"| {code} | {n} | {r['dt'] * 1e6:.3f} | {r['taps']} | {r['relax']:.3f} ± {r['relax_se']:.3f} | "
                          f"{r['at_rest']}/{r['taps']} | {r['Z']:.3f} | {r['C']:.3f} | {r['steps']:.0f} |")
-    lines += ["", f"{have} of {len(CODES) * len(fractions)} runs done.", "", END]
+    lines += ["", f"{have} of {len(CODES) * len(fractions)} runs done.", ""]
+    lines += verdict(fractions) + ["", END]
     runfile.write_block(DOC, BEGIN, END, "\n".join(lines))
     sys.stderr.write(f"lammps_step: {DOC}: {have} runs\n")
 

@@ -119,6 +119,29 @@ def force_histograms(run):
     return out
 
 
+def eq4(t, eta_inf, eta0, tau):
+    """The paper's eq. (4): eta(t) = eta_inf - (eta_inf - eta0) / (1 + ln(1 + t / tau))."""
+    return eta_inf - (eta_inf - eta0) / (1.0 + np.log(1.0 + t / tau))
+
+
+def fit_eq4(eta, free=False):
+    """Eq. (4) fitted to eta at taps 0, 1, ... (scipy least squares), eta0 fixed at eta[0] unless
+    `free` (as `interlock analyze` fits it: fixed); (tau, eta_inf, eta0) or None."""
+    from scipy.optimize import curve_fit
+    eta = np.asarray(eta, dtype=float)
+    t = np.arange(len(eta), dtype=float)
+    try:
+        if free:
+            p, _ = curve_fit(eq4, t, eta, p0=(eta[-1] + 0.01, eta[0], 5.0),
+                             bounds=([0.0, 0.0, 1e-3], [1.0, 1.0, 1e6]), maxfev=20000)
+            return p[2], p[0], p[1]
+        p, _ = curve_fit(lambda x, inf, tau: eq4(x, inf, eta[0], tau), t, eta, p0=(eta[-1] + 0.01, 5.0),
+                         bounds=([0.0, 1e-3], [1.0, 1e6]), maxfev=20000)
+        return p[1], p[0], eta[0]
+    except (RuntimeError, ValueError):
+        return None
+
+
 def analyze(path, binary=None, up_to=None):
     """`interlock analyze PATH --json`: the summary, the eq. (4) fit, with units; with up_to, of
     the run as it stood after that tap (`--up-to`)."""

@@ -1,13 +1,16 @@
 #!/usr/bin/env python3
-"""Section 4 of docs/validation.md: DEM, Bullet and YADE on the same scenes from the same start.
+"""Sections 4 and 5 of docs/validation.md: the two engines beside a third code, on the same scenes
+from the same start. Section 4: DEM, Bullet and YADE with the law YADE can share (no tangential
+force); section 5: DEM, Bullet and LAMMPS with the paper's law, eq. (3) included.
 
-    /usr/bin/python3 validation/three_codes.py            # rewrite the section in docs/validation.md
+    /usr/bin/python3 validation/three_codes.py            # rewrite both sections in docs/validation.md
     /usr/bin/python3 validation/three_codes.py --self-test  # the judging on made-up summaries (a test)
 
-It reads the committed run summaries in data/validation/three-codes (written by the Snakemake
-target three_codes: `snakemake -s validation/Snakefile --cores 2 three_codes`), so it takes
-seconds and never runs a simulation. validation/report.py includes the same section when it
-regenerates the whole page. The hand-written reading is validation/three_codes_notes.md.
+It reads the committed run summaries in data/validation/three-codes and data/validation/lammps-codes
+(written by the Snakemake targets three_codes and lammps_codes: `snakemake -s validation/Snakefile
+--cores 2 three_codes`), so it takes seconds and never runs a simulation. validation/report.py
+includes the same sections when it regenerates the whole page. The hand-written readings are
+validation/three_codes_notes.md and validation/lammps_codes_notes.md.
 """
 import glob
 import json
@@ -16,20 +19,34 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import runfile  # noqa: E402
 from runfile import ROOT, SHAPES, mean_se  # noqa: E402
 
-DATA = os.path.join(ROOT, "data", "validation", "three-codes")
-CODES = ["dem", "bullet", "yade"]
-NAMES = {"dem": "DEM", "bullet": "Bullet", "yade": "YADE"}
-PAIRS = [("yade", "dem"), ("yade", "bullet"), ("dem", "bullet")]  # the tables' three pair columns
-BEGIN, END = "<!-- three codes: begin -->", "<!-- three codes: end -->"
+NAMES = {"dem": "DEM", "bullet": "Bullet", "yade": "YADE", "lammps": "LAMMPS"}
+
+
+class Comparison:
+    """The engines beside one third code: its summaries, its codes and the tables' three pairs."""
+
+    def __init__(self, data, third, begin, end, notes):
+        self.data = os.path.join(ROOT, "data", "validation", data)
+        self.codes = ["dem", "bullet", third]
+        self.pairs = [(third, "dem"), (third, "bullet"), ("dem", "bullet")]
+        self.begin, self.end, self.notes = begin, end, os.path.join(ROOT, "validation", notes)
+        self.initials = "/".join(NAMES[c][0] for c in self.codes)
+
+
+YADE = Comparison("three-codes", "yade", "<!-- three codes: begin -->", "<!-- three codes: end -->",
+                  "three_codes_notes.md")
+LAMMPS = Comparison("lammps-codes", "lammps", "<!-- paper's law in three codes: begin -->",
+                    "<!-- paper's law in three codes: end -->", "lammps_codes_notes.md")
 THRESHOLD = 3.0  # combined standard errors, as interlock compare
 SEEDS = [1, 2, 3]  # the comparison's seeds (THREE in validation/Snakefile); more go to the table by rest only
 
 
-def load():
+def load(cmp):
     runs = []
-    for path in sorted(glob.glob(os.path.join(DATA, "*.json"))):
+    for path in sorted(glob.glob(os.path.join(cmp.data, "*.json"))):
         r = json.load(open(path))
         r["kind"] = os.path.basename(path).split("-")[0]
         runs.append(r)
@@ -93,22 +110,23 @@ def of_shape(runs, kind, phi):
     return [r for r in runs if r["kind"] == kind and abs(r["phi"] - float(phi)) < 1e-6 and r["complete"]]
 
 
-def table(runs, kind, shapes, columns, explain=True):
+def table(cmp, runs, kind, shapes, columns, explain=True):
     """One row per shape, observable and rest state: mean ± s.e. over seeds per code, and the
     three pairwise |diff|/err."""
-    lines = ["| φ | observable | DEM | Bullet | YADE | YADE−DEM | YADE−Bullet | DEM−Bullet | seeds (D/B/Y) |",
+    lines = ["| φ | observable | " + " | ".join(NAMES[c] for c in cmp.codes) + " | "
+             + " | ".join(f"{NAMES[a]}−{NAMES[b]}" for a, b in cmp.pairs) + f" | seeds ({cmp.initials}) |",
              "| --- " * 9 + "|"]
     beyond, judged, unjudged, repooled = [], 0, 0, []
     for phi in shapes:
-        group = {c: [r for r in of_shape(runs, kind, phi) if r["code"] == c and r["seed"] in SEEDS] for c in CODES}
+        group = {c: [r for r in of_shape(runs, kind, phi) if r["code"] == c and r["seed"] in SEEDS] for c in cmp.codes}
         if not any(group.values()):
             lines.append(f"| {phi} | not run yet | | | | | | | 0/0/0 |")
             continue
         for key, index, label, digits in columns:
-            values = {c: [value(r, key, index) for r in group[c]] for c in CODES}
-            s = {c: mean_se(values[c]) for c in CODES}
-            pairs = [z(s[a], s[b]) for a, b in PAIRS]
-            for (text, bad), (a, b) in zip(pairs, PAIRS):
+            values = {c: [value(r, key, index) for r in group[c]] for c in cmp.codes}
+            s = {c: mean_se(values[c]) for c in cmp.codes}
+            pairs = [z(s[a], s[b]) for a, b in cmp.pairs]
+            for (text, bad), (a, b) in zip(pairs, cmp.pairs):
                 who = f"{NAMES[a]}−{NAMES[b]}"
                 if bad:
                     beyond.append(f"φ = {phi} {label} ({who})")
@@ -117,8 +135,8 @@ def table(runs, kind, shapes, columns, explain=True):
                                     + (" ⚠" if v > THRESHOLD else "") + f" | {dof} |")
                 judged += text != "–"
                 unjudged += text == "–"
-            lines.append(f"| {phi} | {label} | " + " | ".join(cell(*s[c], digits) for c in CODES) + " | "
-                         + " | ".join(p[0] for p in pairs) + " | " + "/".join(str(len(group[c])) for c in CODES) + " |")
+            lines.append(f"| {phi} | {label} | " + " | ".join(cell(*s[c], digits) for c in cmp.codes) + " | "
+                         + " | ".join(p[0] for p in pairs) + " | " + "/".join(str(len(group[c])) for c in cmp.codes) + " |")
     if repooled:
         lines += ["", (f"The pairs beyond {THRESHOLD:g}, judged again with the pile-to-pile scatter pooled over "
                        "the three codes' seeds of that shape (the scatter is the same physics in every code if they "
@@ -138,42 +156,42 @@ def met_rest(run):
     return bool(run["taps"]["relax_reached_rest"][0])
 
 
-def rest_split(runs):
+def rest_split(cmp, runs):
     """The fills' C0 and Z0 grouped by whether the pile met the rest criterion before max_time,
     every code and seed pooled: how much of the seed spread is the moment the pile was read."""
-    lines = ["| φ | met the criterion: runs (D/B/Y) | Z0 | C0 | read at max_time: runs (D/B/Y) | Z0 | C0 |",
+    lines = [f"| φ | met the criterion: runs ({cmp.initials}) | Z0 | C0 | read at max_time: runs ({cmp.initials}) | Z0 | C0 |",
              "| --- " * 7 + "|"]
     for phi in SHAPES:
         g = of_shape(runs, "fill", phi)
         row = [f"{phi}"]
         for rested, _ in REST_STATES:
             h = [r for r in g if met_rest(r) == rested]
-            row.append(f"{len(h)} (" + "/".join(str(sum(r['code'] == c for r in h)) for c in CODES) + ")")
+            row.append(f"{len(h)} (" + "/".join(str(sum(r['code'] == c for r in h)) for c in cmp.codes) + ")")
             row += [cell(*stat(h, "Z", 0), 2), cell(*stat(h, "C", 0), 2)] if h else ["–", "–"]
         lines.append("| " + " | ".join(row) + " |")
     return lines
 
 
-def rest_by_code(runs):
+def rest_by_code(cmp, runs):
     """The split of rest_split, each code apart: whether the codes agree once the piles are
     compared with piles in the same state."""
-    lines = ["| φ | pile | " + " | ".join(f"{NAMES[c]} Z0" for c in CODES) + " | "
-             + " | ".join(f"{NAMES[c]} C0" for c in CODES) + " |", "| --- " * (2 + 2 * len(CODES)) + "|"]
+    lines = ["| φ | pile | " + " | ".join(f"{NAMES[c]} Z0" for c in cmp.codes) + " | "
+             + " | ".join(f"{NAMES[c]} C0" for c in cmp.codes) + " |", "| --- " * (2 + 2 * len(cmp.codes)) + "|"]
     for phi in SHAPES:
         g = of_shape(runs, "fill", phi)
         for rested, label in REST_STATES:
-            h = {c: [r for r in g if r["code"] == c and met_rest(r) == rested] for c in CODES}
+            h = {c: [r for r in g if r["code"] == c and met_rest(r) == rested] for c in cmp.codes}
             row = [f"{phi}", label]
             for key in ["Z", "C"]:
-                row += [cell(*stat(h[c], key, 0), 2) + f" ({len(h[c])})" if h[c] else "–" for c in CODES]
+                row += [cell(*stat(h[c], key, 0), 2) + f" ({len(h[c])})" if h[c] else "–" for c in cmp.codes]
             lines.append("| " + " | ".join(row) + " |")
     return lines
 
 
-def cost(runs):
+def cost(cmp, runs):
     lines = ["| kind | code | runs | steps per run | wall s per run | dt (s) |", "| --- | --- | --- | --- | --- | --- |"]
-    for kind in ["fill", "taps", "spring"]:
-        for c in CODES:
+    for kind in ["fill", "taps", "spring", "tap100"]:
+        for c in cmp.codes:
             g = [r for r in runs if r["kind"] == kind and r["code"] == c and r["complete"]]
             if g:
                 steps = sum(r["taps"]["steps"][-1] for r in g) / len(g)
@@ -212,8 +230,9 @@ def crossover():
 
 
 def section():
-    runs = load()
-    L = [BEGIN, "## 4. A third code: YADE runs the same grains from the same start", "",
+    cmp = YADE
+    runs = load(cmp)
+    L = [cmp.begin, "## 4. A third code: YADE runs the same grains from the same start", "",
          "Generated by `validation/three_codes.py` from the run summaries in `data/validation/three-codes` "
          "(`snakemake -s validation/Snakefile --cores 2 three_codes` runs what is missing and rewrites this "
          "section). The two engines share the contact law, the fill placement, the protocol and the analysis, "
@@ -266,16 +285,16 @@ def section():
          "that does not meet it by max_time (2 s) is compared at that moment, the same in every code.",
          ""]
     L += crossover()
-    fills, verdict_f = table(runs, "fill", SHAPES, [("eta", 0, "η0", 3), ("Z", 0, "Z0", 2), ("C", 0, "C0", 2)])
+    fills, verdict_f = table(cmp, runs, "fill", SHAPES, [("eta", 0, "η0", 3), ("Z", 0, "Z0", 2), ("C", 0, "C0", 2)])
     L += ["### 500-grain fills (data/scenes/fill500.toml), mean ± s.e. over seeds; |diff|/err in combined s.e.", ""]
     L += fills + [""]
     L += ["The same fills by whether the pile met the rest criterion before max_time (2 s), every code and "
           "seed pooled (mean ± s.e. over runs), with the engines' seeds 4-6 at φ = 0.494 (`snakemake -s "
           "validation/Snakefile --cores 2 three_codes_rest`, added when the DEM's seeds 1-3 had 0 "
-          "of 3 piles meeting the criterion there, Bullet's 2 of 2 and YADE's 1 of 1):", ""] + rest_split(runs) + [""]
+          "of 3 piles meeting the criterion there, Bullet's 2 of 2 and YADE's 1 of 1):", ""] + rest_split(cmp, runs) + [""]
     L += ["Each code apart (mean ± s.e. over its piles in that state, the number of piles in brackets):", ""]
-    L += rest_by_code(runs) + [""]
-    taps, verdict_t = table(runs, "taps", ["0.798", "0.494"],
+    L += rest_by_code(cmp, runs) + [""]
+    taps, verdict_t = table(cmp, runs, "taps", ["0.798", "0.494"],
                            [("eta", 0, "η0", 3), ("Z", 0, "Z0", 2), ("C", 0, "C0", 2),
                             ("eta", -1, "η10", 3), ("Z", -1, "Z10", 2), ("C", -1, "C10", 2),
                             # tap to tap Z moves by about 0.1 in every code: the mean of taps 6-10
@@ -287,13 +306,13 @@ def section():
     L += ["### 200 grains in a 6 D cylinder, fill + 10 taps (data/scenes/paper.toml with fill.count = 200, "
           "container.radius = 0.03)", ""]
     L += taps + [""]
-    springs, verdict_s = table(runs, "spring", ["0.798", "0.494"],
+    springs, verdict_s = table(cmp, runs, "spring", ["0.798", "0.494"],
                               [("eta", 0, "η0", 3), ("Z", 0, "Z0", 2), ("C", 0, "C0", 2),
                                ("relax_time", 0, "fill's relaxation (s)", 2)], explain=False)
     L += ["### With friction: 500-grain fills with the tangential spring (`friction.model = \"spring\"`, k_s = 2/7 k_n, "
           "no tangential dashpot; YADE's ViscElMat ks > 0, cs = 0, the same spring with Coulomb slip)", ""]
     L += springs + [""]
-    L += ["### Cost (wall time on a shared machine: indicative; the steps are exact)", ""] + cost(runs) + [""]
+    L += ["### Cost (wall time on a shared machine: indicative; the steps are exact)", ""] + cost(cmp, runs) + [""]
     # A pair of codes is judged only where both have two seeds or more (a standard error each).
     beyond = verdict_f[0] + verdict_t[0] + verdict_s[0]
     judged, unjudged = verdict_f[1] + verdict_t[1] + verdict_s[1], verdict_f[2] + verdict_t[2] + verdict_s[2]
@@ -301,27 +320,107 @@ def section():
              f"(fills {verdict_f[1]} of {verdict_f[1] + verdict_f[2]}). Beyond {THRESHOLD:g} combined standard errors: "
              + (", ".join(beyond) if beyond else "none") + ".")
     L.append("")
-    notes = os.path.join(ROOT, "validation", "three_codes_notes.md")
-    if os.path.exists(notes):
-        L += ["**Reading** (hand-written; validation/three_codes_notes.md).", "", open(notes).read().strip(), ""]
-    L.append(END)
+    L += reading(cmp) + [cmp.end]
+    return L
+
+
+def reading(cmp):
+    if not os.path.exists(cmp.notes):
+        return []
+    return [f"**Reading** (hand-written; {os.path.relpath(cmp.notes, ROOT)}).", "", open(cmp.notes).read().strip(), ""]
+
+
+# The 1000-grain run of the paper's protocol in LAMMPS (Snakemake lammps_codes: tap100-phi0.798-
+# lammps-seed1) beside the DEM's run of the same placement, both over their first 100 taps.
+TAP100_DEM = os.path.join(ROOT, "data", "runs", "phi0.798-dem-seed1.h5")
+
+
+def tap100(runs):
+    rows = [("DEM (data/runs/phi0.798-dem-seed1.h5, taps 0–100)", runfile.read_run(TAP100_DEM)["taps"])
+            if os.path.exists(TAP100_DEM) else None]
+    rows += [(f"LAMMPS (seed {r['seed']})", r["taps"]) for r in runs if r["kind"] == "tap100" and r["code"] == "lammps"]
+    lines = ["| code | taps | τ, taps 0–100 (η0 fixed) | η∞ | η100 − η0 | Z100 | C100 | relaxation per tap (s) | at rest |",
+             "| --- " * 9 + "|"]
+    if len(rows) < 2:
+        lines.append("| LAMMPS | not run yet | | | | | | | |")
+    for label, t in filter(None, rows):
+        n = min(len(t["eta"]) - 1, 100)
+        fit = runfile.fit_eq4(t["eta"][:n + 1]) if n >= 10 else None
+        relax = [x for x in t["relax_time"][1:n + 1] if x is not None]
+        rest = [x for x in t["relax_reached_rest"][1:n + 1] if x is not None]
+        lines.append(f"| {label} | {n} | " + (f"{fit[0]:.1f} | {fit[1]:.4f}" if fit else "– | –")
+                     + f" | {t['eta'][n] - t['eta'][0]:+.4f} | {t['Z'][n]:.2f} | {t['C'][n]:.2f} | "
+                     + cell(*mean_se(relax), 3) + f" | {int(sum(x > 0.5 for x in rest))}/{len(rest)} |")
+    return lines
+
+
+def lammps_step():
+    """The step LAMMPS runs at (validation/lammps_step.py's verdict), as a sentence."""
+    path = os.path.join(ROOT, "data", "lammps", "step.json")
+    if not os.path.exists(path):
+        return ("LAMMPS's step is not yet chosen: validation/lammps_step.py's study (docs/lammps.md, \"The "
+                "step\") has not concluded, and the target lammps_codes waits for it.")
+    d = json.load(open(path))
+    return (f"LAMMPS runs at dt = t_c/{d['fraction']}, the largest step at which its relaxation time per tap, Z "
+            f"and C no longer change when the step is halved (validation/lammps_step.py, docs/lammps.md).")
+
+
+def section_lammps():
+    cmp = LAMMPS
+    runs = load(cmp)
+    L = [cmp.begin, "## 5. The paper's law in three codes: DEM, Bullet and LAMMPS", "",
+         "Generated by `validation/three_codes.py` from the run summaries in `data/validation/lammps-codes` "
+         "(`snakemake -s validation/Snakefile --cores 2 lammps_codes` runs what is missing and rewrites this "
+         "section). Section 4's YADE cannot bound a viscous tangential force by Coulomb, so there every code runs "
+         "without one; LAMMPS runs eq. (3) as the paper writes it: `pair_style gran/hooke` computes F_t = "
+         "−m_eff γ_t v_t capped by μ|F_n|, with the engines' k_t per unit effective mass, and `fix wall/gran "
+         "hooke` the same law on the floor and the cylinder. The deck is `interlock export lammps` of the same "
+         "scene and seed (`validation/peers/lammps_run.py`): the fill's initial placement to 17 digits, each "
+         "grain a `fix rigid/small` body with the union's exact mass, centre and inertia, the tap z = A sin ωt "
+         "in the container's frame, the scene's own rest criterion evaluated in the deck (docs/lammps.md says "
+         "what is the same and what is not, and how each part was tested). Z and C come from LAMMPS's own "
+         "contact list; η, η_bulk and μr from `interlock measure` on its rest states. The engines run their "
+         "shipped step t_c/10 with implicit dashpots; LAMMPS's dashpots are explicit. " + lammps_step(), ""]
+    fill_cols = [("eta", 0, "η0", 3), ("Z", 0, "Z0", 2), ("C", 0, "C0", 2), ("relax_time", 0, "fill's relaxation (s)", 2)]
+    fills, verdict_f = table(cmp, runs, "fill", SHAPES, fill_cols, explain=False)
+    L += ["### 500-grain fills (data/scenes/fill500.toml, the paper's law), mean ± s.e. over seeds; |diff|/err in "
+          "combined s.e.", ""] + fills + [""]
+    L += ["The same fills by whether the pile met the rest criterion before max_time, every code and seed "
+          "pooled:", ""] + rest_split(cmp, runs) + [""]
+    taps, verdict_t = table(cmp, runs, "taps", ["0.798", "0.494"],
+                            [("eta", 0, "η0", 3), ("Z", 0, "Z0", 2), ("C", 0, "C0", 2),
+                             ("eta", -1, "η10", 3), ("Z", -1, "Z10", 2), ("C", -1, "C10", 2),
+                             ("Z", slice(6, 11), "⟨Z⟩ taps 6–10", 2), ("C", slice(6, 11), "⟨C⟩ taps 6–10", 2),
+                             ("relax_time", slice(1, 11), "relaxation per tap (s)", 2)], explain=False)
+    L += ["### 200 grains in a 6 D cylinder, fill + 10 taps (data/scenes/paper.toml with fill.count = 200, "
+          "container.radius = 0.03)", ""] + taps + [""]
+    L += ["### The paper's protocol, 1000 grains, φ = 0.798 seed 1: LAMMPS's first 100 taps beside the DEM's", "",
+          "The same placement (data/scenes/paper.toml, seed 1); one run each, so no standard errors: the "
+          "relaxation per tap is the mean ± s.e. over the taps.", ""] + tap100(runs) + [""]
+    L += ["### Cost (wall time on a shared machine: indicative; the steps are exact)", ""] + cost(cmp, runs) + [""]
+    beyond = verdict_f[0] + verdict_t[0]
+    judged, unjudged = verdict_f[1] + verdict_t[1], verdict_f[2] + verdict_t[2]
+    L.append(f"Pairwise comparisons judged (both codes with two seeds or more): {judged} of {judged + unjudged}. "
+             f"Beyond {THRESHOLD:g} combined standard errors: " + (", ".join(beyond) if beyond else "none") + ".")
+    L += [""] + reading(cmp) + [cmp.end]
     return L
 
 
 def main():
     page = os.path.join(ROOT, "docs", "validation.md")
     text = open(page).read()
-    new = "\n".join(section())
-    if BEGIN in text and END in text:
-        text = text[:text.index(BEGIN)] + new + text[text.index(END) + len(END):]
-    else:
-        marker = "## Reading the results"
-        at = text.index(marker) if marker in text else len(text)
-        text = text[:at] + new + "\n\n" + text[at:]
+    for cmp, lines in ((YADE, section()), (LAMMPS, section_lammps())):
+        new = "\n".join(lines)
+        if cmp.begin in text and cmp.end in text:
+            text = text[:text.index(cmp.begin)] + new + text[text.index(cmp.end) + len(cmp.end):]
+        else:  # a new section goes before the hand-written reading
+            marker = "## Reading the results"
+            at = text.index(marker) if marker in text else len(text)
+            text = text[:at] + new + "\n\n" + text[at:]
     with open(page + ".tmp", "w") as fh:
         fh.write(text)
     os.replace(page + ".tmp", page)
-    print("wrote section 4 of", page)
+    print("wrote sections 4 and 5 of", page)
 
 
 def self_test():
@@ -336,27 +435,27 @@ def self_test():
     # DEM 10.0, 10.2 (mean 10.1, se 0.1); Bullet 10.4, 10.6 (10.5, 0.1): 0.4 / hypot(0.1, 0.1) = 2.83.
     runs = [run("dem", 1, 10.0), run("dem", 2, 10.2), run("bullet", 1, 10.4), run("bullet", 2, 10.6),
             run("yade", 1, 13.0)]
-    lines, (beyond, judged, unjudged) = table(runs, "fill", ["0.798"], cols)
+    lines, (beyond, judged, unjudged) = table(YADE, runs, "fill", ["0.798"], cols)
     row = lines[2].split(" | ")
     assert row[5:8] == ["–", "–", "2.8"], row  # YADE has one seed: its two pairs are not judged
     assert (beyond, judged, unjudged) == ([], 1, 2), (beyond, judged, unjudged)
     # Bullet 10.7, 10.9 (10.8, 0.1): 0.7 / 0.1414 = 4.95, beyond 3.
     runs[2:4] = [run("bullet", 1, 10.7), run("bullet", 2, 10.9)]
-    lines, (beyond, judged, _) = table(runs, "fill", ["0.798"], cols)
+    lines, (beyond, judged, _) = table(YADE, runs, "fill", ["0.798"], cols)
     assert beyond == ["φ = 0.798 C0 (DEM−Bullet)"] and "4.9 ⚠" in lines[2], (beyond, lines[2])
     # Re-judged with the pooled scatter. DEM 10.0, 10.002 (se 0.001); Bullet 10.2, 10.4, 10.6
     # (10.4, se 0.1155): 0.399 / 0.1155 = 3.46, flagged. Pooled: s_p^2 = (2e-6 + 0.08) / 3,
     # s_p = 0.16330, times sqrt(1/2 + 1/3): 0.14907; 0.399 / 0.14907 = 2.68 on 3 degrees of freedom.
     runs = [run("dem", 1, 10.0), run("dem", 2, 10.002), run("bullet", 1, 10.2), run("bullet", 2, 10.4),
             run("bullet", 3, 10.6), run("yade", 1, 13.0)]
-    lines, (beyond, _, _) = table(runs, "fill", ["0.798"], cols)
+    lines, (beyond, _, _) = table(YADE, runs, "fill", ["0.798"], cols)
     assert beyond == ["φ = 0.798 C0 (DEM−Bullet)"] and "3.5 ⚠" in lines[2], (beyond, lines[2])
     assert lines[-1] == "| 0.798 | C0 | DEM−Bullet | 3.5 | 2.7 | 3 |", lines[-1]
     # The rest split per code: DEM seeds 1, 2 at rest (C 10.0, 10.2), seed 3 read at max_time
     # (9.0); YADE's one pile at max_time. An error below the table's digits prints as a bound.
     runs = [run("dem", 1, 10.0), run("dem", 2, 10.2), run("dem", 3, 9.0, rest=0.0),
             run("bullet", 1, 11.0), run("bullet", 2, 11.002), run("yade", 1, 8.5, rest=0.0)]
-    rows = {tuple(x.split(" | ")[:2]): x.split(" | ") for x in rest_by_code(runs)[2:]}
+    rows = {tuple(x.split(" | ")[:2]): x.split(" | ") for x in rest_by_code(YADE, runs)[2:]}
     met, moving = rows[("| 0.798", "met the criterion")], rows[("| 0.798", "read at max_time")]
     assert met[5:8] == ["10.10 ± 0.10 (2)", "11.00 ± < 0.01 (2)", "– |"], met
     assert moving[5:8] == ["9.00 (1)", "–", "8.50 (1) |"], moving

@@ -10,7 +10,13 @@ interlock run file (engine "lammps", a snapshot at every rest state): each grain
 children's mass centre, its orientation the rotation that takes the body-frame children onto
 theirs (least squares), Z and C per grain from the dumped contacts; then `interlock measure`
 adds interlock's eta, eta_bulk and mu_r. The dumps hold no velocities (zero in the file) and no
-forces (no lambda). A run interrupted is run again (the work directory is rewritten).
+forces (no lambda).
+
+--chunk K runs the taps K at a time, each chunk a deck started `--from` the run's last rest state
+(velocities zero there: the pile is at rest, below the scene's rest speed), and writes OUT.h5.part
+after each chunk; run again with the same OUT, it resumes from the .part file's last rest state
+(a chunk cut short is run again). Without --chunk the run is one deck, and an interrupted one is
+run again from the start.
 """
 import argparse
 import os
@@ -35,6 +41,7 @@ def arguments():
     p.add_argument("--from", dest="start", help="start from this run file's last rest state")
     p.add_argument("--taps", type=int)
     p.add_argument("--ranks", type=int, default=1)
+    p.add_argument("--chunk", type=int, help="run the taps this many at a time, resumable (see above)")
     p.add_argument("--work", help="the deck's directory (default: a temporary one, removed after)")
     p.add_argument("--interlock", default=runfile.BIN)
     return p.parse_args()
@@ -75,30 +82,34 @@ def orientation(body, world, weights):
     return q if q[0] >= 0 else -q
 
 
-def main():
-    a = arguments()
+RAW = ("time", "steps", "relax_time", "relax_reached_rest", "relax_max_speed", "wall_seconds", "Z", "C",
+       "rattler_fraction")
+
+
+def run_deck(a, plan, start, taps):
+    """One exported deck run in LAMMPS: from the fill (start None) or from the last rest state of
+    the run file `start`, for `taps` taps. Returns (the rest states' columns, their snapshots, the
+    wall seconds of LAMMPS)."""
     common = [f"--set={s}" for s in a.sets] + ([f"--seed={a.seed}"] if a.seed is not None else []) + \
-        ([f"--taps={a.taps}"] if a.taps is not None else [])
-    plan = runfile.plan(a.scene, sets=a.sets, binary=a.interlock, placement=True, seed=a.seed, taps=a.taps)
+        ([f"--taps={taps}"] if taps is not None else [])
     work = a.work or tempfile.mkdtemp(prefix="lammps-run-")
     shutil.rmtree(work, ignore_errors=True)
-    export = [a.interlock, "export", "lammps", a.scene, "-o", work] + common + (["--from", a.start] if a.start else [])
+    export = [a.interlock, "export", "lammps", a.scene, "-o", work] + common + (["--from", start] if start else [])
     subprocess.run(export, check=True, stdout=sys.stderr)
     cmd = ["lmp", "-in", "in.interlock", "-log", "log.lammps", "-screen", "none"]
     if a.ranks > 1:
         cmd = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-np", str(a.ranks)] + cmd
     env = dict(os.environ, OMP_NUM_THREADS="1", OMPI_MCA_btl_vader_single_copy_mechanism="none")
-    start = time.perf_counter()
+    began = time.perf_counter()
     if subprocess.run(cmd, cwd=work, env=env).returncode != 0:
         fail(f"LAMMPS failed: {os.path.join(work, 'log.lammps')}")
-    wall = time.perf_counter() - start
+    wall = time.perf_counter() - began
 
-    centres, radii, mass = np.array(plan["child_centers"]), np.array(plan["child_radii"]), plan["mass"]
+    centres, radii = np.array(plan["child_centers"]), np.array(plan["child_radii"])
     k, n = len(radii), plan["grains"]
     weights = radii ** 3 / (radii ** 3).sum()  # the deck's child masses: in proportion to their volumes
     rest = np.loadtxt(os.path.join(work, "rest.txt"), ndmin=2)
-    taps = {key: [] for key in ("time", "steps", "relax_time", "relax_reached_rest", "relax_max_speed", "wall_seconds",
-                                "Z", "C", "rattler_fraction")}
+    columns = {key: [] for key in RAW}
     snapshots = []
     for index, t, relaxation, reached, _, fastest, steps in rest:
         tap = int(index)
@@ -123,19 +134,71 @@ def main():
                "relax_max_speed": fastest, "wall_seconds": wall if tap == int(rest[-1, 0]) else np.nan,
                "Z": neighbours.mean(), "C": contacts.mean(), "rattler_fraction": float((contacts == 0).mean())}
         for key, value in row.items():
-            taps[key].append(float(value))
+            columns[key].append(float(value))
         snapshots.append(dict(tap=tap, position=position, orientation=quat, velocity=np.zeros((n, 3)),
                               angular_velocity=np.zeros((n, 3)), contacts=contacts, neighbours=neighbours))
+    if not a.work:
+        shutil.rmtree(work, ignore_errors=True)
+    return columns, snapshots, wall
+
+
+def read_part(path):
+    """A chunked run's .part file: its raw columns and snapshots, to be continued."""
+    run = runfile.open_run(path)
+    f = run.pop("file")
+    columns = {key: list(run["taps"][key]) for key in RAW}
+    snapshots = [dict(tap=int(name), **{key: f["snapshots"][name][key][...] for key in
+                                       ("position", "orientation", "velocity", "angular_velocity", "contacts",
+                                        "neighbours")}) for name in sorted(f["snapshots"])]
+    f.close()
+    return columns, snapshots
+
+
+def main():
+    a = arguments()
+    plan = runfile.plan(a.scene, sets=a.sets, binary=a.interlock, placement=True, seed=a.seed, taps=a.taps)
+    total = int(plan.get("taps") or 0)
+    part = a.output + ".part"
     lammps = subprocess.run(["lmp", "-h"], capture_output=True, text=True).stdout.splitlines()
     version = next((line.strip() for line in lammps if "LAMMPS" in line and "(" in line), "LAMMPS")
     ours = subprocess.run([a.interlock, "--version"], capture_output=True, text=True).stdout.strip()
-    part = a.output + ".part"
-    runfile.write_peer_run(part, plan, "lammps", f"{version}, validation/peers/lammps_run.py, deck from {ours}",
-                           plan["dt"], taps, snapshots, centres, radii, mass, a.scene, "\n".join(a.sets), True)
-    subprocess.run([a.interlock, "measure", part], check=True, stdout=sys.stderr)
+    centres, radii, mass = np.array(plan["child_centers"]), np.array(plan["child_radii"]), plan["mass"]
+
+    def write(columns, snapshots, complete):
+        runfile.write_peer_run(part, plan, "lammps", f"{version}, validation/peers/lammps_run.py, deck from {ours}",
+                               plan["dt"], columns, snapshots, centres, radii, mass, a.scene, "\n".join(a.sets),
+                               complete)
+        subprocess.run([a.interlock, "measure", part], check=True, stdout=sys.stderr)
+
+    if not a.chunk or total == 0:  # one deck (a fill alone has no taps to cut)
+        columns, snapshots, wall = run_deck(a, plan, a.start, a.taps)
+        write(columns, snapshots, True)
+    else:
+        if a.chunk < 1:
+            fail("--chunk needs a positive number of taps")
+        columns, snapshots, wall = (*read_part(part), 0.0) if os.path.exists(part) else (None, [], 0.0)
+        if columns is None:  # the first chunk: the fill (or --from) and its first taps
+            columns, snapshots, wall = run_deck(a, plan, a.start, min(a.chunk, total))
+            write(columns, snapshots, len(snapshots) - 1 >= total)
+        while len(snapshots) - 1 < total:
+            done = len(snapshots) - 1
+            more, shots, seconds = run_deck(a, plan, part, min(a.chunk, total - done))
+            # The chunk's rest state 0 is the .part file's last one; its times and steps start again at 0.
+            t0, s0 = columns["time"][-1], columns["steps"][-1]
+            for key in RAW:
+                values = more[key][1:]
+                if key == "time":
+                    values = [t0 + x for x in values]
+                elif key == "steps":
+                    values = [s0 + x for x in values]
+                columns[key] += values
+            for shot in shots[1:]:
+                shot["tap"] += done
+            snapshots += shots[1:]
+            wall += seconds
+            write(columns, snapshots, len(snapshots) - 1 >= total)
+            sys.stderr.write(f"lammps_run: {part}: {len(snapshots) - 1} of {total} taps\n")
     os.replace(part, a.output)
-    if not a.work:
-        shutil.rmtree(work, ignore_errors=True)
     sys.stderr.write(f"lammps_run: {a.output}: {len(snapshots)} rest states, {wall:.0f} s of LAMMPS\n")
 
 
