@@ -24,9 +24,12 @@ void registerExport(CLI::App& app) {
   lammps->add_option("--taps", options->taps, "Number of taps (overrides [tapping] taps)");
   addSeedOption(lammps, options);
   lammps->add_option("--set", options->overrides, "Override a scene key: section.key=value (TOML value); repeatable");
-  lammps->add_option("--from", options->from,
-                     "Start from this run file's last rest state (velocities zeroed) instead of the fill, "
-                     "e.g. data/packings/settled-phi0.494-n1000.h5");
+  auto* from = lammps->add_option("--from", options->from,
+                                  "Start from this run file's last rest state (velocities zeroed) instead of the fill, "
+                                  "e.g. data/packings/settled-phi0.494-n1000.h5");
+  lammps->add_flag("--keep-velocities", options->keepVelocities,
+                   "With --from: keep the stored state's velocities and relax it to rest as rest state 0")
+      ->needs(from);
   lammps->add_option("-o,--output", *directory, "Directory to write (created if absent)")->required();
   lammps->callback([options, directory]() {
     options->version = INTERLOCK_VERSION " (" INTERLOCK_GIT_HASH ")";

@@ -50,6 +50,10 @@ void registerRun(CLI::App& app) {
   auto* resume = cmd->add_flag("--resume", options->resume,
                 "Continue the interrupted run recorded in the output file (a missing file: start the run)");
   from->excludes(resume);
+  cmd->add_flag("--keep-velocities", options->keepVelocities,
+                "With --from: keep the stored state's velocities (a pile in motion, e.g. a run whose last relaxation "
+                "was cut at max_time) and relax it to rest as rest state 0")
+      ->needs(from);
   cmd->add_flag("--force", options->force, "Replace an existing output file (without it, an existing output is refused)");
   cmd->add_flag("!--no-progress", options->progress, "Do not print the progress line");
   cmd->add_option("--fill-checkpoint", options->fillCheckpointSeconds,

@@ -99,7 +99,8 @@ target_compile_definitions(test_golden PRIVATE INTERLOCK_SOURCE_DIR="${CMAKE_SOU
 gtest_discover_tests(test_golden DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=passive")
 
 add_executable(test_export export_test.cpp)
-target_link_libraries(test_export PRIVATE interlock_commands GTest::gtest_main interlock_flags)
+target_include_directories(test_export PRIVATE ${HDF5_INCLUDE_DIRS})
+target_link_libraries(test_export PRIVATE interlock_commands interlock_io GTest::gtest_main interlock_flags)
 target_compile_definitions(test_export PRIVATE INTERLOCK_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 gtest_discover_tests(test_export DISCOVERY_TIMEOUT 60)
 

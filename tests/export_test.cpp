@@ -11,6 +11,8 @@
 #include <sstream>
 
 #include "commands/export_lammps.hpp"
+#include "commands/run.hpp"
+#include "io/run_file.hpp"
 
 using namespace interlock;
 namespace fs = std::filesystem;
@@ -248,4 +250,72 @@ TEST(LammpsExport, AGrainSlidingOnTheFloorDeceleratesAtMuGInLammps) {
     EXPECT_NEAR(v, v0 - mu * g * t, 0.01 * v0) << "at " << t << " s after the push";
   }
   EXPECT_EQ(samples, 6);
+}
+
+TEST(LammpsExport, AStateInMotionStartsWithItsVelocitiesAndRelaxes) {
+  // --from a pile in motion with --keep-velocities (the 60-grain test run's relaxation cut 1 ms
+  // after its tap): every body's velocity and angular momentum I omega in bodies.txt are the
+  // stored state's (to the 17 digits written), and rest state 0 is a relaxation, not the state as
+  // it is. Where LAMMPS is installed the deck relaxes it to rest after some time.
+  const fs::path dir = fs::temp_directory_path() / "interlock-tests" / "export-moving";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const std::string scene = std::string(INTERLOCK_SOURCE_DIR) + "/tests/scenes/kill-resume.toml";
+  commands::RunOptions r;
+  r.scenePath = scene;
+  r.output = (dir / "moving.h5").string();
+  r.overrides = {"tapping.taps=1", "relax.max_time=0.001"};
+  r.progress = false;
+  std::ostringstream out, err;
+  ASSERT_EQ(commands::runScene(r, out, err), 0) << err.str();
+  const io::RunRecord moving = io::readRun(r.output);
+  ASSERT_EQ(moving.taps.at("relax_reached_rest").back(), 0.0);
+
+  commands::RunOptions o;
+  o.scenePath = scene;
+  o.from = r.output;
+  o.keepVelocities = true;
+  o.taps = 0;  // the relaxation alone
+  ASSERT_EQ(commands::exportLammps(o, (dir / "deck").string(), out, err), 0) << err.str();
+  std::ifstream bodies(dir / "deck" / "bodies.txt");
+  std::string line;
+  std::getline(bodies, line);  // the header
+  std::getline(bodies, line);  // the count
+  const auto& grains = moving.checkpoint->lastRest;
+  const Eigen::Matrix3d inertiaBody = moving.inertia;
+  int rows = 0;
+  double worst = 0.0, scale = 0.0;
+  while (std::getline(bodies, line)) {
+    std::istringstream row(line);
+    std::vector<double> v(20);
+    for (double& x : v) row >> x;
+    const engine::GrainState& g = grains.at(rows++);
+    const Eigen::Matrix3d R = g.orientation.normalized().toRotationMatrix();
+    const Eigen::Vector3d L = R * inertiaBody * R.transpose() * g.angularVelocity;
+    for (int c = 0; c < 3; ++c) {
+      worst = std::max({worst, std::abs(v[11 + c] - g.velocity[c]), std::abs(v[14 + c] - L[c]) / L.norm() * g.velocity.norm()});
+      scale = std::max(scale, g.velocity.norm());
+    }
+  }
+  EXPECT_EQ(rows, 60);
+  EXPECT_GT(scale, 0.01);                // the pile moves
+  EXPECT_LT(worst, 1e-12 * scale);       // and the deck starts with its motion
+  std::stringstream deck;
+  deck << std::ifstream(dir / "deck" / "in.interlock").rdbuf();
+  EXPECT_NE(deck.str().find("in motion (bodies.txt), relaxed to rest"), std::string::npos);
+
+  if (std::system("command -v lmp > /dev/null 2>&1") != 0) GTEST_SKIP() << "Debian's lammps is not installed";
+  const std::string command = "cd " + (dir / "deck").string() + " && lmp -in in.interlock -log log.lammps -screen none";
+  ASSERT_EQ(std::system(command.c_str()), 0) << "LAMMPS failed: " << (dir / "deck" / "log.lammps");
+  std::ifstream rest(dir / "deck" / "rest.txt");
+  std::getline(rest, line);  // the header
+  ASSERT_TRUE(std::getline(rest, line));
+  std::istringstream first(line);
+  int index = -1, atRest = -1;
+  double time = 0.0, relaxation = 0.0;
+  first >> index >> time >> relaxation >> atRest;
+  EXPECT_EQ(index, 0);
+  EXPECT_EQ(atRest, 1);
+  EXPECT_GT(relaxation, 0.01);  // at least the scene's min_duration
+  EXPECT_FALSE(std::getline(rest, line)) << "no taps asked for, no more rest states: " << line;
 }

@@ -233,6 +233,55 @@ TEST(WorkingWithRuns, FromStartsAtTheSourcesLastRestState) {
   EXPECT_NE(err.str().find("holds 60 grains"), std::string::npos) << err.str();
 }
 
+// --keep-velocities: a pile in motion (the 60-grain run's last relaxation cut 1 ms after its tap,
+// so the pile still moves: its fastest point is above the scene's 0.05 m/s) restarted with its
+// velocities. Cut again after one step (max_time of one dt), the restart still moves as the
+// source did: its grains' mean speed within 5% of the source's (one step of gravity and contacts
+// changes it by far less; the zeroed start of --from has none). Relaxed with the scene's own
+// criterion, rest state 0 is reached after some steps, at rest; the file says it kept them.
+TEST(WorkingWithRuns, KeepVelocitiesRelaxesAStateInMotion) {
+  const std::string moving = tempFile("working-with-runs-moving.h5");
+  ASSERT_EQ(run(moving, {"tapping.taps=1", "relax.max_time=0.001"}), 0);
+  const io::RunRecord source = io::readRun(moving);
+  ASSERT_EQ(source.taps.at("relax_reached_rest").back(), 0.0) << "the cut relaxation must leave the pile moving";
+  auto meanSpeed = [](const std::vector<engine::GrainState>& grains) {
+    double sum = 0.0;
+    for (const auto& g : grains) sum += g.velocity.norm();
+    return sum / grains.size();
+  };
+  const double speed = meanSpeed(source.checkpoint->lastRest);
+  ASSERT_GT(speed, 0.01);
+
+  auto restart = [&](const std::string& output, std::vector<std::string> overrides) {
+    commands::RunOptions o;
+    o.scenePath = kScene;
+    o.output = output;
+    o.force = true;
+    o.overrides = std::move(overrides);
+    o.from = moving;
+    o.keepVelocities = true;
+    o.progress = false;
+    std::ostringstream out, err;
+    EXPECT_EQ(commands::runScene(o, out, err), 0) << err.str();
+    return io::readRun(output);
+  };
+  const double dt = source.dt;
+  std::ostringstream oneStep;
+  oneStep.precision(17);
+  oneStep << "relax.max_time=" << 0.5 * dt;
+  const io::RunRecord cut = restart(tempFile("working-with-runs-moving-cut.h5"), {"tapping.taps=0", oneStep.str()});
+  ASSERT_EQ(cut.tapCount(), 1u);
+  EXPECT_EQ(cut.taps.at("steps")[0], 1.0);
+  EXPECT_NEAR(meanSpeed(cut.checkpoint->lastRest) / speed, 1.0, 0.05);
+
+  const io::RunRecord relaxed = restart(tempFile("working-with-runs-moving-relaxed.h5"), {"tapping.taps=0"});
+  ASSERT_EQ(relaxed.tapCount(), 1u);
+  EXPECT_EQ(relaxed.taps.at("relax_reached_rest")[0], 1.0);
+  EXPECT_GT(relaxed.taps.at("relax_time")[0], 0.01);  // at least the scene's min_duration
+  EXPECT_GT(relaxed.taps.at("steps")[0], 100.0);
+  EXPECT_NE(relaxed.startedFrom.find("velocities kept"), std::string::npos) << relaxed.startedFrom;
+}
+
 // `interlock plan --json` gives what the run then does: the same dt as the run file records,
 // t_c = 10 dt at the scene's dt_fraction, and the effects the run lists.
 TEST(WorkingWithRuns, PlanGivesTheRunsStepAndEffects) {

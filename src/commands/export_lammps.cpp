@@ -93,7 +93,7 @@ int exportLammps(const RunOptions& options, const std::string& directory, std::o
     protocol::RunPlan plan = protocol::plan(scene);
     // --from: the stored packing's rest state instead of the fill's placement (run_checks.hpp);
     // it is then rest state 0 as it is, and the deck starts with the taps.
-    const std::string startedFrom = options.from.empty() ? "" : startingPoint(options.from, plan);
+    const std::string startedFrom = options.from.empty() ? "" : startingPoint(options.from, plan, options.keepVelocities);
     const engine::WorldSpec& world = plan.world;
     if (!world.container) unsupported(scene.fileName + ": the deck needs a [container] (its floor and cylinder)");
     if (!plan.protocol.fill) unsupported(scene.fileName + ": the deck runs the protocol: the scene needs a [fill]");
@@ -149,8 +149,9 @@ int exportLammps(const RunOptions& options, const std::string& directory, std::o
       }
       writeFile(dir / "grains.data", data.str());
     }
-    // Each grain's exact union mass, centre and inertia (space frame), at rest: LAMMPS would
-    // otherwise sum the spheres' own (overlaps counted twice).
+    // Each grain's exact union mass, centre and inertia (space frame), LAMMPS would otherwise sum
+    // the spheres' own (overlaps counted twice); and its velocity and angular momentum I ω (space
+    // frame), zero but for a stored state in motion (--keep-velocities).
     {
       std::ostringstream bodies;
       bodies << "# per body: id mass xcm ycm zcm ixx iyy izz ixy ixz iyz vxcm vycm vzcm lx ly lz ixcm iycm izcm\n" << n << "\n";
@@ -161,7 +162,11 @@ int exportLammps(const RunOptions& options, const std::string& directory, std::o
         const Eigen::Vector3d& x = world.grains[i].position;
         bodies << i + 1 << " " << exact(mass) << " " << exact(x.x()) << " " << exact(x.y()) << " " << exact(x.z()) << " "
                << exact(I(0, 0)) << " " << exact(I(1, 1)) << " " << exact(I(2, 2)) << " " << exact(I(0, 1)) << " "
-               << exact(I(0, 2)) << " " << exact(I(1, 2)) << " 0 0 0 0 0 0 0 0 0\n";
+               << exact(I(0, 2)) << " " << exact(I(1, 2));
+        const Eigen::Vector3d& v = world.grains[i].velocity;
+        const Eigen::Vector3d L = I * world.grains[i].angularVelocity;
+        for (double c : {v.x(), v.y(), v.z(), L.x(), L.y(), L.z()}) bodies << " " << exact(c);
+        bodies << " 0 0 0\n";  // image flags
       }
       writeFile(dir / "bodies.txt", bodies.str());
     }
@@ -255,10 +260,13 @@ int exportLammps(const RunOptions& options, const std::string& directory, std::o
       << ")\nthermo_style custom step time v_ke_per_grain v_max_speed\nthermo 0\n"
       << "shell mkdir rest\nprint \"# rest_state time_s relaxation_s at_rest ke_per_grain_J max_speed_m_per_s step\" file rest.txt screen no\n\n"
       << (startedFrom.empty() ? "# The fill: the column falls and comes to rest.\nvariable rest_index equal 0\ninclude relax.lmp\n"
-                              : "# Rest state 0: the stored packing " + startedFrom + ", as it is (velocities zero).\n"
-                                "variable rest_index equal 0\nvariable relax_start equal $(time)\nvariable reached equal 1\n"
-                                "run 0\ninclude rest_state.lmp\n");
-    if (tap) {
+          : options.keepVelocities
+              ? "# Rest state 0: the stored state " + startedFrom + ", in motion (bodies.txt), relaxed to rest.\n"
+                "variable rest_index equal 0\ninclude relax.lmp\n"
+              : "# Rest state 0: the stored packing " + startedFrom + ", as it is (velocities zero).\n"
+                "variable rest_index equal 0\nvariable relax_start equal $(time)\nvariable reached equal 1\n"
+                "run 0\ninclude rest_state.lmp\n");
+    if (tap && tap->taps > 0) {
       d << "\n# " << tap->taps << " taps: Gamma = " << exact(tap->gamma) << ", A = " << exact(tap->amplitude) << " m, w = "
         << exact(tap->omega) << " rad/s, " << tap->stepsPerTap << " steps each.\n"
         << "variable taps equal " << tap->taps << "\nvariable tap loop ${taps}\nlabel tap_loop\n"

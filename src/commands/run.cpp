@@ -126,8 +126,9 @@ Start startRun(const scene::Scene& scene, const RunOptions& options, std::ostrea
         << " s)\n" << std::flush;
   });
   if (!options.from.empty() && !options.resume) {
-    s.startedFrom = startingPoint(options.from, s.plan);
-    out << "interlock run: starting from " << s.startedFrom << " (velocities zeroed)\n";
+    s.startedFrom = startingPoint(options.from, s.plan, options.keepVelocities);
+    out << "interlock run: starting from " << s.startedFrom
+        << (options.keepVelocities ? " (velocities kept: relaxed to rest as rest state 0)\n" : " (velocities zeroed)\n");
   } else if (s.plan.protocol.fill && s.plan.protocol.fill->batchHeight > 0.0 && !options.resume) {
     // The fill poured slab by slab (not checkpointed until its last relaxation: a kill before
     // then starts the pour again).
@@ -183,11 +184,12 @@ class RunLoop {
         out_ << "  initial overlaps resolved by " << quenched << " overdamped steps (velocities zeroed each step)\n";
     }
     if (options_.resume) firstTap = resume();
-    if (!startedFrom_.empty()) {
+    if (!startedFrom_.empty() && !options_.keepVelocities) {
       // The packing as it is: rest state 0 is measured before any step.
       restState(0, protocol::RelaxResult{0.0, true, 0.0});
       firstTap = 1;
     } else if (plan_.protocol.fill && (!options_.resume || record_.checkpoint->inFill)) {
+      // The fill's relaxation, or that of a stored state in motion (--keep-velocities).
       interruptAtTap(0);
       interruptFillCheckpointed(options_.resume);
       const io::Checkpoint* c = options_.resume ? &*record_.checkpoint : nullptr;

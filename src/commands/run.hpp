@@ -22,6 +22,10 @@ struct RunOptions {
   /// Start from this run file's last rest state (positions and orientations, velocities set to
   /// zero) instead of the fill; its state is the new run's rest state 0, measured as it is.
   std::string from;
+  /// With `from`: keep that state's velocities (a pile in motion, e.g. right after a tap: a run
+  /// whose last relaxation was cut at max_time), and relax it to rest as rest state 0, as a fill
+  /// is relaxed (checkpointed the same way), its relax_time the time it took.
+  bool keepVelocities = false;
   bool outputGiven = false;  ///< -o was on the command line (an empty -o is refused, not defaulted)
   bool progress = true;                ///< progress line on stderr
   /// During the fill (no rest state yet) the run file gets a checkpoint this often, in wall

@@ -124,7 +124,7 @@ scene::Scene sceneToResume(const RunOptions& options, const std::string& outputP
   return scene;
 }
 
-std::string startingPoint(const std::string& path, protocol::RunPlan& plan) {
+std::string startingPoint(const std::string& path, protocol::RunPlan& plan, bool keepVelocities) {
   const io::RunRecord source = io::readRun(path);
   engine::WorldSpec& world = plan.world;
   if (!plan.protocol.fill || !plan.protocol.tapping)
@@ -161,9 +161,10 @@ std::string startingPoint(const std::string& path, protocol::RunPlan& plan) {
         throw scene::SceneError("--from " + path + ": grain " + std::to_string(i) + " lies outside the scene's container (" +
                                 where + ", radius " + std::to_string(world.container->radius) + " m)");
   }
-  for (auto& g : grains) g.velocity = g.angularVelocity = engine::Vec3::Zero();
+  if (!keepVelocities)
+    for (auto& g : grains) g.velocity = g.angularVelocity = engine::Vec3::Zero();
   world.grains = grains;
-  return path + ", tap " + std::to_string(tap);
+  return path + ", tap " + std::to_string(tap) + (keepVelocities ? ", velocities kept" : "");
 }
 
 }  // namespace interlock::commands
