@@ -39,9 +39,13 @@ def arguments():
     p.add_argument("--set", dest="sets", action="append", default=[], help="a scene override, section.key=value")
     p.add_argument("--seed", type=int)
     p.add_argument("--from", dest="start", help="start from this run file's last rest state")
+    p.add_argument("--keep-velocities", action="store_true",
+                   help="with --from: that state in motion, relaxed to rest as rest state 0 (interlock run's flag)")
     p.add_argument("--taps", type=int)
     p.add_argument("--ranks", type=int, default=1)
     p.add_argument("--chunk", type=int, help="run the taps this many at a time, resumable (see above)")
+    p.add_argument("--trace-every", type=int, help="also write OUT.trace.csv: every this many steps, the time, the "
+                   "kinetic energy per grain and the fastest point (LAMMPS's thermo output; one deck only)")
     p.add_argument("--work", help="the deck's directory (default: a temporary one, removed after)")
     p.add_argument("--interlock", default=runfile.BIN)
     return p.parse_args()
@@ -94,8 +98,14 @@ def run_deck(a, plan, start, taps):
         ([f"--taps={taps}"] if taps is not None else [])
     work = a.work or tempfile.mkdtemp(prefix="lammps-run-")
     shutil.rmtree(work, ignore_errors=True)
-    export = [a.interlock, "export", "lammps", a.scene, "-o", work] + common + (["--from", start] if start else [])
+    export = [a.interlock, "export", "lammps", a.scene, "-o", work] + common + (["--from", start] if start else []) + \
+        (["--keep-velocities"] if a.keep_velocities and start == a.start else [])
     subprocess.run(export, check=True, stdout=sys.stderr)
+    if a.trace_every:
+        deck = os.path.join(work, "in.interlock")
+        text = open(deck).read()
+        assert "\nthermo 0\n" in text, "the deck's thermo line"
+        open(deck, "w").write(text.replace("\nthermo 0\n", f"\nthermo {a.trace_every}\n"))
     cmd = ["lmp", "-in", "in.interlock", "-log", "log.lammps", "-screen", "none"]
     if a.ranks > 1:
         cmd = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-np", str(a.ranks)] + cmd
@@ -104,6 +114,8 @@ def run_deck(a, plan, start, taps):
     if subprocess.run(cmd, cwd=work, env=env).returncode != 0:
         fail(f"LAMMPS failed: {os.path.join(work, 'log.lammps')}")
     wall = time.perf_counter() - began
+    if a.trace_every:
+        write_trace(os.path.join(work, "log.lammps"), a.output + ".trace.csv")
 
     centres, radii = np.array(plan["child_centers"]), np.array(plan["child_radii"])
     k, n = len(radii), plan["grains"]
@@ -142,6 +154,28 @@ def run_deck(a, plan, start, taps):
     return columns, snapshots, wall
 
 
+def write_trace(log, out):
+    """The deck's thermo rows (step, time, kinetic energy per grain, fastest point) from a LAMMPS
+    log, each step once, as CSV."""
+    rows, header = {}, False
+    for line in open(log):
+        words = line.split()
+        if words[:4] == ["Step", "Time", "v_ke_per_grain", "v_max_speed"]:
+            header = True
+            continue
+        if header:
+            try:
+                step, t, ke, speed = int(words[0]), float(words[1]), float(words[2]), float(words[3])
+            except (ValueError, IndexError):
+                header = False
+                continue
+            rows[step] = (t, ke, speed)
+    with open(out, "w") as f:
+        f.write("step,time_s,ke_per_grain_J,max_speed_m_per_s\n")
+        for step in sorted(rows):
+            f.write(f"{step},{rows[step][0]:.9g},{rows[step][1]:.9g},{rows[step][2]:.9g}\n")
+
+
 def read_part(path):
     """A chunked run's .part file: its raw columns and snapshots, to be continued."""
     run = runfile.open_run(path)
@@ -170,6 +204,8 @@ def main():
                                complete)
         subprocess.run([a.interlock, "measure", part], check=True, stdout=sys.stderr)
 
+    if a.trace_every and a.chunk:
+        fail("--trace-every runs one deck: not with --chunk")
     if not a.chunk or total == 0:  # one deck (a fill alone has no taps to cut)
         columns, snapshots, wall = run_deck(a, plan, a.start, a.taps)
         write(columns, snapshots, True)

@@ -1,0 +1,210 @@
+#!/usr/bin/python3
+"""Where the settling differs: one post-tap state relaxed by each code at several steps.
+
+    /usr/bin/python3 validation/settling.py [--phi 0.798] [--codes dem bullet dem-explicit lammps]
+                                            [--jobs 1] [--report-only]
+
+The codes part on how long a pile takes to come to rest after a tap (docs/validation.md,
+sections 4 and 5). This tells a numerical cause from a physical one: the same state, the grains'
+positions, orientations and velocities right after a tap, is relaxed to the scene's rest
+criterion by each code at each of its steps, and the codes are compared on the time to rest and
+on the kinetic energy's decay.
+
+The state: data/packings/settled-phi{PHI}-n1000.h5 tapped once by the DEM (data/scenes/paper.toml,
+the tap's last step then one more: relax.max_time of half a step), kept in data/settling/ with its
+velocities (`interlock run --from ... --keep-velocities` restarts it; LAMMPS gets each body's
+velocity and angular momentum, `interlock export lammps --keep-velocities`). Then, at dt = t_c/n:
+- `dem`, `bullet`: the engines as shipped (implicit dashpots), n = 10, 20, 40;
+- `dem-explicit`: the DEM with LAMMPS's dashpots (explicit, the continuum gamma_n), n = 10, 20, 40;
+- `lammps`: the exported deck (validation/peers/lammps_run.py), n = 20, 40, 80.
+The kinetic energy per grain and the fastest point every 2 ms of simulated time: the engines from
+their trajectory (`output.trajectory_every`; the fastest point |v| + |omega| r_bound), LAMMPS from
+its thermo output (each child's |v| + |omega| r). Each run leaves a summary in data/settling/
+(committed; the run files stay in out/settling/); the report goes to docs/lammps.md between the
+markers it owns, with the decay curves in docs/settling.png.
+"""
+import argparse
+import concurrent.futures
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import runfile  # noqa: E402
+from runfile import BIN, ROOT  # noqa: E402
+
+SCENE = os.path.join(ROOT, "data", "scenes", "paper.toml")
+DATA = os.path.join(ROOT, "data", "settling")
+RUNS = os.path.join(ROOT, "out", "settling")
+DOC = os.path.join(ROOT, "docs", "lammps.md")
+FIGURE = os.path.join(ROOT, "docs", "settling.png")
+BEGIN, END = "<!-- settling.py: begin -->", "<!-- settling.py: end -->"
+CODES = {"dem": dict(engine="dem", sets=[], steps=[10, 20, 40]),
+         "bullet": dict(engine="bullet", sets=[], steps=[10, 20, 40]),
+         "dem-explicit": dict(engine="dem", sets=["contact.implicit_dashpots=false", "contact.damping_for_step=false"],
+                              steps=[10, 20, 40]),
+         "lammps": dict(engine="lammps", sets=[], steps=[20, 40, 80])}
+SAMPLE = 0.002  # s of simulated time between samples of the kinetic energy
+
+
+def state_path(phi):
+    return os.path.join(DATA, f"post-tap-phi{phi}.h5")
+
+
+def make_state(phi):
+    """The post-tap state: the stored packing tapped once by the DEM, cut half a step into its
+    relaxation (so the state right after the tap's last step, one step more)."""
+    out = state_path(phi)
+    if os.path.exists(out):
+        return out
+    os.makedirs(DATA, exist_ok=True)
+    plan = runfile.plan(SCENE, sets=[f"grain.sphericity={phi}"])
+    cmd = [BIN, "run", SCENE, "--engine", "dem", "--from", os.path.join(ROOT, "data", "packings", f"settled-phi{phi}-n1000.h5"),
+           "--taps", "1", "--no-progress", "-o", out + ".part", "--set", f"grain.sphericity={phi}",
+           "--set", f"relax.max_time={0.5 * plan['dt']!r}", "--set", "output.child_spheres=false",
+           "--set", "integration.threads=1"]
+    subprocess.run(["nice"] + cmd, check=True, stdout=subprocess.DEVNULL)
+    os.replace(out + ".part", out)
+    return out
+
+
+def summary_path(phi, code, n):
+    return os.path.join(DATA, f"phi{phi}-{code}-n{n}.json")
+
+
+def kinetic_trace(path):
+    """Time since the relaxation began, kinetic energy per grain (J) and fastest point (m/s) at
+    each trajectory sample of an interlock run file."""
+    run = runfile.open_run(path)
+    f = run.pop("file")
+    tr = f["trajectory"]
+    t = tr["time"][...]
+    v, w, q = tr["velocity"][...], tr["angular_velocity"][...], tr["orientation"][...]
+    mass = float(f["grain/mass"][0])
+    inertia = np.array(f["grain/inertia"][...]).reshape(3, 3)
+    radii, centres = f["grain/child_radii"][...], f["grain/child_centers"][...]
+    bound = float(np.max(np.linalg.norm(centres, axis=1) + radii))
+    f.close()
+    ke, fastest = [], []
+    for s in range(len(t)):
+        r = runfile.rotation_matrices(q[s])  # body to world, one per grain
+        i_world = np.einsum("gij,jk,glk->gil", r, inertia, r)
+        rot = 0.5 * np.einsum("gi,gij,gj->g", w[s], i_world, w[s])
+        ke.append(float((0.5 * mass * np.sum(v[s] ** 2, axis=1) + rot).mean()))
+        fastest.append(float((np.linalg.norm(v[s], axis=1) + np.linalg.norm(w[s], axis=1) * bound).max()))
+    return (t - t[0]).tolist(), ke, fastest
+
+
+def run_one(phi, code, n):
+    out = summary_path(phi, code, n)
+    if os.path.exists(out):
+        return out
+    state = state_path(phi)
+    spec = CODES[code]
+    plan = runfile.plan(SCENE, sets=[f"grain.sphericity={phi}", f"integration.dt_fraction={n}"])
+    every = max(1, round(SAMPLE / plan["dt"]))
+    h5 = os.path.join(RUNS, f"phi{phi}-{code}-n{n}.h5")
+    os.makedirs(RUNS, exist_ok=True)
+    sets = [f"grain.sphericity={phi}", f"integration.dt_fraction={n}", "output.child_spheres=false",
+            "integration.threads=1"] + spec["sets"]
+    log = open(h5 + ".log", "w")
+    if spec["engine"] == "lammps":
+        cmd = ["nice", "/usr/bin/python3", os.path.join(ROOT, "validation", "peers", "lammps_run.py"), SCENE, "-o", h5,
+               "--from", state, "--keep-velocities", "--taps", "0", "--trace-every", str(every), "--interlock", BIN]
+    else:
+        cmd = ["nice", BIN, "run", SCENE, "--engine", spec["engine"], "--from", state, "--keep-velocities", "--taps", "0",
+               "--force", "--no-progress", "-o", h5, "--set", f"output.trajectory_every={every}"]
+    cmd += sum((["--set", s] for s in sets), [])
+    done = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT)
+    if done.returncode != 0:
+        sys.stderr.write(f"settling: {code} n = {n} failed (exit {done.returncode}): {h5}.log\n")
+        return None
+    r = runfile.read_run(h5)
+    taps = r["taps"]
+    if spec["engine"] == "lammps":
+        trace = np.genfromtxt(h5 + ".trace.csv", delimiter=",", names=True)
+        t, ke, fastest = trace["time_s"].tolist(), trace["ke_per_grain_J"].tolist(), trace["max_speed_m_per_s"].tolist()
+    else:
+        t, ke, fastest = kinetic_trace(h5)
+    result = dict(phi=float(phi), code=code, n=n, dt=r["dt"], relax_time=float(taps["relax_time"][0]),
+                  reached_rest=bool(taps["relax_reached_rest"][0] > 0.5), steps=int(taps["steps"][0]),
+                  wall_seconds=float(taps["wall_seconds"][0]), Z=float(taps["Z"][0]), C=float(taps["C"][0]),
+                  eta=float(taps["eta"][0]), time=t, ke_per_grain=ke, max_speed=fastest)
+    json.dump(result, open(out, "w"))
+    return out
+
+
+def energy_at(r, when):
+    """The kinetic energy per grain at the sample nearest `when` (s), or None past the end."""
+    t = np.array(r["time"])
+    if len(t) == 0 or when > t[-1] + SAMPLE:
+        return None
+    return r["ke_per_grain"][int(np.argmin(np.abs(t - when)))]
+
+
+def report(phi):
+    rows = []
+    for code, spec in CODES.items():
+        for n in spec["steps"]:
+            p = summary_path(phi, code, n)
+            rows.append((code, n, json.load(open(p)) if os.path.exists(p) else None))
+    marks = [0.02, 0.05, 0.1, 0.2]
+    lines = [BEGIN, "", "## Where the settling differs (validation/settling.py)", "",
+             f"One state, the stored φ = {phi} packing right after a tap by the DEM (data/settling/post-tap-phi{phi}.h5, "
+             "velocities included), relaxed by each code at dt = t_c/n to the scene's rest criterion "
+             "(data/scenes/paper.toml: kinetic energy below 1e-8 J a grain and no point faster than 0.01 m/s for "
+             "0.02 s). The time to rest, the kinetic energy per grain at four times of the decay, and the pile "
+             "at rest.", "",
+             "| code | n | dt (µs) | time to rest (s) | at rest | " + " | ".join(f"KE at {m:g} s (J)" for m in marks)
+             + " | Z | C | steps |", "| --- " * (8 + len(marks)) + "|"]
+    have = 0
+    for code, n, r in rows:
+        if r is None:
+            lines.append("| " + " | ".join([code, str(n), "–", "not run"] + [""] * (4 + len(marks))) + " |")
+            continue
+        have += 1
+        ke = [energy_at(r, m) for m in marks]
+        lines.append(f"| {code} | {n} | {r['dt'] * 1e6:.3f} | {r['relax_time']:.3f} | {'yes' if r['reached_rest'] else 'no'} | "
+                     + " | ".join(f"{x:.2e}" if x is not None else "–" for x in ke)
+                     + f" | {r['Z']:.2f} | {r['C']:.2f} | {r['steps']:,} |")
+    lines += ["", f"{have} of {len(rows)} runs done." + (" ![kinetic energy decay](settling.png)" if have else ""), "", END]
+    runfile.write_block(DOC, BEGIN, END, "\n".join(lines))
+    if have:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+        styles = {"dem": "-", "bullet": "--", "dem-explicit": ":", "lammps": "-."}
+        for code, n, r in rows:
+            if r is not None:
+                ax.semilogy(r["time"], np.maximum(r["ke_per_grain"], 1e-14), styles[code], label=f"{code} t_c/{n}")
+        ax.axhline(1e-8, color="grey", lw=0.5)
+        ax.set_xlabel("time since the tap ended (s)")
+        ax.set_ylabel("kinetic energy per grain (J)")
+        ax.set_title(f"One post-tap state relaxed by each code, φ = {phi}")
+        ax.legend(fontsize=7, ncol=2)
+        fig.tight_layout()
+        fig.savefig(FIGURE, dpi=110)
+    sys.stderr.write(f"settling: {DOC}: {have} of {len(rows)} runs\n")
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--phi", default="0.798")
+    p.add_argument("--codes", nargs="+", default=list(CODES), choices=list(CODES))
+    p.add_argument("--jobs", type=int, default=1)
+    p.add_argument("--report-only", action="store_true")
+    a = p.parse_args()
+    if not a.report_only:
+        make_state(a.phi)
+        jobs = [(code, n) for code in a.codes for n in CODES[code]["steps"]]
+        with concurrent.futures.ThreadPoolExecutor(a.jobs) as pool:
+            list(pool.map(lambda job: run_one(a.phi, *job), jobs))
+    report(a.phi)
+
+
+if __name__ == "__main__":
+    main()
