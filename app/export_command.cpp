@@ -10,6 +10,7 @@ namespace interlock::app {
 void registerExport(CLI::App& app) {
   auto options = std::make_shared<commands::RunOptions>();
   auto directory = std::make_shared<std::string>();
+  auto stepStudy = std::make_shared<std::string>();
   CLI::App* cmd = app.add_subcommand("export", "Write a scene's protocol as another code's input");
   // Without the code's name, say which there is (CLI11's own message names none).
   cmd->callback([cmd]() {
@@ -30,10 +31,13 @@ void registerExport(CLI::App& app) {
   lammps->add_flag("--keep-velocities", options->keepVelocities,
                    "With --from: keep the stored state's velocities and relax it to rest as rest state 0")
       ->needs(from);
+  lammps->add_option("--step-study", *stepStudy,
+                     "LAMMPS's own step study (validation/lammps_step.py: data/lammps/step.toml): the deck takes its "
+                     "step and prints its evidence");
   lammps->add_option("-o,--output", *directory, "Directory to write (created if absent)")->required();
-  lammps->callback([options, directory]() {
+  lammps->callback([options, directory, stepStudy]() {
     options->version = INTERLOCK_VERSION " (" INTERLOCK_GIT_HASH ")";
-    setExitCode(commands::exportLammps(*options, *directory, std::cout, std::cerr));
+    setExitCode(commands::exportLammps(*options, *directory, std::cout, std::cerr, *stepStudy));
   });
 }
 

@@ -80,4 +80,4 @@ add_library(interlock_commands
   commands/shape.cpp
   commands/export_lammps.cpp)
 target_link_libraries(interlock_commands PUBLIC interlock_scene
-  PRIVATE interlock_engines interlock_protocol interlock_analysis interlock_io interlock_flags)
+  PRIVATE interlock_engines interlock_protocol interlock_analysis interlock_io interlock_flags toml11::toml11)

@@ -319,3 +319,44 @@ TEST(LammpsExport, AStateInMotionStartsWithItsVelocitiesAndRelaxes) {
   EXPECT_GT(relaxation, 0.01);  // at least the scene's min_duration
   EXPECT_FALSE(std::getline(rest, line)) << "no taps asked for, no more rest states: " << line;
 }
+
+TEST(LammpsExport, AStepStudySetsTheStepAndItsEvidenceIsInTheDeck) {
+  // --step-study FILE (validation/lammps_step.py's verdict): the deck runs at dt = t_c / fraction
+  // and its header prints the evidence lines; a study beside a --set of the step, a fraction
+  // below 1 and a missing key are refused (2) naming the file and key.
+  const fs::path dir = fs::temp_directory_path() / "interlock-tests" / "export-step";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const fs::path scene = dir / "small.toml";
+  std::ofstream(scene) << "[grain]\nsphericity = 0.798\n[fill]\ncount = 5\n[container]\nradius = 0.02\n[gravity]\n"
+                          "[friction]\n[tapping]\ntaps = 1\n";
+  const fs::path study = dir / "step.toml";
+  std::ofstream(study) << "fraction = 40\nevidence = [\"LAMMPS t_c/40 against t_c/80: converged (made up)\"]\n";
+  commands::RunOptions o;
+  o.scenePath = scene.string();
+  std::ostringstream out, err;
+  ASSERT_EQ(commands::exportLammps(o, (dir / "deck").string(), out, err, study.string()), 0) << err.str();
+  std::stringstream deck;
+  deck << std::ifstream(dir / "deck" / "in.interlock").rdbuf();
+  EXPECT_NE(deck.str().find("#   LAMMPS t_c/40 against t_c/80: converged (made up)"), std::string::npos);
+  // The step: `timestep` against the header's t_c.
+  const std::string text = deck.str();
+  const std::size_t tc = text.find("(t_c = "), step = text.find("\ntimestep ");
+  ASSERT_NE(tc, std::string::npos);
+  ASSERT_NE(step, std::string::npos);
+  const double contactTime = std::stod(text.substr(tc + 7)), dt = std::stod(text.substr(step + 10));
+  EXPECT_NEAR(contactTime / dt, 40.0, 1e-9);
+
+  o.overrides = {"integration.dt_fraction=20"};
+  EXPECT_EQ(commands::exportLammps(o, (dir / "deck2").string(), out, err, study.string()), 2);
+  EXPECT_NE(err.str().find("give one"), std::string::npos) << err.str();
+  o.overrides.clear();
+  std::ofstream(study) << "fraction = 0.5\n";
+  std::ostringstream err2;
+  EXPECT_EQ(commands::exportLammps(o, (dir / "deck3").string(), out, err2, study.string()), 2);
+  EXPECT_NE(err2.str().find("key 'fraction'"), std::string::npos) << err2.str();
+  std::ofstream(study) << "evidence = []\n";
+  std::ostringstream err3;
+  EXPECT_EQ(commands::exportLammps(o, (dir / "deck4").string(), out, err3, study.string()), 2);
+  EXPECT_NE(err3.str().find("step.toml: key 'fraction'"), std::string::npos) << err3.str();
+}

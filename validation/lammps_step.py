@@ -14,7 +14,7 @@ Each run is one file in data/lammps/ (committed; a finished one is not run again
 LAMMPS run resumes from its last tap, lammps_run.py --chunk 1; an interrupted DEM run is run again
 from the packing). LAMMPS's step is the largest at which halving it moves the relaxation time per
 tap, Z and C (each averaged over the taps) by at most 2 combined standard errors of those
-averages; it is written to data/lammps/step.json, which the comparison's LAMMPS runs read
+averages; it is written to data/lammps/step.toml, which the comparison's LAMMPS runs read
 (validation/Snakefile, lammps_codes). The report, with the step chosen and its evidence, goes to
 docs/lammps.md between the markers it owns.
 """
@@ -78,7 +78,7 @@ def row(code, n):
                 steps=steps.mean() if len(steps) else np.nan)
 
 
-STEP = os.path.join(DATA, "step.json")
+STEP = os.path.join(DATA, "step.toml")
 QUANTITIES = (("relax_time", "relaxation per tap"), ("Z", "Z"), ("C", "C"))
 
 
@@ -94,8 +94,9 @@ def per_tap(code, n):
 def verdict(fractions):
     """LAMMPS's step: the largest (the smallest n) at which halving it moves the relaxation per
     tap, Z and C, each averaged over the taps, by at most 2 combined standard errors of those
-    averages (their tap-to-tap scatter). Written to data/lammps/step.json for the comparison's
-    runs (validation/Snakefile, lammps_codes); a Markdown paragraph for the report."""
+    averages (their tap-to-tap scatter). Written to data/lammps/step.toml (`interlock export lammps
+    --step-study` takes its step and prints its evidence in the deck; the comparison's runs use it,
+    validation/Snakefile lammps_codes); a Markdown paragraph for the report."""
     lines, chosen, evidence = [], None, []
     for n, m in zip(fractions, fractions[1:]):
         a, b = per_tap("lammps", n), per_tap("lammps", m)
@@ -108,17 +109,21 @@ def verdict(fractions):
             err = float(np.hypot(ea, eb))
             moves.append((label, mb - ma, (abs(mb - ma) / err) if err > 0 else float("inf")))
         ok = all(z <= 2.0 for _, _, z in moves)
-        lines.append(f"- LAMMPS t_c/{n} against t_c/{m}: " + ", ".join(
-            f"{label} {d:+.3f} ({z:.1f} s.e.)" for label, d, z in moves) + (": converged" if ok else ": not converged"))
-        evidence.append(dict(n=n, halved=m, moves=[dict(quantity=q, change=d, standard_errors=z) for q, d, z in moves],
-                             converged=ok))
+        text = (f"LAMMPS t_c/{n} against t_c/{m}: " + ", ".join(f"{label} {d:+.3f} ({z:.1f} s.e.)" for label, d, z in moves)
+                + (": converged" if ok else ": not converged"))
+        lines.append("- " + text)
+        evidence.append(text)
         if ok and chosen is None:
             chosen = n
     if chosen is not None:
-        json.dump(dict(fraction=chosen, evidence=evidence, packing=os.path.relpath(PACKING, ROOT)),
-                  open(STEP, "w"), indent=1)
-        lines.append(f"\n**LAMMPS's step: dt = t_c/{chosen}** (data/lammps/step.json; the comparison of "
-                     "docs/validation.md, section 5, runs at it).")
+        with open(STEP, "w") as f:
+            f.write(f"# LAMMPS's step for data/scenes/paper.toml (validation/lammps_step.py, from "
+                    f"{os.path.relpath(PACKING, ROOT)}): the largest at which halving it moves the relaxation per tap,\n"
+                    f"# Z and C by at most 2 combined standard errors. `interlock export lammps --step-study` reads it.\n"
+                    f"fraction = {chosen}\nevidence = [\n" + "".join(f"  {json.dumps(e)},\n" for e in evidence) + "]\n")
+        lines.append(f"\n**LAMMPS's step: dt = t_c/{chosen}** (data/lammps/step.toml; `interlock export lammps "
+                     "--step-study` prints this evidence in the deck, and the comparison of docs/validation.md, "
+                     "section 5, runs at it).")
     else:
         if os.path.exists(STEP):
             os.remove(STEP)

@@ -210,7 +210,8 @@ def crossover():
                                                "continued by each engine"}
     out = []
     for path in sorted(glob.glob(os.path.join(ROOT, "data", "validation", "rest-crossover", "*.json"))):
-        d = json.load(open(path))
+        import tomllib
+    d = tomllib.load(open(path, "rb"))
         out += [f"### {titles.get(os.path.basename(path), 'Piles continued by each engine')}", "",
                 f"`validation/rest_crossover.py` ({os.path.relpath(path, ROOT)}): each pile's last rest state "
                 f"restarted with zero velocities and relaxed in {d['segments']} segments of "
@@ -356,7 +357,7 @@ def tap100(runs):
 
 def lammps_step():
     """The step LAMMPS runs at (validation/lammps_step.py's verdict), as a sentence."""
-    path = os.path.join(ROOT, "data", "lammps", "step.json")
+    path = os.path.join(ROOT, "data", "lammps", "step.toml")
     if not os.path.exists(path):
         return ("LAMMPS's step is not yet chosen: validation/lammps_step.py's study (docs/lammps.md, \"The "
                 "step\") has not concluded, and the target lammps_codes waits for it.")

@@ -19,6 +19,8 @@
 #include "protocol/run_plan.hpp"
 #include "scene/scene.hpp"
 
+#include <toml.hpp>
+
 namespace interlock::commands {
 namespace {
 
@@ -72,6 +74,39 @@ LammpsLaw lammpsLaw(const contact::ContactLawSettings& law, double mass) {
   return out;
 }
 
+// LAMMPS's step study (validation/lammps_step.py writes it): the fraction n of dt = t_c/n it
+// chose and one line of evidence per halving it compared.
+struct StepStudy {
+  double fraction = 0.0;
+  std::vector<std::string> evidence;
+};
+
+StepStudy readStepStudy(const std::string& path) {
+  using Value = toml::basic_value<toml::discard_comments, std::map, std::vector>;
+  Value data;
+  try {
+    data = toml::parse<toml::discard_comments, std::map, std::vector>(path);
+  } catch (const std::exception& e) {
+    throw scene::SceneError("--step-study " + path + ": " + e.what());
+  }
+  StepStudy s;
+  auto where = [&](const char* key) { return "--step-study " + path + ": key '" + key + "'"; };
+  if (!data.contains("fraction") || !(data.at("fraction").is_integer() || data.at("fraction").is_floating()))
+    throw scene::SceneError(where("fraction") + " must be a number n (dt = t_c/n)");
+  const Value& f = data.at("fraction");
+  s.fraction = f.is_integer() ? static_cast<double>(f.as_integer()) : f.as_floating();
+  if (!(s.fraction >= 1.0) || !std::isfinite(s.fraction))
+    throw scene::SceneError(where("fraction") + " must be at least 1, got " + exact(s.fraction));
+  if (data.contains("evidence")) {
+    if (!data.at("evidence").is_array()) throw scene::SceneError(where("evidence") + " must be an array of strings");
+    for (const Value& line : data.at("evidence").as_array()) {
+      if (!line.is_string()) throw scene::SceneError(where("evidence") + " must be an array of strings");
+      s.evidence.push_back(line.as_string());
+    }
+  }
+  return s;
+}
+
 void writeFile(const fs::path& path, const std::string& text) {
   std::ofstream file(path);
   file << text;
@@ -87,9 +122,19 @@ std::vector<TapPhase> lammpsTapPhases(double amplitude, double omega, long steps
   return {{1, jump / dt}, {stepsPerTap - 2, 0.0}, {1, -jump / dt}};
 }
 
-int exportLammps(const RunOptions& options, const std::string& directory, std::ostream& out, std::ostream& err) {
+int exportLammps(const RunOptions& options, const std::string& directory, std::ostream& out, std::ostream& err,
+                 const std::string& stepStudy) {
   try {
-    const scene::Scene scene = scene::loadScene(options.scenePath, runOverrides(options));
+    std::vector<std::string> overrides = runOverrides(options);
+    std::optional<StepStudy> study;
+    if (!stepStudy.empty()) {
+      for (const std::string& o : overrides)
+        if (o.rfind("integration.dt_fraction=", 0) == 0 || o.rfind("integration.dt=", 0) == 0)
+          throw scene::SceneError("--step-study " + stepStudy + " sets the step; --set " + o + " sets it too: give one");
+      study = readStepStudy(stepStudy);
+      overrides.push_back("integration.dt_fraction=" + exact(study->fraction));
+    }
+    const scene::Scene scene = scene::loadScene(options.scenePath, overrides);
     protocol::RunPlan plan = protocol::plan(scene);
     // --from: the stored packing's rest state instead of the fill's placement (run_checks.hpp);
     // it is then rest state 0 as it is, and the deck starts with the taps.
@@ -226,8 +271,13 @@ int exportLammps(const RunOptions& options, const std::string& directory, std::o
       << "; docs/lammps.md says what is the same as interlock and what is not.\n"
       << "#\n# The time step: dt = " << exact(dt) << " s = t_c / " << exact(plan.contactTime / dt)
       << " (t_c = " << exact(plan.contactTime) << " s, the contact time of the smallest effective mass).\n"
-      << "# The scene's own step; LAMMPS's dashpots are explicit, so check that the relaxation time per tap, Z and C\n"
-      << "# do not change when it is halved (README.md: --set integration.dt_fraction=...).\n"
+      << (study ? "# The step of LAMMPS's own convergence study (" + stepStudy + "): the largest at which halving it\n"
+                  "# no longer moves the relaxation time per tap, Z and C. Its evidence:\n"
+                : "# The scene's own step; LAMMPS's dashpots are explicit, so check that the relaxation time per tap, Z and C\n"
+                  "# do not change when it is halved (README.md: --set integration.dt_fraction=...).\n");
+    if (study)
+      for (const std::string& line : study->evidence) d << "#   " << line << "\n";
+    d
       << "#\n# The tap z = A sin(w t) for one period is run in the container's frame: the walls stay still, gravity\n"
       << "# becomes g - A w^2 sin(w t), and the container's start and stop (its velocity jumps from 0 to A w and back)\n"
       << "# become the grains' velocity jumps -A w and +A w, each an impulse over one step.\n\n"

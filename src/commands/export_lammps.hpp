@@ -25,8 +25,11 @@ std::vector<TapPhase> lammpsTapPhases(double amplitude, double omega, long steps
 /// Writes DIR/in.interlock (the deck), DIR/relax.lmp (the relaxation it includes after the fill
 /// and each tap), DIR/rest_state.lmp (what each rest state records), DIR/grains.data (every child sphere of the initial placement), DIR/bodies.txt
 /// (each grain's exact union mass, centre and inertia, `fix rigid/small ... infile`) and
-/// DIR/README.md. Uses the scene, --set and --seed of `options`. Exit codes as runScene (2: a
-/// bad scene or a scene LAMMPS cannot run as given; 4: DIR cannot be written).
-int exportLammps(const RunOptions& options, const std::string& directory, std::ostream& out, std::ostream& err);
+/// DIR/README.md. Uses the scene, --set and --seed of `options`. `stepStudy` (optional): the
+/// TOML file of LAMMPS's own step study (validation/lammps_step.py: `fraction`, `evidence`), whose
+/// step the deck takes (integration.dt_fraction) and whose evidence its header prints. Exit codes
+/// as runScene (2: a bad scene, study or a scene LAMMPS cannot run as given; 4: DIR cannot be written).
+int exportLammps(const RunOptions& options, const std::string& directory, std::ostream& out, std::ostream& err,
+                 const std::string& stepStudy = "");
 
 }  // namespace interlock::commands

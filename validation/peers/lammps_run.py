@@ -39,6 +39,7 @@ def arguments():
     p.add_argument("--set", dest="sets", action="append", default=[], help="a scene override, section.key=value")
     p.add_argument("--seed", type=int)
     p.add_argument("--from", dest="start", help="start from this run file's last rest state")
+    p.add_argument("--step-study", help="LAMMPS's step study (data/lammps/step.toml): its step, passed to the export")
     p.add_argument("--keep-velocities", action="store_true",
                    help="with --from: that state in motion, relaxed to rest as rest state 0 (interlock run's flag)")
     p.add_argument("--taps", type=int)
@@ -99,7 +100,8 @@ def run_deck(a, plan, start, taps):
     work = a.work or tempfile.mkdtemp(prefix="lammps-run-")
     shutil.rmtree(work, ignore_errors=True)
     export = [a.interlock, "export", "lammps", a.scene, "-o", work] + common + (["--from", start] if start else []) + \
-        (["--keep-velocities"] if a.keep_velocities and start == a.start else [])
+        (["--keep-velocities"] if a.keep_velocities and start == a.start else []) + \
+        (["--step-study", a.step_study] if a.step_study else [])
     subprocess.run(export, check=True, stdout=sys.stderr)
     if a.trace_every:
         deck = os.path.join(work, "in.interlock")
