@@ -17,6 +17,7 @@ import json
 import math
 import os
 import sys
+import tomllib
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import runfile  # noqa: E402
@@ -210,8 +211,7 @@ def crossover():
                                                "continued by each engine"}
     out = []
     for path in sorted(glob.glob(os.path.join(ROOT, "data", "validation", "rest-crossover", "*.json"))):
-        import tomllib
-    d = tomllib.load(open(path, "rb"))
+        d = json.load(open(path))
         out += [f"### {titles.get(os.path.basename(path), 'Piles continued by each engine')}", "",
                 f"`validation/rest_crossover.py` ({os.path.relpath(path, ROOT)}): each pile's last rest state "
                 f"restarted with zero velocities and relaxed in {d['segments']} segments of "
@@ -361,7 +361,7 @@ def lammps_step():
     if not os.path.exists(path):
         return ("LAMMPS's step is not yet chosen: validation/lammps_step.py's study (docs/lammps.md, \"The "
                 "step\") has not concluded, and the target lammps_codes waits for it.")
-    d = json.load(open(path))
+    d = tomllib.load(open(path, "rb"))
     return (f"LAMMPS runs at dt = t_c/{d['fraction']}, the largest step at which its relaxation time per tap, Z "
             f"and C no longer change when the step is halved (validation/lammps_step.py, docs/lammps.md).")
 
