@@ -53,6 +53,35 @@ FlightError freeFlight(double dt) {
   return e;
 }
 
+bool haveLammps() { return std::system("command -v lmp > /dev/null 2>&1") == 0; }
+
+// An empty directory of its own under the temporary one.
+fs::path freshDirectory(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / "interlock-tests" / name;
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+std::string readText(const fs::path& path) {
+  std::stringstream text;
+  text << std::ifstream(path).rdbuf();
+  return text.str();
+}
+
+// LAMMPS on DECK/INPUT, its log in DECK/log.lammps: whether it ran to the end.
+bool runLammps(const fs::path& deck, const std::string& input) {
+  const std::string command = "cd " + deck.string() + " && lmp -in " + input + " -log log.lammps -screen none";
+  return std::system(command.c_str()) == 0;
+}
+
+// A flat triangle of three overlapping spheres (D = 1 cm): it lies on all three, and neither
+// rolls nor tips under a push or a tap (tipping needs mu above the ratio of its inradius to the
+// centres' height, 0.55).
+constexpr const char* kTriangle =
+    "[grain]\nspheres = [[0.55, 0, 0, 0.5], [-0.275, 0.476314, 0, 0.5], [-0.275, -0.476314, 0, 0.5]]\n"
+    "spheres_unit = \"diameters\"\ndiameter = 0.01\n";
+
 }  // namespace
 
 TEST(LammpsExport, TheTapIsThePapersSinusoidInTheContainersFrame) {
@@ -78,22 +107,17 @@ TEST(LammpsExport, InLammpsTheDecksTapMovesTheContainerAsASinusoid) {
   // the end, the container at rest again, the lab's -g T. Half an impulse (the deck once had its
   // forces after fix rigid/small, which then misses them at a run's first half-step) would leave
   // the container moving at A w / 2 after the start: an error of A w t / 2, 80 times the bound.
-  if (std::system("command -v lmp > /dev/null 2>&1") != 0) GTEST_SKIP() << "Debian's lammps is not installed";
-  const fs::path dir = fs::temp_directory_path() / "interlock-tests" / "export-tap";
-  fs::remove_all(dir);
-  fs::create_directories(dir);
+  if (!haveLammps()) GTEST_SKIP() << "Debian's lammps is not installed";
+  const fs::path dir = freshDirectory("export-tap");
   const fs::path scene = dir / "triangle.toml";
-  std::ofstream(scene) << "[grain]\nspheres = [[0.55, 0, 0, 0.5], [-0.275, 0.476314, 0, 0.5], [-0.275, -0.476314, 0, 0.5]]\n"
-                          "spheres_unit = \"diameters\"\ndiameter = 0.01\n[fill]\ncount = 1\n[container]\nradius = 0.05\n"
+  std::ofstream(scene) << kTriangle << "[fill]\ncount = 1\n[container]\nradius = 0.05\n"
                           "[gravity]\nacceleration = 9.81\n[friction]\n[tapping]\ntaps = 1\ngamma = 4.0\nfrequency = 25.0\n"
                           "[relax]\nkinetic_energy = 1e-12\nmax_speed = 1e-4\nmin_duration = 0.01\nmax_time = 1.0\n";
   commands::RunOptions o;
   o.scenePath = scene.string();
   std::ostringstream out, err;
   ASSERT_EQ(commands::exportLammps(o, (dir / "deck").string(), out, err), 0) << err.str();
-  std::stringstream deck;
-  deck << std::ifstream(dir / "deck" / "in.interlock").rdbuf();
-  std::string text = deck.str();
+  std::string text = readText(dir / "deck" / "in.interlock");
   const std::string tapStart = "variable t0 equal $(time)\n";
   const std::size_t at = text.find(tapStart);
   ASSERT_NE(at, std::string::npos);
@@ -104,8 +128,7 @@ TEST(LammpsExport, InLammpsTheDecksTapMovesTheContainerAsASinusoid) {
   ASSERT_NE(end, std::string::npos);
   text.insert(end, "  unfix track\n  quit\n");  // the grain, without a floor, would fall through max_time
   std::ofstream(dir / "deck" / "in.tap") << text;
-  const std::string command = "cd " + (dir / "deck").string() + " && lmp -in in.tap -log log.lammps -screen none";
-  ASSERT_EQ(std::system(command.c_str()), 0) << "LAMMPS failed: " << (dir / "deck" / "log.lammps");
+  ASSERT_TRUE(runLammps(dir / "deck", "in.tap")) << "LAMMPS failed: " << (dir / "deck" / "log.lammps");
 
   const double g = 9.81, omega = 2 * kPi * 25, amplitude = 4 * g / (omega * omega), period = 2 * kPi / omega;
   std::ifstream tap(dir / "deck" / "tap.txt");
@@ -127,10 +150,8 @@ TEST(LammpsExport, InLammpsTheDecksTapMovesTheContainerAsASinusoid) {
 }
 
 TEST(LammpsExport, TheDeckRunsInLammpsAndRecordsEveryRestState) {
-  if (std::system("command -v lmp > /dev/null 2>&1") != 0) GTEST_SKIP() << "Debian's lammps is not installed";
-  const fs::path dir = fs::temp_directory_path() / "interlock-tests" / "export-lammps";
-  fs::remove_all(dir);
-  fs::create_directories(dir);
+  if (!haveLammps()) GTEST_SKIP() << "Debian's lammps is not installed";
+  const fs::path dir = freshDirectory("export-lammps");
   const fs::path scene = dir / "small.toml";
   std::ofstream(scene) << "[grain]\nsphericity = 0.798\n[fill]\ncount = 20\n[container]\nradius = 0.02\n[gravity]\n"
                           "[friction]\n[tapping]\ntaps = 2\n[relax]\nkinetic_energy = 1e-6\nmax_speed = 0.05\n"
@@ -139,8 +160,7 @@ TEST(LammpsExport, TheDeckRunsInLammpsAndRecordsEveryRestState) {
   o.scenePath = scene.string();
   std::ostringstream out, err;
   ASSERT_EQ(commands::exportLammps(o, (dir / "deck").string(), out, err), 0) << err.str();
-  const std::string command = "cd " + (dir / "deck").string() + " && lmp -in in.interlock -log log.lammps -screen none";
-  ASSERT_EQ(std::system(command.c_str()), 0) << "LAMMPS failed: " << (dir / "deck" / "log.lammps");
+  ASSERT_TRUE(runLammps(dir / "deck", "in.interlock")) << "LAMMPS failed: " << (dir / "deck" / "log.lammps");
   std::ifstream rest(dir / "deck" / "rest.txt");
   std::string line;
   std::getline(rest, line);  // the header
@@ -163,21 +183,18 @@ TEST(LammpsExport, TheDeckRunsInLammpsAndRecordsEveryRestState) {
 TEST(LammpsExport, FromAStoredPackingTheDeckStartsWithItsRestState) {
   // The stored packing's grains (not the fill's column) are the deck's atoms, and rest state 0 is
   // that packing as it is: the fill's relaxation is not included.
-  const fs::path dir = fs::temp_directory_path() / "interlock-tests" / "export-from";
-  fs::remove_all(dir);
+  const fs::path dir = freshDirectory("export-from");
   commands::RunOptions o;
   o.scenePath = std::string(INTERLOCK_SOURCE_DIR) + "/data/scenes/paper.toml";
   o.from = std::string(INTERLOCK_SOURCE_DIR) + "/data/packings/settled-phi0.798-n1000.h5";
   o.overrides = {"grain.sphericity=0.798"};
   std::ostringstream out, err;
   ASSERT_EQ(commands::exportLammps(o, dir.string(), out, err), 0) << err.str();
-  std::stringstream deck, data;
-  deck << std::ifstream(dir / "in.interlock").rdbuf();
-  data << std::ifstream(dir / "grains.data").rdbuf();
-  EXPECT_NE(deck.str().find("Rest state 0: the stored packing"), std::string::npos);
-  EXPECT_EQ(deck.str().find("# The fill: the column falls"), std::string::npos);
-  EXPECT_NE(data.str().find("the packing " + o.from), std::string::npos);
-  EXPECT_NE(data.str().find("15000 atoms"), std::string::npos);  // 1000 grains of 15 children
+  const std::string deck = readText(dir / "in.interlock"), data = readText(dir / "grains.data");
+  EXPECT_NE(deck.find("Rest state 0: the stored packing"), std::string::npos);
+  EXPECT_EQ(deck.find("# The fill: the column falls"), std::string::npos);
+  EXPECT_NE(data.find("the packing " + o.from), std::string::npos);
+  EXPECT_NE(data.find("15000 atoms"), std::string::npos);  // 1000 grains of 15 children
 }
 
 TEST(LammpsExport, ScenesLammpsCannotRunAsGivenAreRefused) {
@@ -201,14 +218,11 @@ TEST(LammpsExport, AGrainSlidingOnTheFloorDeceleratesAtMuGInLammps) {
   // all three and neither rolls nor tips (tipping needs mu above the ratio of its inradius to
   // the centres' height, 0.55 here: mu = 0.4). Both engines pass the same closed form
   // (engine_physics_test, AboveTheCoulombBoundEitherModelSlidesAtTheCoulombAcceleration).
-  if (std::system("command -v lmp > /dev/null 2>&1") != 0) GTEST_SKIP() << "Debian's lammps is not installed";
-  const fs::path dir = fs::temp_directory_path() / "interlock-tests" / "export-slide";
-  fs::remove_all(dir);
-  fs::create_directories(dir);
+  if (!haveLammps()) GTEST_SKIP() << "Debian's lammps is not installed";
+  const fs::path dir = freshDirectory("export-slide");
   const fs::path scene = dir / "triangle.toml";
   const double mu = 0.4, g = 9.81, v0 = 0.5;
-  std::ofstream(scene) << "[grain]\nspheres = [[0.55, 0, 0, 0.5], [-0.275, 0.476314, 0, 0.5], [-0.275, -0.476314, 0, 0.5]]\n"
-                          "spheres_unit = \"diameters\"\ndiameter = 0.01\n[fill]\ncount = 1\n[container]\nradius = 0.05\n"
+  std::ofstream(scene) << kTriangle << "[fill]\ncount = 1\n[container]\nradius = 0.05\n"
                           "[gravity]\nacceleration = 9.81\n[friction]\ncoefficient = 0.4\ntangential_damping = 20.0\n"
                           "walls = true\n[relax]\nkinetic_energy = 1e-12\nmax_speed = 1e-4\nmin_duration = 0.01\nmax_time = 1.0\n";
   commands::RunOptions o;
@@ -218,9 +232,7 @@ TEST(LammpsExport, AGrainSlidingOnTheFloorDeceleratesAtMuGInLammps) {
   // After the fill's rest state: one step's impulse v0/dt towards the axis on every child (a
   // uniform acceleration: no torque; a fix defined before fix rigid/small, as the deck's own
   // forces are), then the slide, the centre's velocity along the push printed every 0.015 s.
-  std::stringstream deck;
-  deck << std::ifstream(dir / "deck" / "in.interlock").rdbuf();
-  std::string text = deck.str();
+  std::string text = readText(dir / "deck" / "in.interlock");
   const std::size_t rigid = text.find("fix rigid all rigid/small");
   ASSERT_NE(rigid, std::string::npos);
   text.insert(rigid, "variable push equal 0\nvariable px equal 1\nvariable py equal 0\n"
@@ -231,8 +243,7 @@ TEST(LammpsExport, AGrainSlidingOnTheFloorDeceleratesAtMuGInLammps) {
       << "variable push equal " << v0 << "/dt\nrun 1\nvariable push equal 0\n"
       << "variable v equal vcm(all,x)*v_px+vcm(all,y)*v_py\nvariable every equal round(0.015/dt)\n"
       << "fix slide all print ${every} \"$(time-v_t0) ${v}\" file slide.txt screen no\nrun $(6*v_every)\n";
-  const std::string command = "cd " + (dir / "deck").string() + " && lmp -in in.slide -log log.lammps -screen none";
-  ASSERT_EQ(std::system(command.c_str()), 0) << "LAMMPS failed: " << (dir / "deck" / "log.lammps");
+  ASSERT_TRUE(runLammps(dir / "deck", "in.slide")) << "LAMMPS failed: " << (dir / "deck" / "log.lammps");
   std::ifstream rest(dir / "deck" / "rest.txt");
   std::string line;
   std::getline(rest, line);  // the header
@@ -257,9 +268,7 @@ TEST(LammpsExport, AStateInMotionStartsWithItsVelocitiesAndRelaxes) {
   // after its tap): every body's velocity and angular momentum I omega in bodies.txt are the
   // stored state's (to the 17 digits written), and rest state 0 is a relaxation, not the state as
   // it is. Where LAMMPS is installed the deck relaxes it to rest after some time.
-  const fs::path dir = fs::temp_directory_path() / "interlock-tests" / "export-moving";
-  fs::remove_all(dir);
-  fs::create_directories(dir);
+  const fs::path dir = freshDirectory("export-moving");
   const std::string scene = std::string(INTERLOCK_SOURCE_DIR) + "/tests/scenes/kill-resume.toml";
   commands::RunOptions r;
   r.scenePath = scene;
@@ -300,13 +309,10 @@ TEST(LammpsExport, AStateInMotionStartsWithItsVelocitiesAndRelaxes) {
   EXPECT_EQ(rows, 60);
   EXPECT_GT(scale, 0.01);                // the pile moves
   EXPECT_LT(worst, 1e-12 * scale);       // and the deck starts with its motion
-  std::stringstream deck;
-  deck << std::ifstream(dir / "deck" / "in.interlock").rdbuf();
-  EXPECT_NE(deck.str().find("in motion (bodies.txt), relaxed to rest"), std::string::npos);
+  EXPECT_NE(readText(dir / "deck" / "in.interlock").find("in motion (bodies.txt), relaxed to rest"), std::string::npos);
 
-  if (std::system("command -v lmp > /dev/null 2>&1") != 0) GTEST_SKIP() << "Debian's lammps is not installed";
-  const std::string command = "cd " + (dir / "deck").string() + " && lmp -in in.interlock -log log.lammps -screen none";
-  ASSERT_EQ(std::system(command.c_str()), 0) << "LAMMPS failed: " << (dir / "deck" / "log.lammps");
+  if (!haveLammps()) GTEST_SKIP() << "Debian's lammps is not installed";
+  ASSERT_TRUE(runLammps(dir / "deck", "in.interlock")) << "LAMMPS failed: " << (dir / "deck" / "log.lammps");
   std::ifstream rest(dir / "deck" / "rest.txt");
   std::getline(rest, line);  // the header
   ASSERT_TRUE(std::getline(rest, line));
@@ -324,9 +330,7 @@ TEST(LammpsExport, AStepStudySetsTheStepAndItsEvidenceIsInTheDeck) {
   // --step-study FILE (validation/lammps_step.py's verdict): the deck runs at dt = t_c / fraction
   // and its header prints the evidence lines; a study beside a --set of the step, a fraction
   // below 1 and a missing key are refused (2) naming the file and key.
-  const fs::path dir = fs::temp_directory_path() / "interlock-tests" / "export-step";
-  fs::remove_all(dir);
-  fs::create_directories(dir);
+  const fs::path dir = freshDirectory("export-step");
   const fs::path scene = dir / "small.toml";
   std::ofstream(scene) << "[grain]\nsphericity = 0.798\n[fill]\ncount = 5\n[container]\nradius = 0.02\n[gravity]\n"
                           "[friction]\n[tapping]\ntaps = 1\n";
@@ -336,11 +340,9 @@ TEST(LammpsExport, AStepStudySetsTheStepAndItsEvidenceIsInTheDeck) {
   o.scenePath = scene.string();
   std::ostringstream out, err;
   ASSERT_EQ(commands::exportLammps(o, (dir / "deck").string(), out, err, study.string()), 0) << err.str();
-  std::stringstream deck;
-  deck << std::ifstream(dir / "deck" / "in.interlock").rdbuf();
-  EXPECT_NE(deck.str().find("#   LAMMPS t_c/40 against t_c/80: converged (made up)"), std::string::npos);
+  const std::string text = readText(dir / "deck" / "in.interlock");
+  EXPECT_NE(text.find("#   LAMMPS t_c/40 against t_c/80: converged (made up)"), std::string::npos);
   // The step: `timestep` against the header's t_c.
-  const std::string text = deck.str();
   const std::size_t tc = text.find("(t_c = "), step = text.find("\ntimestep ");
   ASSERT_NE(tc, std::string::npos);
   ASSERT_NE(step, std::string::npos);

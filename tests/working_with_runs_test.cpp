@@ -35,13 +35,15 @@ std::string tempFile(const std::string& name) {
   return (dir / name).string();
 }
 
-int run(const std::string& output, std::vector<std::string> overrides, const std::string& from = "") {
+int run(const std::string& output, std::vector<std::string> overrides, const std::string& from = "",
+        bool keepVelocities = false) {
   commands::RunOptions o;
   o.scenePath = kScene;
   o.output = output;
   o.force = true;
   o.overrides = std::move(overrides);
   o.from = from;
+  o.keepVelocities = keepVelocities;
   o.progress = false;
   std::ostringstream out, err;
   const int code = commands::runScene(o, out, err);
@@ -253,16 +255,7 @@ TEST(WorkingWithRuns, KeepVelocitiesRelaxesAStateInMotion) {
   ASSERT_GT(speed, 0.01);
 
   auto restart = [&](const std::string& output, std::vector<std::string> overrides) {
-    commands::RunOptions o;
-    o.scenePath = kScene;
-    o.output = output;
-    o.force = true;
-    o.overrides = std::move(overrides);
-    o.from = moving;
-    o.keepVelocities = true;
-    o.progress = false;
-    std::ostringstream out, err;
-    EXPECT_EQ(commands::runScene(o, out, err), 0) << err.str();
+    EXPECT_EQ(run(output, std::move(overrides), moving, true), 0);
     return io::readRun(output);
   };
   const double dt = source.dt;
