@@ -14,10 +14,12 @@ packages=(
   python3-numpy python3-scipy python3-matplotlib python3-h5py python3-meshio
 )
 if [[ "${INTERLOCK_VALIDATION_DEPS:-0}" == 1 ]]; then
-  packages+=(snakemake)
+  # LAMMPS: the third code with the paper's law (docs/lammps.md; it brings its MPI launcher)
+  packages+=(snakemake lammps)
 fi
 if [[ "${INTERLOCK_BENCH_DEPS:-0}" == 1 ]]; then
-  packages+=(yade lammps)  # the peers of scripts/bench.sh (lammps brings its MPI launcher)
+  packages+=(yade)  # the peers of scripts/bench.sh, with LAMMPS
+  [[ "${INTERLOCK_VALIDATION_DEPS:-0}" == 1 ]] || packages+=(lammps)
 fi
 
 missing=()

@@ -3,7 +3,7 @@
 
     /usr/bin/python3 validation/friction_cost.py [--jobs J] [--report-only]
 
-data/scenes/paper.toml (1000 grains), the DEM on one thread, a fill and 10 taps, phi = 0.798 and
+data/scenes/paper.toml (1000 grains), the DEM on one thread (integration.threads = 1), a fill and 10 taps, phi = 0.798 and
 0.494, seeds 1 and 2, under `[friction] model = "viscous"` (the paper's eq. 3, k_t = 20 N s/m) and
 `model = "spring"` (Cundall-Strack with Coulomb slip, k_s = 2/7 k_n, no dashpot: docs/physics.md,
 "Contact models by name"). Each run is one file in data/friction/ (committed; a finished one is
@@ -45,7 +45,7 @@ def run_one(law, phi, seed):
     if os.path.exists(out):
         cmd = ["nice", BIN, "run", "--resume", "-o", out, "--no-progress"]
     else:
-        sets = [f"grain.sphericity={phi}", "output.child_spheres=false"] + LAWS[law]
+        sets = [f"grain.sphericity={phi}", "output.child_spheres=false", "integration.threads=1"] + LAWS[law]
         cmd = ["nice", BIN, "run", SCENE, "--engine", "dem", "--seed", str(seed), "--taps", str(TAPS), "--no-progress",
                "-o", out] + sum((["--set", s] for s in sets), [])
     with open(out + ".log", "a") as log:
