@@ -200,7 +200,7 @@ def write_markdown(a, header, table, timed, load, check, peak):
     out += ["---", "", "# The measurements behind the code", "",
             f"Hand-written ({a.notes}), by subject: the protocol's time on whole taps and runs, Bullet's two"
             " threads, each engine's step, threads under load, the alternatives measured and not adopted, the"
-            " peers.", "", ""]
+            " scale-out to 10,000 grains beside LAMMPS, the peers.", "", ""]
     notes = open(a.notes).read().strip() + "\n"
     with open(a.markdown + ".tmp", "w") as f:
         f.write("\n".join(out) + notes)
