@@ -158,10 +158,11 @@ neighbor {skin!r} bin
 neigh_modify delay 0 exclude molecule/intra all
 pair_style gran/hooke {kn!r} 0.0 {gamma_pair / (0.5 * mass)!r} {kt / (0.5 * mass)!r} {mu!r} 1
 pair_coeff * *
-fix rigid all rigid/small molecule infile bodies.txt
 fix gravity all gravity {g!r} vector 0 0 -1
 fix floor all wall/gran hooke {kn!r} 0.0 {gamma_wall / mass!r} {kt / mass!r} {mu!r} 1 zplane {floor_z!r} NULL
 fix cylinder all wall/gran hooke {kn!r} 0.0 {gamma_wall / mass!r} {kt / mass!r} {mu!r} 1 zcylinder {radius!r}
+# after the fixes that add forces: a rigid body sums at each run's setup only those defined before it
+fix rigid all rigid/small molecule infile bodies.txt
 timestep {dt!r}
 thermo_style custom step
 thermo 0
