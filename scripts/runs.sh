@@ -12,6 +12,11 @@
 #   bash scripts/runs.sh dynamics [--cores N]  # the relaxation study's runs (validation/dynamics.py,
 #                                          # data/dynamics) in the background, below the grid's
 #                                          # priority; log in out/dynamics.log
+#   bash scripts/runs.sh lammps [--cores N]    # the LAMMPS comparison in the background, in its
+#                                          # order: the step study (validation/lammps_step.py),
+#                                          # the settling restart test (validation/settling.py),
+#                                          # then Snakemake lammps_codes; below the grid's
+#                                          # priority; log in out/lammps.log
 #   bash scripts/runs.sh sensitivity [ARG ...]  # the sensitivity study's missing runs in the
 #                                          # background (validation/sensitivity.py --jobs 1 ARG ...,
 #                                          # niced like the grid); log in out/sensitivity.log
@@ -61,8 +66,8 @@ pattern="interlock run .*$root/data/runs/"
 running() { pgrep -f "$pattern" > /dev/null; }
 # The side studies: the sensitivity driver and its runs (out/sensitivity), the three-code runs
 # (out/validation/three-codes: interlock's and YADE's; their Snakemake stops with the grid's).
-side_drivers="validation/sensitivity.py --study sensitivity"
-side_runs="interlock run .*$root/out/sensitivity/|$root/out/validation/three-codes/|interlock run .*$root/data/dynamics/"
+side_drivers="validation/sensitivity.py --study sensitivity|validation/lammps_step.py|validation/settling.py|runs.sh lammps-chain"
+side_runs="interlock run .*$root/out/sensitivity/|$root/out/validation/three-codes/|interlock run .*$root/data/dynamics/|validation/peers/lammps_run.py|lmp -in in.interlock|interlock run .*$root/(data/lammps|out/settling|out/validation/lammps-codes)/"
 
 # The three-code runs Snakemake would still run, from its dry run (the list lives in the Snakefile).
 three_missing() {
@@ -132,8 +137,29 @@ status)
   done
   [ "$waiting" -eq 0 ] || echo "  $waiting not begun"
   echo
+  echo "LAMMPS comparison: step study $(ls data/lammps/step-*.h5 2> /dev/null | wc -l) of 9 runs$( [ -f data/lammps/step.toml ] && echo ", step chosen: t_c/$(sed -n 's/^fraction = //p' data/lammps/step.toml)" ), settling $(ls data/settling/*.json 2> /dev/null | wc -l) of 12, lammps_codes $(ls data/validation/lammps-codes/*.json 2> /dev/null | wc -l) of 55 summaries"
+  echo
   echo "relaxation study (data/dynamics): $(/usr/bin/python3 validation/dynamics.py --runs | wc -l) runs not complete"
   ls data/dynamics/*.h5 > /dev/null 2>&1 && /usr/bin/python3 validation/runfile.py status data/dynamics/*.h5
+  ;;
+lammps)
+  shift
+  cores=1
+  if [ "${1:-}" = "--cores" ]; then cores=${2:-}; shift 2 || shift; fi
+  [[ "$cores" =~ ^[1-9][0-9]*$ ]] || { echo "runs.sh: lammps --cores takes a positive whole number, not '$cores'" >&2; exit 2; }
+  INTERLOCK_VALIDATION_DEPS=1 bash scripts/install-deps.sh  # Snakemake and LAMMPS, on a fresh machine
+  if pgrep -f "runs.sh lammps-chain|validation/lammps_step.py|validation/settling.py|snakemake .*lammps_codes" > /dev/null; then
+    echo "runs.sh: the LAMMPS comparison is already going (bash scripts/runs.sh stop first)" >&2
+    exit 2
+  fi
+  binary
+  [ -x build/app/interlock ] || { echo "runs.sh: the LAMMPS comparison exports with this checkout's build: bash scripts/build.sh first" >&2; exit 2; }
+  # The order of the issue: the step first (its verdict, data/lammps/step.toml, is the
+  # comparison's step), the settling test, then the comparison; each part skips what is done.
+  # Below the grid's priority (the long runs' order: Bullet's protocol first).
+  nohup nice -n 9 bash -c 'exec -a "runs.sh lammps-chain" bash -c "/usr/bin/python3 validation/lammps_step.py --jobs $0 && /usr/bin/python3 validation/settling.py --jobs $0 && snakemake -s validation/Snakefile --cores $0 --rerun-incomplete --keep-going lammps_codes"' "$cores" \
+    >> out/lammps.log 2>&1 &
+  echo "runs.sh: LAMMPS comparison started (pid $!); progress: bash scripts/runs.sh status, log out/lammps.log"
   ;;
 sensitivity)
   shift
@@ -206,7 +232,7 @@ binary)
   echo "$bin"
   ;;
 *)
-  echo "usage: bash scripts/runs.sh start [RUN ...] | sensitivity [ARG ...] | three-codes [--cores N] [RUN ...] | dynamics [--cores N] | stop | status | binary" >&2
+  echo "usage: bash scripts/runs.sh start [RUN ...] | sensitivity [ARG ...] | three-codes [--cores N] [RUN ...] | dynamics [--cores N] | lammps [--cores N] | stop | status | binary" >&2
   exit 2
   ;;
 esac
