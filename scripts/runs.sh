@@ -26,9 +26,11 @@
 #                                          # fill-phi0.494-yade-seed1) goes first; log in
 #                                          # out/three-codes.log
 #
-# `stop` stops all three and parks the sensitivity study's unfinished runs in data/sensitivity/
-# unfinished/ (commit them: a new machine resumes them); a stopped three-code run resumes only
-# on this machine (its files stay in out/), so start those early in a session.
+# `stop` stops all of them (and validation/friction_cost.py's runs) and parks the sensitivity
+# study's unfinished runs in data/sensitivity/unfinished/ (commit them: a new machine resumes
+# them); a stopped three-code run resumes only on this machine (its files stay in out/), so start
+# those early in a session; the LAMMPS step study's and friction-cost runs are in data/ (commit
+# them), the settling and lammps_codes runs in out/.
 #
 # The runs use the campaign's engine, not the checkout's: the build of the commit named in
 # data/runs/ENGINE (out/pinned/<commit>/interlock, built once from this clone's history), so
@@ -66,8 +68,8 @@ pattern="interlock run .*$root/data/runs/"
 running() { pgrep -f "$pattern" > /dev/null; }
 # The side studies: the sensitivity driver and its runs (out/sensitivity), the three-code runs
 # (out/validation/three-codes: interlock's and YADE's; their Snakemake stops with the grid's).
-side_drivers="validation/sensitivity.py --study sensitivity|validation/lammps_step.py|validation/settling.py|runs.sh lammps-chain"
-side_runs="interlock run .*$root/out/sensitivity/|$root/out/validation/three-codes/|interlock run .*$root/data/dynamics/|validation/peers/lammps_run.py|lmp -in in.interlock|interlock run .*$root/(data/lammps|out/settling|out/validation/lammps-codes)/"
+side_drivers="validation/sensitivity.py --study sensitivity|validation/lammps_step.py|validation/settling.py|runs.sh lammps-chain|validation/friction_cost.py"
+side_runs="interlock run .*$root/out/sensitivity/|$root/out/validation/three-codes/|interlock run .*$root/data/dynamics/|validation/peers/lammps_run.py|lmp -in in.interlock|interlock run .*$root/(data/lammps|data/friction|out/settling|out/validation/lammps-codes)/"
 
 # The three-code runs Snakemake would still run, from its dry run (the list lives in the Snakefile).
 three_missing() {
