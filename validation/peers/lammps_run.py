@@ -25,6 +25,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import tomllib
 
 import numpy as np
 
@@ -192,7 +193,10 @@ def read_part(path):
 
 def main():
     a = arguments()
-    plan = runfile.plan(a.scene, sets=a.sets, binary=a.interlock, placement=True, seed=a.seed, taps=a.taps)
+    # The step study's step is the deck's (the export takes it); the plan, and so the run file's dt
+    # and recorded scene, must have it too.
+    steps = [f"integration.dt_fraction={tomllib.load(open(a.step_study, 'rb'))['fraction']}"] if a.step_study else []
+    plan = runfile.plan(a.scene, sets=a.sets + steps, binary=a.interlock, placement=True, seed=a.seed, taps=a.taps)
     total = int(plan.get("taps") or 0)
     part = a.output + ".part"
     lammps = subprocess.run(["lmp", "-h"], capture_output=True, text=True).stdout.splitlines()
@@ -202,7 +206,7 @@ def main():
 
     def write(columns, snapshots, complete):
         runfile.write_peer_run(part, plan, "lammps", f"{version}, validation/peers/lammps_run.py, deck from {ours}",
-                               plan["dt"], columns, snapshots, centres, radii, mass, a.scene, "\n".join(a.sets),
+                               plan["dt"], columns, snapshots, centres, radii, mass, a.scene, "\n".join(a.sets + steps),
                                complete)
         subprocess.run([a.interlock, "measure", part], check=True, stdout=sys.stderr)
 
