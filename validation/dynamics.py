@@ -63,11 +63,6 @@ def missing_runs():
     return out
 
 
-def free_fit(eta):
-    """Eq. (4) with eta0 free; (tau, eta_inf, eta0) or None."""
-    return runfile.fit_eq4(eta, free=True)
-
-
 def group(criterion, phi):
     """The runs of one criterion and shape that exist, each with its first TAPS taps."""
     runs = []
@@ -102,7 +97,7 @@ def summarise(criterion, phi):
             s["fixed"][t] = ([f["tau"] if f.get("fit_converged") else None for f in fits],
                              [f["eta_infinity"] if f.get("fit_converged") else None for f in fits])
     mean_eta = np.mean([np.array(r["taps"]["eta"][:last + 1]) for r in runs], axis=0)
-    s["free"] = {t: free_fit(mean_eta[:t + 1]) for t in FIT_LENGTHS if t <= last}
+    s["free"] = {t: runfile.fit_eq4(mean_eta[:t + 1], free=True) for t in FIT_LENGTHS if t <= last}
     s["mean_eta"] = mean_eta
     at = [runfile.analyze(r["path"], up_to=last) for r in runs]
     s["gain"] = [a["eta_last"] - a["eta0"] for a in at]

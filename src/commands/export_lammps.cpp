@@ -137,7 +137,8 @@ int exportLammps(const RunOptions& options, const std::string& directory, std::o
     const scene::Scene scene = scene::loadScene(options.scenePath, overrides);
     protocol::RunPlan plan = protocol::plan(scene);
     // --from: the stored packing's rest state instead of the fill's placement (run_checks.hpp);
-    // it is then rest state 0 as it is, and the deck starts with the taps.
+    // it is then rest state 0 as it is (or, with --keep-velocities, relaxed from its motion), and
+    // the deck starts with the taps.
     const std::string startedFrom = options.from.empty() ? "" : startingPoint(options.from, plan, options.keepVelocities);
     const engine::WorldSpec& world = plan.world;
     if (!world.container) unsupported(scene.fileName + ": the deck needs a [container] (its floor and cylinder)");

@@ -30,8 +30,8 @@ scene::Scene sceneToResume(const RunOptions& options, const std::string& outputP
                            const std::vector<std::string>& overrides, io::RunRecord& record, std::ostream& out,
                            bool& complete);
 
-/// `--from RUN.h5`: put that run's last rest state into `plan.world` (velocities zeroed) and
-/// return "RUN.h5, tap k". The scene must have a [fill] of the same count, the same grain shape,
+/// `--from RUN.h5`: put that run's last rest state into `plan.world` (velocities zeroed, or kept
+/// with `keepVelocities`) and return "RUN.h5, tap k" (", velocities kept" added). The scene must have a [fill] of the same count, the same grain shape,
 /// and a container that holds every child (within the overlap guard). Throws SceneError (2) if not.
 std::string startingPoint(const std::string& path, protocol::RunPlan& plan, bool keepVelocities = false);
 
