@@ -69,7 +69,7 @@ running() { pgrep -f "$pattern" > /dev/null; }
 # The side studies: the sensitivity driver and its runs (out/sensitivity), the three-code runs
 # (out/validation/three-codes: interlock's and YADE's; their Snakemake stops with the grid's).
 side_drivers="validation/sensitivity.py --study sensitivity|validation/lammps_step.py|validation/settling.py|runs.sh lammps-chain|validation/friction_cost.py"
-side_runs="interlock run .*$root/out/sensitivity/|$root/out/validation/three-codes/|interlock run .*$root/data/dynamics/|validation/peers/lammps_run.py|lmp -in in.interlock|interlock run .*$root/(data/lammps|data/friction|out/settling|out/validation/lammps-codes)/"
+side_runs="interlock run .*$root/out/sensitivity/|$root/out/validation/three-codes/|interlock run .*$root/data/dynamics/|validation/peers/lammps_run.py|lmp -in in.interlock|yade_run.py .*$root/out/settling/|interlock run .*$root/(data/lammps|data/friction|out/settling|out/validation/lammps-codes)/"
 
 # The three-code runs Snakemake would still run, from its dry run (the list lives in the Snakefile).
 three_missing() {
@@ -139,7 +139,7 @@ status)
   done
   [ "$waiting" -eq 0 ] || echo "  $waiting not begun"
   echo
-  echo "LAMMPS comparison: step study $(ls data/lammps/step-*.h5 2> /dev/null | wc -l) of 9 runs$( [ -f data/lammps/step.toml ] && echo ", step chosen: t_c/$(sed -n 's/^fraction = //p' data/lammps/step.toml)" ), settling $(ls data/settling/*.json 2> /dev/null | wc -l) of 12, lammps_codes $(ls data/validation/lammps-codes/*.json 2> /dev/null | wc -l) of 55 summaries"
+  echo "LAMMPS comparison: step study $(ls data/lammps/step-*.h5 2> /dev/null | wc -l) of 9 runs$( [ -f data/lammps/step.toml ] && echo ", step chosen: t_c/$(sed -n 's/^fraction = //p' data/lammps/step.toml)" ), settling $(ls data/settling/*.json 2> /dev/null | wc -l) of 18, lammps_codes $(ls data/validation/lammps-codes/*.json 2> /dev/null | wc -l) of 55 summaries"
   echo
   echo "relaxation study (data/dynamics): $(/usr/bin/python3 validation/dynamics.py --runs | wc -l) runs not complete"
   ls data/dynamics/*.h5 > /dev/null 2>&1 && /usr/bin/python3 validation/runfile.py status data/dynamics/*.h5

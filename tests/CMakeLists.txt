@@ -109,3 +109,9 @@ gtest_discover_tests(test_export DISCOVERY_TIMEOUT 60)
 add_test(NAME LammpsRun.ThirtyGrainsOnOneAndTwoRanksReadBackAsRuns
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/lammps_run_test.py $<TARGET_FILE:interlock>)
 set_tests_properties(LammpsRun.ThirtyGrainsOnOneAndTwoRanksReadBackAsRuns PROPERTIES SKIP_RETURN_CODE 77)
+
+# YADE restarted from a state in motion as the DEM restarts it (validation/peers/yade_run.py
+# --from --keep-velocities, the settling restart test's start; skipped without Debian's yade).
+add_test(NAME YadeRun.AStateInMotionStartsInYadeAsInTheDem
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/yade_run_test.py $<TARGET_FILE:interlock>)
+set_tests_properties(YadeRun.AStateInMotionStartsInYadeAsInTheDem PROPERTIES SKIP_RETURN_CODE 77)

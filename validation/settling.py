@@ -16,10 +16,15 @@ velocities (`interlock run --from ... --keep-velocities` restarts it; LAMMPS get
 velocity and angular momentum, `interlock export lammps --keep-velocities`). Then, at dt = t_c/n:
 - `dem`, `bullet`: the engines as shipped (implicit dashpots), n = 10, 20, 40;
 - `dem-explicit`: the DEM with LAMMPS's dashpots (explicit, the continuum gamma_n), n = 10, 20, 40;
-- `lammps`: the exported deck (validation/peers/lammps_run.py), n = 20, 40, 80.
+- `lammps`: the exported deck (validation/peers/lammps_run.py), n = 20, 40, 80;
+- `yade`: YADE (validation/peers/yade_run.py --from --keep-velocities), n = 20, 40, 80, without a
+  tangential force (YADE cannot bound a viscous one by Coulomb) and with the clamped normal law:
+  the law of docs/validation.md section 4, whose YADE piles took longer to settle than the engines';
+- `dem-frictionless`: the DEM with that same law, n = 10, 20, 40, YADE's counterpart.
 The kinetic energy per grain and the fastest point every 2 ms of simulated time: the engines from
 their trajectory (`output.trajectory_every`; the fastest point |v| + |omega| r_bound), LAMMPS from
-its thermo output (each child's |v| + |omega| r). Each run leaves a summary in data/settling/
+its thermo output (each child's |v| + |omega| r), YADE at its checks of the rest criterion (every
+50 steps, the first past each 2 ms). Each run leaves a summary in data/settling/
 (committed; the run files stay in out/settling/); the report goes to docs/lammps.md between the
 markers it owns, with the decay curves in docs/settling.png.
 """
@@ -42,11 +47,15 @@ RUNS = os.path.join(ROOT, "out", "settling")
 DOC = os.path.join(ROOT, "docs", "lammps.md")
 FIGURE = os.path.join(ROOT, "docs", "settling.png")
 BEGIN, END = "<!-- settling.py: begin -->", "<!-- settling.py: end -->"
+# The law YADE can run (docs/validation.md section 4): no tangential force, F_n >= 0.
+FRICTIONLESS = ["contact.clamp_attractive=true", "friction.tangential_damping=0"]
 CODES = {"dem": dict(engine="dem", sets=[], steps=[10, 20, 40]),
          "bullet": dict(engine="bullet", sets=[], steps=[10, 20, 40]),
          "dem-explicit": dict(engine="dem", sets=["contact.implicit_dashpots=false", "contact.damping_for_step=false"],
                               steps=[10, 20, 40]),
-         "lammps": dict(engine="lammps", sets=[], steps=[20, 40, 80])}
+         "lammps": dict(engine="lammps", sets=[], steps=[20, 40, 80]),
+         "dem-frictionless": dict(engine="dem", sets=FRICTIONLESS, steps=[10, 20, 40]),
+         "yade": dict(engine="yade", sets=FRICTIONLESS, steps=[20, 40, 80])}
 SAMPLE = 0.002  # s of simulated time between samples of the kinetic energy
 
 
@@ -77,7 +86,8 @@ def summary_path(phi, code, n):
 
 def kinetic_trace(path):
     """Time since the relaxation began, kinetic energy per grain (J) and fastest point (m/s) at
-    each trajectory sample of an interlock run file."""
+    each trajectory sample of an interlock run file. A run started `--from` a state begins at
+    t = 0, so the trajectory's time is the time since the relaxation began."""
     run = runfile.open_run(path)
     f = run.pop("file")
     tr = f["trajectory"]
@@ -95,7 +105,7 @@ def kinetic_trace(path):
         rot = 0.5 * np.einsum("gi,gij,gj->g", w[s], i_world, w[s])
         ke.append(float((0.5 * mass * np.sum(v[s] ** 2, axis=1) + rot).mean()))
         fastest.append(float((np.linalg.norm(v[s], axis=1) + np.linalg.norm(w[s], axis=1) * bound).max()))
-    return (t - t[0]).tolist(), ke, fastest
+    return t.tolist(), ke, fastest
 
 
 def run_one(phi, code, n):
@@ -110,21 +120,26 @@ def run_one(phi, code, n):
     os.makedirs(RUNS, exist_ok=True)
     sets = [f"grain.sphericity={phi}", f"integration.dt_fraction={n}", "output.child_spheres=false",
             "integration.threads=1"] + spec["sets"]
-    log = open(h5 + ".log", "w")
-    if spec["engine"] == "lammps":
+    if spec["engine"] == "yade":  # its own step (--dt-fraction) and checkpoints: run again, it resumes
+        cmd = ["nice", "yade", "-n", "-j", "1", "-x", os.path.join(ROOT, "validation", "peers", "yade_run.py"), SCENE, h5,
+               "--from", state, "--keep-velocities", "--taps", "0", "--trace-every", str(every), "--dt-fraction", str(n),
+               "--interlock", BIN]
+    elif spec["engine"] == "lammps":
         cmd = ["nice", "/usr/bin/python3", os.path.join(ROOT, "validation", "peers", "lammps_run.py"), SCENE, "-o", h5,
                "--from", state, "--keep-velocities", "--taps", "0", "--trace-every", str(every), "--interlock", BIN]
     else:
         cmd = ["nice", BIN, "run", SCENE, "--engine", spec["engine"], "--from", state, "--keep-velocities", "--taps", "0",
                "--force", "--no-progress", "-o", h5, "--set", f"output.trajectory_every={every}"]
     cmd += sum((["--set", s] for s in sets), [])
-    done = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT)
-    if done.returncode != 0:
-        sys.stderr.write(f"settling: {code} n = {n} failed (exit {done.returncode}): {h5}.log\n")
-        return None
+    if not complete(h5):  # a complete run file whose summary is missing is summarised, not run again
+        with open(h5 + ".log", "a") as log:
+            done = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT)
+        if done.returncode != 0:
+            sys.stderr.write(f"settling: {code} n = {n} failed (exit {done.returncode}): {h5}.log\n")
+            return None
     r = runfile.read_run(h5)
     taps = r["taps"]
-    if spec["engine"] == "lammps":
+    if spec["engine"] in ("lammps", "yade"):
         trace = np.genfromtxt(h5 + ".trace.csv", delimiter=",", names=True)
         t, ke, fastest = trace["time_s"].tolist(), trace["ke_per_grain_J"].tolist(), trace["max_speed_m_per_s"].tolist()
     else:
@@ -135,6 +150,13 @@ def run_one(phi, code, n):
                   eta=float(taps["eta"][0]), time=t, ke_per_grain=ke, max_speed=fastest)
     json.dump(result, open(out, "w"))
     return out
+
+
+def complete(h5):
+    try:
+        return bool(runfile.read_run(h5)["complete"])
+    except (OSError, KeyError):
+        return False
 
 
 def energy_at(r, when):
@@ -156,8 +178,10 @@ def report(phi):
              f"One state, the stored φ = {phi} packing right after a tap by the DEM (data/settling/post-tap-phi{phi}.h5, "
              "velocities included), relaxed by each code at dt = t_c/n to the scene's rest criterion "
              "(data/scenes/paper.toml: kinetic energy below 1e-8 J a grain and no point faster than 0.01 m/s for "
-             "0.02 s). The time to rest, the kinetic energy per grain at four times of the decay, and the pile "
-             "at rest.", "",
+             "0.02 s). `dem`, `bullet`, `dem-explicit` (the DEM with LAMMPS's explicit dashpots) and `lammps` "
+             "with the paper's law; `yade` and `dem-frictionless` with the law YADE can run (no tangential force, "
+             "F_n ≥ 0: docs/validation.md section 4), so that YADE is judged against the DEM under its own law. "
+             "The time to rest, the kinetic energy per grain at four times of the decay, and the pile at rest.", "",
              "| code | n | dt (µs) | time to rest (s) | at rest | " + " | ".join(f"KE at {m:g} s (J)" for m in marks)
              + " | Z | C | steps |", "| --- " * (8 + len(marks)) + "|"]
     have = 0
@@ -177,7 +201,8 @@ def report(phi):
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         fig, ax = plt.subplots(figsize=(7, 4.5))
-        styles = {"dem": "-", "bullet": "--", "dem-explicit": ":", "lammps": "-."}
+        styles = {"dem": "-", "bullet": "--", "dem-explicit": ":", "lammps": "-.", "dem-frictionless": (0, (5, 1, 1, 1)),
+                  "yade": (0, (1, 1))}
         for code, n, r in rows:
             if r is not None:
                 ax.semilogy(r["time"], np.maximum(r["ke_per_grain"], 1e-14), styles[code], label=f"{code} t_c/{n}")

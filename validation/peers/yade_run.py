@@ -5,6 +5,14 @@ Run with YADE's interpreter (Debian package `yade`), one thread:
 
     yade -n -j 1 -x validation/peers/yade_run.py SCENE OUT.h5 [--seed S] [--taps K] [--set KEY=VALUE ...]
         [--dt-fraction N] [--segments N] [--verlet-dist F] [--check-every N] [--checkpoint-every STEPS]
+        [--from RUN.h5 [--keep-velocities]] [--trace-every STEPS]
+
+--from starts from a run file's last rest state instead of the fill's placement (rest state 0 is
+that state relaxed, as `interlock run --from`); with --keep-velocities its velocities are kept,
+so a state caught in motion (validation/settling.py's post-tap state) relaxes in YADE as in the
+engines. --trace-every writes OUT.trace.csv: about every STEPS steps (at the next check of the
+rest criterion), the time, the kinetic energy per grain and the fastest point, the columns of
+validation/peers/lammps_run.py's trace.
 
 A run stopped at any moment resumes when the same command is given again: every
 --checkpoint-every steps of a relaxation, and after each rest state, the script saves YADE's
@@ -94,12 +102,21 @@ def arguments():
     p.add_argument("--check-every", type=int, default=50, help="steps between checks of the rest criterion")
     p.add_argument("--checkpoint-every", type=int, default=50000,
                    help="steps between checkpoints within a relaxation (and one after each rest state)")
+    p.add_argument("--from", dest="start", help="start from this run file's last rest state")
+    p.add_argument("--keep-velocities", action="store_true",
+                   help="with --from: that state in motion, relaxed to rest as rest state 0")
+    p.add_argument("--trace-every", type=int,
+                   help="write OUT.trace.csv: time, kinetic energy per grain and fastest point every this many steps")
     p.add_argument("--allow-unbounded-tangential", action="store_true",
                    help="run a scene with a tangential force although YADE's is not Coulomb-bounded")
     p.add_argument("--interlock", default=runfile.BIN)
     a = p.parse_args(sys.argv[1:])
     if not a.verlet_dist > 0.0:
         p.error(f"--verlet-dist {a.verlet_dist}: must be positive (smallest sphere radii)")
+    if a.keep_velocities and not a.start:
+        p.error("--keep-velocities needs --from (the state whose velocities are kept)")
+    if a.trace_every is not None and a.trace_every < 1:
+        p.error(f"--trace-every {a.trace_every}: must be at least 1 step")
     return a
 
 
@@ -150,12 +167,36 @@ class Run:
         if np.linalg.norm(summed) > 1e-9 * plan["diameter"]:
             fail("the summed spheres' centroid is not the union's: YADE's clump origin would differ")
         self.dt = plan["contact_time"] / a.dt_fraction
+        self.velocities = None
+        if a.start:
+            self.start_from(a.start)
         self.gravity = plan["gravity"] if "gravity" in plan["effects"] else 0.0
         self.weight = self.mass * plan["gravity"]
         self.taps = plan["taps"] if "tapping" in plan["effects"] else 0
         self.build()
         self.record = {"taps": {}, "snapshots": [], "forces": []}
         self.wall_start = time.perf_counter()
+
+    def start_from(self, path):
+        """The run file's last rest state as the start: its positions and orientations replace the
+        fill's placement (grains in the file's grain_id order), and with --keep-velocities its
+        velocities are kept. The file's grain must be this scene's."""
+        with h5py.File(path, "r") as f:
+            centres, radii = f["grain/child_centers"][...], f["grain/child_radii"][...]
+            if centres.shape != self.centres.shape or np.abs(centres - self.centres).max() > 1e-12 * self.plan["diameter"] \
+                    or np.abs(radii - self.radii).max() > 1e-12 * self.plan["diameter"]:
+                fail(f"--from {path}: its grain is not this scene's (child spheres differ)")
+            names = sorted(f["snapshots"])
+            if not names:
+                fail(f"--from {path}: no rest state to start from")
+            g = f["snapshots"][names[-1]]
+            order = np.argsort(g["grain_id"][...])
+            state = {key: g[key][...][order] for key in ("position", "orientation", "velocity", "angular_velocity")}
+        if len(state["position"]) != len(self.plan["placement"]["position"]):
+            fail(f"--from {path}: {len(state['position'])} grains, the scene has {len(self.plan['placement']['position'])}")
+        self.plan["placement"] = {"position": state["position"].tolist(), "orientation": state["orientation"].tolist()}
+        if self.a.keep_velocities:
+            self.velocities = (state["velocity"], state["angular_velocity"])
 
     def build(self):
         plan, a = self.plan, self.a
@@ -194,6 +235,13 @@ class Run:
                 fail(f"grain {g}: YADE put the clump at {tuple(state.pos)}, not at its centroid {tuple(x)}")
             state.mass = self.mass
             state.inertia = Vector3(self.moment, self.moment, self.moment)
+            if self.velocities is not None:  # the clump and its members (the first step's dashpots read theirs)
+                v, w = (Vector3(*map(float, u[g])) for u in self.velocities)
+                # A clump's rotation is integrated from its angular momentum (world frame), not angVel.
+                state.vel, state.angVel, state.angMom = v, w, w * self.moment
+                for m in members:
+                    member = O.bodies[m].state
+                    member.vel, member.angVel = v + w.cross(member.pos - state.pos), w
             self.clumps.append(cid)
             self.ori0.append(state.ori)
             for m in members:
@@ -239,6 +287,9 @@ class Run:
                 self.checkpoint(tap, "relax", (start, rest_since, fastest))
             steps(self.a.check_every)
             energy, speed = self.kinetic()
+            if self.a.trace_every and O.iter >= self.next_trace:
+                self.next_trace = O.iter + self.a.trace_every
+                self.trace.write(f"{O.iter},{O.time:.9g},{energy:.9g},{speed:.9g}\n")
             if time.perf_counter() - printed >= 60.0:  # a long relaxation reports once a minute
                 printed = time.perf_counter()
                 sys.stderr.write(f"  relaxing: t = {O.time:.3f} s  steps {O.iter}  kinetic energy {energy:.2e} J per grain"
@@ -325,6 +376,8 @@ class Run:
         a = self.a
         return {"scene": os.path.abspath(a.scene), "scene_text": self.plan["scene_text"], "seed": a.seed,
                 "taps": a.taps, "sets": a.sets, "dt_fraction": a.dt_fraction, "segments": a.segments,
+                "from": os.path.abspath(a.start) if a.start else None, "keep_velocities": a.keep_velocities,
+                "trace_every": a.trace_every,
                 "verlet_dist": a.verlet_dist,
                 "check_every": a.check_every, "checkpoint_every": a.checkpoint_every}
 
@@ -400,6 +453,9 @@ class Run:
         self.saved_iter = 0
         info = self.resume()
         self.tap_index = 0
+        self.next_trace = 0
+        if self.a.trace_every:
+            self.trace = self.open_trace(info)
         if info is None or (info["phase"] == "relax" and info["tap"] == 0):
             self.rest_state(0, self.relax(0, info["cursor"] if info else None))
             self.write(part, False)
@@ -422,6 +478,22 @@ class Run:
         subprocess.run([self.a.interlock, "measure", part], check=True, stdout=sys.stderr)
         os.replace(part, out)
         self.remove_checkpoints()
+
+
+    def open_trace(self, info):
+        """OUT.trace.csv, header written afresh; a resumed run keeps the rows up to its checkpoint's
+        step and goes on from there."""
+        path = self.a.output + ".trace.csv"
+        header = "step,time_s,ke_per_grain_J,max_speed_m_per_s\n"
+        rows = []
+        if info is not None and os.path.exists(path):
+            rows = [line for line in open(path).readlines()[1:] if int(line.split(",")[0]) <= info["iter"]]
+        with open(path + ".tmp", "w") as f:
+            f.write(header + "".join(rows))
+        os.replace(path + ".tmp", path)
+        if rows:
+            self.next_trace = int(rows[-1].split(",")[0]) + self.a.trace_every
+        return open(path, "a", buffering=1)
 
 
 def steps(n):
