@@ -238,11 +238,12 @@ TEST_P(EnginePhysics, FreelySpinningGrainKeepsItsAngularMomentum) {
   EXPECT_LT(e->grain(0).orientation.angularDistance(expected), 1e-9);
 }
 
-// One step of the isotropic free rotation (engine::rotateFreely, both engines) is the exact
-// rotation by |ω| dt about ω, on both sides of the angle (0.063 rad) where the Taylor series of
-// cos x and sin(x)/x give way to sincos: within 1e-15 in the quaternion's coefficients, a few
-// rounding errors of the two products compared. A coefficient of the series up to x⁶ off by
-// 20% misses by 1e-13 or more at the largest series angle (checked: 1/30 made 1/25 fails).
+// One step of the isotropic free rotation (engine::rotateFreely, both engines) turns the grain
+// by the exact rotation of angle |ω| dt about ω, ω = L / I: checked on three body vectors against
+// Rodrigues' formula (not the quaternion construction the code uses), from 1e-9 rad to 2 rad,
+// within 1e-15 of the unit vectors' length (a few roundings). An angular velocity taken from the
+// moments wrongly (3 / trace of 2 instead of the mean moment, the axis rotated, a sign) misses
+// by 1e-10 or more at every angle (checked: the moments' sum for their mean fails every angle).
 TEST(FreeRotation, IsotropicStepIsTheExactRotationAtEveryAngle) {
   const Vec3 moments(2.0e-6, 2.0e-6, 2.0e-6);
   const Vec3 axis = Vec3(1.0, 2.0, -0.5).normalized();
@@ -251,9 +252,13 @@ TEST(FreeRotation, IsotropicStepIsTheExactRotationAtEveryAngle) {
   for (double angle : {1e-9, 1e-5, 1e-3, 0.02, 0.0632, 0.0633, 0.3, 2.0}) {
     const Vec3 angularMomentum = axis * (angle / dt) * moments.x();
     const engine::Quat got = engine::rotateFreely(q0, angularMomentum, moments, true, dt);
-    engine::Quat expected = (engine::Quat(Eigen::AngleAxisd(angle, axis)) * q0).normalized();
-    if (expected.dot(got) < 0.0) expected.coeffs() *= -1.0;
-    EXPECT_LT((got.coeffs() - expected.coeffs()).norm(), 1e-15) << "angle " << angle;
+    for (int k = 0; k < 3; ++k) {
+      const Vec3 body = Vec3::Unit(k);
+      const Vec3 v = q0 * body;  // the body vector in the world before the step
+      const Vec3 rodrigues = v * std::cos(angle) + axis.cross(v) * std::sin(angle) +
+                             axis * axis.dot(v) * (1.0 - std::cos(angle));
+      EXPECT_LT((got * body - rodrigues).norm(), 1e-15) << "angle " << angle << ", body vector " << body.transpose();
+    }
   }
 }
 
