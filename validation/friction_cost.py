@@ -7,7 +7,9 @@ data/scenes/paper.toml (1000 grains), the DEM on one thread (integration.threads
 0.494, seeds 1 and 2, under `[friction] model = "viscous"` (the paper's eq. 3, k_t = 20 N s/m) and
 `model = "spring"` (Cundall-Strack with Coulomb slip, k_s = 2/7 k_n, no dashpot: docs/physics.md,
 "Contact models by name"). Each run is one file in data/friction/ (committed; a finished one is
-not run again; a stopped one resumes from its file with the build that started it). Reported into
+not run again; a stopped one resumes from its file, with this checkout's build: each file records
+the build that started it and every build that resumed it, and a run resumed by a build with
+other arithmetic goes on correctly but is not the uninterrupted run's bits, docs/output.md). Reported into
 docs/physics.md between the markers this script owns: the steps per relaxation, eta, Z and C
 after the fill and after the last tap, per law and shape.
 """
