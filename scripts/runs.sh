@@ -3,9 +3,11 @@
 # and seed) in the background, and their state. They outlive a session: stop them at any time,
 # commit data/runs, and `start` resumes each from its file, here or on a fresh clone.
 #
-#   bash scripts/runs.sh start [RUN ...]   # resume or start in the background, niced, one thread
-#                                          # each, two at a time; the first two RUNs (e.g.
-#                                          # phi0.798-dem-seed2) go first; log in out/full.log
+#   bash scripts/runs.sh start [--only] [RUN ...]  # resume or start in the background, niced,
+#                                          # one thread each, two at a time; the first two RUNs
+#                                          # (e.g. phi0.798-dem-seed2) go first; with --only, only
+#                                          # the RUNs (a core freed is left to the next campaign
+#                                          # in the order); log in out/full.log
 #   bash scripts/runs.sh stop              # stop them: each keeps every completed tap
 #   bash scripts/runs.sh status            # each run: taps done, at rest, steps, hours, rate, left
 #   bash scripts/runs.sh binary [COMMIT]   # build the campaign's engine (or COMMIT's); prints its path
@@ -80,6 +82,8 @@ three_missing() {
 case "${1:-status}" in
 start)
   shift
+  only=0
+  if [ "${1:-}" = "--only" ]; then only=1; shift; [ $# -gt 0 ] || { echo "runs.sh: start --only needs the RUNs to run" >&2; exit 2; }; fi
   INTERLOCK_VALIDATION_DEPS=1 bash scripts/install-deps.sh  # Snakemake, on a fresh machine
   if pgrep -f "snakemake -s validation/Snakefile" > /dev/null; then
     echo "runs.sh: the runs are already going (bash scripts/runs.sh stop first)" >&2
@@ -97,9 +101,15 @@ start)
   done
   # Snakemake 7.21 starts every prioritized job at once, whatever --cores says (four named runs
   # ran four at a time on two cores): only the first two are prioritized, the rest follow.
-  [ ${#first[@]} -le 2 ] || first=("${first[@]:0:2}")
+  if [ $only = 1 ]; then
+    targets=("${first[@]}")
+  else
+    targets=(${first[@]+"${first[@]}"} full)
+    [ ${#first[@]} -le 2 ] || first=("${first[@]:0:2}")
+  fi
+  [ $only = 0 ] || first=()
   nohup snakemake -s validation/Snakefile --cores 2 --rerun-incomplete --keep-going \
-    ${first[@]+--prioritize "${first[@]}"} -- ${first[@]+"${first[@]}"} full \
+    ${first[@]+--prioritize "${first[@]}"} -- "${targets[@]}" \
     >> out/full.log 2>&1 &
   echo "runs.sh: started (Snakemake pid $!); progress: bash scripts/runs.sh status, log out/full.log"
   ;;
