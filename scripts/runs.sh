@@ -103,11 +103,11 @@ start)
   # ran four at a time on two cores): only the first two are prioritized, the rest follow.
   if [ $only = 1 ]; then
     targets=("${first[@]}")
+    first=()  # nothing else runs, so nothing to put first
   else
     targets=(${first[@]+"${first[@]}"} full)
     [ ${#first[@]} -le 2 ] || first=("${first[@]:0:2}")
   fi
-  [ $only = 0 ] || first=()
   nohup snakemake -s validation/Snakefile --cores 2 --rerun-incomplete --keep-going \
     ${first[@]+--prioritize "${first[@]}"} -- "${targets[@]}" \
     >> out/full.log 2>&1 &

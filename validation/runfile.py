@@ -173,6 +173,10 @@ def plan_of_run(path, binary=None):
         os.remove(tmp.name)
 
 
+# The columns of a peer's kinetic-energy trace (OUT.trace.csv of lammps_run.py and yade_run.py,
+# read by validation/settling.py): step, time, kinetic energy per grain, fastest point.
+TRACE_COLUMNS = ["step", "time_s", "ke_per_grain_J", "max_speed_m_per_s"]
+
 SUMMARY_COLUMNS = ["eta", "eta_bulk", "Z", "C", "mu_r", "wall_contacts", "relax_reached_rest", "relax_time", "time",
                    "steps", "wall_seconds"]
 

@@ -174,7 +174,7 @@ def write_trace(log, out):
                 continue
             rows[step] = (t, ke, speed)
     with open(out, "w") as f:
-        f.write("step,time_s,ke_per_grain_J,max_speed_m_per_s\n")
+        f.write(",".join(runfile.TRACE_COLUMNS) + "\n")
         for step in sorted(rows):
             f.write(f"{step},{rows[step][0]:.9g},{rows[step][1]:.9g},{rows[step][2]:.9g}\n")
 

@@ -479,12 +479,11 @@ class Run:
         os.replace(part, out)
         self.remove_checkpoints()
 
-
     def open_trace(self, info):
         """OUT.trace.csv, header written afresh; a resumed run keeps the rows up to its checkpoint's
         step and goes on from there."""
         path = self.a.output + ".trace.csv"
-        header = "step,time_s,ke_per_grain_J,max_speed_m_per_s\n"
+        header = ",".join(runfile.TRACE_COLUMNS) + "\n"
         rows = []
         if info is not None and os.path.exists(path):
             rows = [line for line in open(path).readlines()[1:] if int(line.split(",")[0]) <= info["iter"]]
