@@ -35,20 +35,20 @@ PHASES = 8  # onset phases within a step per n (a): worst and mean
 STIFFNESSES = [1e4, 1e5, 1e6]
 ENGINES = ["dem", "bullet"]
 # (c): (engine, k_n, n, extra --set overrides, label). The DEM over the whole grid; Bullet, which
-# costs several times the DEM per step, at the shipped default (k_n = 1e6, n = 20) and at its own
+# costs several times the DEM per step, at the shipped default (k_n = 1e6, n = 10) and at its own
 # finest setting. Each engine is compared with its own finest setting (k_n = 1e6, the paper's,
 # n = 40), and the two finest settings with each other. A looser relaxation criterion
 # (LOOSE_RELAX) at the default k_n and n is the other lever on the cost of a tap.
 LOOSE_RELAX = ("relax.max_speed=0.05", "relax.min_duration=0.01")
 PACKING_GRID = ([("dem", k, n, (), "") for k in STIFFNESSES for n in [5, 10, 20, 40] if n < 40 or k >= 1e5]
-                + [("dem", 1e6, 20, LOOSE_RELAX, "loose relax"), ("bullet", 1e6, 20, (), ""), ("bullet", 1e6, 40, (), "")])
+                + [("dem", 1e6, 10, LOOSE_RELAX, "loose relax"), ("bullet", 1e6, 10, (), ""), ("bullet", 1e6, 40, (), "")])
 FINEST = ("dem", 1e6, 40, (), "")
 
 
 def reference(setting):
     """The finest setting of the setting's engine."""
     return (setting[0],) + FINEST[1:]
-DEFAULT = ("dem", 1e6, 20, (), "")  # the shipped defaults: the paper's k_n, dt = t_c/20
+DEFAULT = ("dem", 1e6, 10, (), "")  # the shipped defaults (src/scene/scene.hpp): the paper's k_n, dt = t_c/10
 PACKING_SEEDS = [1, 2, 3]
 # The two finest settings carry the comparison of the engines (and every Δ): two more seeds each.
 EXTRA_SEEDS = {FINEST: [4, 5], ("bullet",) + FINEST[1:]: [4, 5]}
@@ -442,7 +442,7 @@ def skin_section(run=True):
            "not change the result: the neighbour list holds every pair within 2 r + skin and is rebuilt before any "
            "pair can close the gap, and forces are summed in a fixed order, so the trajectory is the same to the bit "
            "(test `VerletSkin.ChangesTheCostNotTheTrajectory/dem`, and η, Z below). Timed on the fill and one tap of the "
-           "(c) scene (300 grains, seed 1, k_n = 1e6 N/m, n = 20, 1 thread); wall times from a machine that may be "
+           "(c) scene (300 grains, seed 1, k_n = 1e6 N/m, the shipped n = 10, 1 thread); wall times from a machine that may be "
            "running other jobs.", "",
            "| skin | wall s (fill + 1 tap) | steps | η | Z |", "| --- | --- | --- | --- | --- |"]
     out += [f"| {skin:g} | {wall:.0f} | {steps} | {eta:.4f} | {z:.3f} |" for skin, wall, steps, eta, z in rows]
