@@ -72,10 +72,8 @@ def row(code, n):
     t = r["taps"]
     relax = np.array(t["relax_time"][1:])
     steps = np.diff(np.array(t["steps"]))
-    return dict(code=code, n=n, dt=r["dt"], taps=len(relax), relax=relax.mean(),
-                relax_se=relax.std(ddof=1) / np.sqrt(len(relax)) if len(relax) > 1 else np.nan,
-                at_rest=int(np.sum(np.array(t["relax_reached_rest"][1:]) > 0.5)), Z=t["Z"][-1], C=t["C"][-1],
-                steps=steps.mean() if len(steps) else np.nan)
+    return dict(code=code, n=n, dt=r["dt"], taps=len(relax), at_rest=int(np.sum(np.array(t["relax_reached_rest"][1:]) > 0.5)),
+                steps=steps.mean() if len(steps) else np.nan, **per_tap(code, n))
 
 
 STEP = os.path.join(DATA, "step.toml")
@@ -91,52 +89,73 @@ def per_tap(code, n):
     return {key: runfile.mean_se(list(t[key][1:])) for key, _ in QUANTITIES}
 
 
+def compare(n, m):
+    """LAMMPS at t_c/n against t_c/m: each quantity's move, in combined standard errors."""
+    a, b = per_tap("lammps", n), per_tap("lammps", m)
+    if a is None or b is None:
+        return None, f"LAMMPS t_c/{n} against t_c/{m}: not both run."
+    moves = []
+    for key, label in QUANTITIES:
+        (ma, ea), (mb, eb) = a[key], b[key]
+        err = float(np.hypot(ea, eb))
+        moves.append((label, mb - ma, (abs(mb - ma) / err) if err > 0 else float("inf")))
+    ok = all(z <= 2.0 for _, _, z in moves)
+    return ok, (f"LAMMPS t_c/{n} against t_c/{m}: " + ", ".join(f"{label} {d:+.3f} ({z:.1f} s.e.)" for label, d, z in moves)
+                + (": within 2 s.e." if ok else ": moved"))
+
+
 def verdict(fractions):
-    """LAMMPS's step: the largest (the smallest n) at which halving it moves the relaxation per
-    tap, Z and C, each averaged over the taps, by at most 2 combined standard errors of those
-    averages (their tap-to-tap scatter). Written to data/lammps/step.toml (`interlock export lammps
-    --step-study` takes its step and prints its evidence in the deck; the comparison's runs use it,
-    validation/Snakefile lammps_codes); a Markdown paragraph for the report."""
+    """LAMMPS's step: the largest (the smallest n) at which halving it, and going to the finest
+    step of the study, move the relaxation per tap, Z and C, each averaged over the taps, by at
+    most 2 combined standard errors of those averages (their tap-to-tap scatter): the halving alone
+    would pass a slow drift over the whole range. Written to data/lammps/step.toml (`interlock
+    export lammps --step-study` takes its step and prints its evidence in the deck; the
+    comparison's runs use it, validation/Snakefile lammps_codes); a Markdown paragraph for the
+    report, with the smallest difference the taps can resolve."""
     lines, chosen, evidence = [], None, []
+    finest = fractions[-1]
     for n, m in zip(fractions, fractions[1:]):
-        a, b = per_tap("lammps", n), per_tap("lammps", m)
-        if a is None or b is None:
-            lines.append(f"- LAMMPS t_c/{n} against t_c/{m}: not both run.")
-            continue
-        moves = []
-        for key, label in QUANTITIES:
-            (ma, ea), (mb, eb) = a[key], b[key]
-            err = float(np.hypot(ea, eb))
-            moves.append((label, mb - ma, (abs(mb - ma) / err) if err > 0 else float("inf")))
-        ok = all(z <= 2.0 for _, _, z in moves)
-        text = (f"LAMMPS t_c/{n} against t_c/{m}: " + ", ".join(f"{label} {d:+.3f} ({z:.1f} s.e.)" for label, d, z in moves)
-                + (": converged" if ok else ": not converged"))
-        lines.append("- " + text)
-        evidence.append(text)
-        if ok and chosen is None:
+        ok, text = compare(n, m)
+        checks = [(ok, text)] + ([compare(n, finest)] if m != finest else [])
+        for ok_, text_ in checks:
+            lines.append("- " + text_)
+            if ok_ is not None:
+                evidence.append(text_)
+        if chosen is None and all(ok_ for ok_, _ in checks):
             chosen = n
+    runs = [per_tap("lammps", n) for n in fractions]
+    if all(r is not None for r in runs):
+        se = max(r["relax_time"][1] for r in runs)
+        mean = float(np.mean([r["relax_time"][0] for r in runs]))
+        lines.append(f"\nResolution: the relaxation per tap's standard error over the taps is up to {se:.3f} s, so a "
+                     f"difference between two steps below about {2 * np.sqrt(2) * se:.3f} s ({2 * np.sqrt(2) * se / mean:.0%} "
+                     "of the relaxation) passes as within 2 s.e.; a trend smaller than that over the range is not "
+                     "excluded. The settling restart test (validation/settling.py, docs/validation.md) restarts one "
+                     "post-tap state at each step, without the pile-to-pile scatter.")
     if chosen is not None:
         with open(STEP, "w") as f:
             f.write(f"# LAMMPS's step for data/scenes/paper.toml (validation/lammps_step.py, from "
-                    f"{os.path.relpath(PACKING, ROOT)}): the largest at which halving it moves the relaxation per tap,\n"
-                    f"# Z and C by at most 2 combined standard errors. `interlock export lammps --step-study` reads it.\n"
-                    f"fraction = {chosen}\nevidence = [\n" + "".join(f"  {json.dumps(e)},\n" for e in evidence) + "]\n")
+                    f"{os.path.relpath(PACKING, ROOT)}): the largest at which halving it, and the finest step,\n"
+                    f"# move the relaxation per tap, Z and C by at most 2 combined standard errors. `interlock export "
+                    f"lammps --step-study` reads it.\nfraction = {chosen}\nevidence = [\n"
+                    + "".join(f"  {json.dumps(e)},\n" for e in evidence) + "]\n")
         lines.append(f"\n**LAMMPS's step: dt = t_c/{chosen}** (data/lammps/step.toml; `interlock export lammps "
                      "--step-study` prints this evidence in the deck, and the comparison of docs/validation.md, "
                      "section 5, runs at it).")
     else:
         if os.path.exists(STEP):
             os.remove(STEP)
-        lines.append("\nNo step chosen yet: no halving left the three quantities within 2 standard errors.")
-    return ["Converged where halving the step moves the relaxation per tap, Z and C (each averaged over the "
-            "taps) by at most 2 combined standard errors:", ""] + lines
+        lines.append("\nNo step chosen yet: no step left the three quantities within 2 standard errors of its half "
+                     "and of the finest.")
+    return ["A step is converged where halving it, and going to the finest step, move the relaxation per tap, "
+            "Z and C (each averaged over the taps) by at most 2 combined standard errors:", ""] + lines
 
 
 def report(fractions):
     lines = [BEGIN, "", "## The step (validation/lammps_step.py)", "",
              "From data/packings/settled-phi0.494-n1000.h5, the same taps with each code at dt = t_c/n "
              "(t_c of the smallest effective mass): the mean relaxation per tap (± its standard error over the "
-             "taps), the relaxations that reached rest, Z and C after the last tap, steps per tap.", "",
+             "taps), the relaxations that reached rest, Z and C (mean ± standard error over the taps), steps per tap.", "",
              "| code | n | dt (µs) | taps | relaxation per tap (s) | at rest | Z | C | steps per tap |",
              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     have = 0
@@ -147,8 +166,9 @@ def report(fractions):
                 lines.append(f"| {code} | {n} | – | not run | | | | | |")
                 continue
             have += 1
-            lines.append(f"| {code} | {n} | {r['dt'] * 1e6:.3f} | {r['taps']} | {r['relax']:.3f} ± {r['relax_se']:.3f} | "
-                         f"{r['at_rest']}/{r['taps']} | {r['Z']:.3f} | {r['C']:.3f} | {r['steps']:.0f} |")
+            lines.append(f"| {code} | {n} | {r['dt'] * 1e6:.3f} | {r['taps']} | {r['relax_time'][0]:.3f} ± {r['relax_time'][1]:.3f} | "
+                         f"{r['at_rest']}/{r['taps']} | {r['Z'][0]:.3f} ± {r['Z'][1]:.3f} | {r['C'][0]:.3f} ± {r['C'][1]:.3f} | "
+                         f"{r['steps']:.0f} |")
     lines += ["", f"{have} of {len(CODES) * len(fractions)} runs done.", ""]
     lines += verdict(fractions) + ["", END]
     runfile.write_block(DOC, BEGIN, END, "\n".join(lines))
