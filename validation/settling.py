@@ -205,7 +205,7 @@ def report(phi):
                   "yade": (0, (1, 1))}
         for code, n, r in rows:
             if r is not None:
-                ax.semilogy(r["time"], np.maximum(r["ke_per_grain"], 1e-14), styles[code], label=f"{code} t_c/{n}")
+                ax.semilogy(r["time"], np.maximum(r["ke_per_grain"], 1e-14), linestyle=styles[code], label=f"{code} t_c/{n}")
         ax.axhline(1e-8, color="grey", lw=0.5)
         ax.set_xlabel("time since the tap ended (s)")
         ax.set_ylabel("kinetic energy per grain (J)")
