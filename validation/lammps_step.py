@@ -12,9 +12,9 @@ phi = 0.494), T taps (default 3) at dt = t_c/n for each n, with
 - `dem`: the DEM as shipped (implicit dashpots), the reference it is compared with.
 Each run is one file in data/lammps/ (committed; a finished one is not run again; an interrupted
 LAMMPS run resumes from its last tap, lammps_run.py --chunk 1; an interrupted DEM run is run again
-from the packing). LAMMPS's step is the largest at which halving it moves the relaxation time per
-tap, Z and C (each averaged over the taps) by at most 2 combined standard errors of those
-averages; it is written to data/lammps/step.toml, which the comparison's LAMMPS runs read
+from the packing). LAMMPS's step is the largest at which halving it, and going to the finest step,
+move the relaxation time per tap, Z and C (each averaged over the taps) by at most 2 combined
+standard errors of those averages; it is written to data/lammps/step.toml, which the comparison's LAMMPS runs read
 (validation/Snakefile, lammps_codes). The report, with the step chosen and its evidence, goes to
 docs/lammps.md between the markers it owns.
 """
@@ -130,7 +130,7 @@ def verdict(fractions):
         lines.append(f"\nResolution: the relaxation per tap's standard error over the taps is up to {se:.3f} s, so a "
                      f"difference between two steps below about {2 * np.sqrt(2) * se:.3f} s ({2 * np.sqrt(2) * se / mean:.0%} "
                      "of the relaxation) passes as within 2 s.e.; a trend smaller than that over the range is not "
-                     "excluded. The settling restart test (validation/settling.py, docs/validation.md) restarts one "
+                     "excluded. The settling restart test (validation/settling.py, below) restarts one "
                      "post-tap state at each step, without the pile-to-pile scatter.")
     if chosen is not None:
         with open(STEP, "w") as f:
