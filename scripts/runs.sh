@@ -149,7 +149,7 @@ status)
   done
   [ "$waiting" -eq 0 ] || echo "  $waiting not begun"
   echo
-  echo "LAMMPS comparison: step study $(ls data/lammps/step-*.h5 2> /dev/null | wc -l) of 9 runs$( [ -f data/lammps/step.toml ] && echo ", step chosen: t_c/$(sed -n 's/^fraction = //p' data/lammps/step.toml)" ), settling $(ls data/settling/*.json 2> /dev/null | wc -l) of 18, lammps_codes $(ls data/validation/lammps-codes/*.json 2> /dev/null | wc -l) of 55 summaries"
+  echo "LAMMPS comparison: step study $(ls data/lammps/step-*.h5 2> /dev/null | wc -l) of 9 runs$( [ -f data/lammps/step.toml ] && echo ", step chosen: t_c/$(sed -n 's/^fraction = //p' data/lammps/step.toml)" ), settling $(ls data/settling/*.json 2> /dev/null | grep -vc -- '-r[0-9]*\.json$') of 18 (control: $(ls data/settling/*-r[0-9]*.json 2> /dev/null | wc -l) replicas), lammps_codes $(ls data/validation/lammps-codes/*.json 2> /dev/null | wc -l) of 55 summaries"
   echo
   echo "relaxation study (data/dynamics): $(/usr/bin/python3 validation/dynamics.py --runs | wc -l) runs not complete"
   ls data/dynamics/*.h5 > /dev/null 2>&1 && /usr/bin/python3 validation/runfile.py status data/dynamics/*.h5

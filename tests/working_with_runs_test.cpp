@@ -337,6 +337,26 @@ TEST(WorkingWithRuns, PlanPlacementIsTheRunsStartToTheBit) {
   EXPECT_NE(placement(2), numbers) << "another seed, another placement";
 }
 
+// `interlock measure` writes the child-sphere view (docs/output.md) only if the run's recorded
+// scene asks for it: a run made with output.child_spheres = false stays without it (the committed
+// peer runs' files are a quarter of the size), one made with the default keeps it.
+TEST(WorkingWithRuns, MeasureKeepsTheRecordedChoiceOfChildSpheres) {
+  for (const bool spheres : {false, true}) {
+    const std::string file = tempFile("measure-spheres-" + std::to_string(spheres) + "-" + std::to_string(getpid()) + ".h5");
+    ASSERT_EQ(run(file, {"tapping.taps=1", "output.snapshot_every=1",
+                         std::string("output.child_spheres=") + (spheres ? "true" : "false")}), 0);
+    commands::MeasureOptions o;
+    o.file = file;
+    std::ostringstream out, err;
+    ASSERT_EQ(commands::measureRun(o, out, err), 0) << err.str();
+    const io::RunRecord back = io::readRun(file);
+    ASSERT_FALSE(back.snapshots.empty());
+    for (const io::Snapshot& s : back.snapshots)
+      EXPECT_EQ(s.childPositions.empty(), !spheres) << "child_spheres = " << spheres << ", snapshot " << s.tap;
+    fs::remove(file);
+  }
+}
+
 // `interlock measure` applies interlock's own observables to a file another code wrote: given a
 // run whose measured columns were blanked (NaN) and whose engine is a peer's, it gives back the
 // run's own η, surface height, μr, λ, mean force and C/λ exactly, and the force histograms.

@@ -2,7 +2,7 @@
 """Where the settling differs: one post-tap state relaxed by each code at several steps.
 
     /usr/bin/python3 validation/settling.py [--phi 0.798] [--codes dem bullet dem-explicit lammps]
-                                            [--jobs 1] [--report-only]
+                                            [--jobs 1] [--replicas K] [--report-only]
 
 The codes part on how long a pile takes to come to rest after a tap (docs/validation.md,
 sections 4 and 5). This tells a numerical cause from a physical one: the same state, the grains'
@@ -24,7 +24,13 @@ velocity and angular momentum, `interlock export lammps --keep-velocities`). The
 The kinetic energy per grain and the fastest point every 2 ms of simulated time: the engines from
 their trajectory (`output.trajectory_every`; the fastest point |v| + |omega| r_bound), LAMMPS from
 its thermo output (each child's |v| + |omega| r), YADE at its checks of the rest criterion (every
-50 steps, the first past each 2 ms). Each run leaves a summary in data/settling/
+50 steps, the first past each 2 ms).
+
+The control (--replicas K): the same code at the same n relaxed K more times with the step changed
+by a part in 10^4 of n (dt_fraction n + 0.0001 k, k = 1..K), a change far below any truncation
+error the step study resolves. Its spread of the time to rest is what the time to rest does
+without any change of physics or numerics that matters; a difference between codes or steps
+smaller than it says nothing about them. Each run leaves a summary in data/settling/
 (committed; the run files stay in out/settling/); the report goes to docs/lammps.md between the
 markers it owns, with the decay curves in docs/settling.png.
 """
@@ -57,6 +63,8 @@ CODES = {"dem": dict(engine="dem", sets=[], steps=[10, 20, 40]),
          "dem-frictionless": dict(engine="dem", sets=FRICTIONLESS, steps=[10, 20, 40]),
          "yade": dict(engine="yade", sets=FRICTIONLESS, steps=[20, 40, 80])}
 SAMPLE = 0.002  # s of simulated time between samples of the kinetic energy
+# The control's runs (--replicas): the engines' shipped step and the one LAMMPS's step study chose.
+CONTROL = [("dem", 10), ("dem", 20), ("bullet", 10), ("lammps", 40)]
 
 
 def state_path(phi):
@@ -80,8 +88,17 @@ def make_state(phi):
     return out
 
 
-def summary_path(phi, code, n):
-    return os.path.join(DATA, f"phi{phi}-{code}-n{n}.json")
+def fraction(n, k):
+    """dt = t_c / fraction: n itself for the main runs, n + 0.0001 k for the control's replica k."""
+    return str(n) if k == 0 else f"{n + 1e-4 * k:.4f}"
+
+
+def name(phi, code, n, k):
+    return f"phi{phi}-{code}-n{n}" + (f"-r{k}" if k else "")
+
+
+def summary_path(phi, code, n, k=0):
+    return os.path.join(DATA, name(phi, code, n, k) + ".json")
 
 
 def kinetic_trace(path):
@@ -108,21 +125,21 @@ def kinetic_trace(path):
     return t.tolist(), ke, fastest
 
 
-def run_one(phi, code, n):
-    out = summary_path(phi, code, n)
+def run_one(phi, code, n, k=0):
+    out = summary_path(phi, code, n, k)
     if os.path.exists(out):
         return out
     state = state_path(phi)
     spec = CODES[code]
-    plan = runfile.plan(SCENE, sets=[f"grain.sphericity={phi}", f"integration.dt_fraction={n}"])
+    plan = runfile.plan(SCENE, sets=[f"grain.sphericity={phi}", f"integration.dt_fraction={fraction(n, k)}"])
     every = max(1, round(SAMPLE / plan["dt"]))
-    h5 = os.path.join(RUNS, f"phi{phi}-{code}-n{n}.h5")
+    h5 = os.path.join(RUNS, name(phi, code, n, k) + ".h5")
     os.makedirs(RUNS, exist_ok=True)
-    sets = [f"grain.sphericity={phi}", f"integration.dt_fraction={n}", "output.child_spheres=false",
+    sets = [f"grain.sphericity={phi}", f"integration.dt_fraction={fraction(n, k)}", "output.child_spheres=false",
             "integration.threads=1"] + spec["sets"]
     if spec["engine"] == "yade":  # its own step (--dt-fraction) and checkpoints: run again, it resumes
         cmd = ["nice", "yade", "-n", "-j", "1", "-x", os.path.join(ROOT, "validation", "peers", "yade_run.py"), SCENE, h5,
-               "--from", state, "--keep-velocities", "--taps", "0", "--trace-every", str(every), "--dt-fraction", str(n),
+               "--from", state, "--keep-velocities", "--taps", "0", "--trace-every", str(every), "--dt-fraction", fraction(n, k),
                "--interlock", BIN]
     elif spec["engine"] == "lammps":
         cmd = ["nice", "/usr/bin/python3", os.path.join(ROOT, "validation", "peers", "lammps_run.py"), SCENE, "-o", h5,
@@ -135,7 +152,7 @@ def run_one(phi, code, n):
         with open(h5 + ".log", "a") as log:
             done = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT)
         if done.returncode != 0:
-            sys.stderr.write(f"settling: {code} n = {n} failed (exit {done.returncode}): {h5}.log\n")
+            sys.stderr.write(f"settling: {code} dt_fraction = {fraction(n, k)} failed (exit {done.returncode}): {h5}.log\n")
             return None
     r = runfile.read_run(h5)
     taps = r["taps"]
@@ -144,7 +161,7 @@ def run_one(phi, code, n):
         t, ke, fastest = trace["time_s"].tolist(), trace["ke_per_grain_J"].tolist(), trace["max_speed_m_per_s"].tolist()
     else:
         t, ke, fastest = kinetic_trace(h5)
-    result = dict(phi=float(phi), code=code, n=n, dt=r["dt"], relax_time=float(taps["relax_time"][0]),
+    result = dict(phi=float(phi), code=code, n=n, replica=k, dt=r["dt"], relax_time=float(taps["relax_time"][0]),
                   reached_rest=bool(taps["relax_reached_rest"][0] > 0.5), steps=int(taps["steps"][0]),
                   wall_seconds=float(taps["wall_seconds"][0]), Z=float(taps["Z"][0]), C=float(taps["C"][0]),
                   eta=float(taps["eta"][0]), time=t, ke_per_grain=ke, max_speed=fastest)
@@ -167,48 +184,83 @@ def energy_at(r, when):
     return r["ke_per_grain"][int(np.argmin(np.abs(t - when)))]
 
 
+def first_below(r, key, limit):
+    """The first sample time (s) at which r[key] is below limit, or None."""
+    below = np.array(r[key]) < limit
+    return float(np.array(r["time"])[np.argmax(below)]) if below.any() else None
+
+
 def report(phi):
     rows = []
     for code, spec in CODES.items():
         for n in spec["steps"]:
             p = summary_path(phi, code, n)
             rows.append((code, n, json.load(open(p)) if os.path.exists(p) else None))
+    relax = runfile.plan(SCENE, sets=[f"grain.sphericity={phi}"])["relax"]
     marks = [0.02, 0.05, 0.1, 0.2]
+    ke_col, v_col = f"KE < {relax['kinetic_energy']:g} J from (s)", f"fastest < {relax['max_speed']:g} m/s from (s)"
     lines = [BEGIN, "", "## Where the settling differs (validation/settling.py)", "",
              f"One state, the stored φ = {phi} packing right after a tap by the DEM (data/settling/post-tap-phi{phi}.h5, "
              "velocities included), relaxed by each code at dt = t_c/n to the scene's rest criterion "
-             "(data/scenes/paper.toml: kinetic energy below 1e-8 J a grain and no point faster than 0.01 m/s for "
-             "0.02 s). `dem`, `bullet`, `dem-explicit` (the DEM with LAMMPS's explicit dashpots) and `lammps` "
+             f"(data/scenes/paper.toml: kinetic energy below {relax['kinetic_energy']:g} J a grain and no point faster "
+             f"than {relax['max_speed']:g} m/s for {relax['min_duration']:g} s). `dem`, `bullet`, `dem-explicit` (the DEM "
+             "with LAMMPS's explicit dashpots) and `lammps` "
              "with the paper's law; `yade` and `dem-frictionless` with the law YADE can run (no tangential force, "
              "F_n ≥ 0: docs/validation.md section 4), so that YADE is judged against the DEM under its own law. "
-             "The time to rest, the kinetic energy per grain at four times of the decay, and the pile at rest.", "",
-             "| code | n | dt (µs) | time to rest (s) | at rest | " + " | ".join(f"KE at {m:g} s (J)" for m in marks)
-             + " | Z | C | steps |", "| --- " * (8 + len(marks)) + "|"]
+             "The time to rest, the first sample at which each half of the criterion holds, the kinetic energy per "
+             "grain at four times of the decay, and the pile at rest.", "",
+             f"| code | n | dt (µs) | time to rest (s) | at rest | {ke_col} | {v_col} | "
+             + " | ".join(f"KE at {m:g} s (J)" for m in marks) + " | Z | C | steps |", "| --- " * (10 + len(marks)) + "|"]
     have = 0
+    fmt = lambda x: f"{x:.3f}" if x is not None else "never"
     for code, n, r in rows:
         if r is None:
-            lines.append("| " + " | ".join([code, str(n), "–", "not run"] + [""] * (4 + len(marks))) + " |")
+            lines.append("| " + " | ".join([code, str(n), "–", "not run"] + [""] * (6 + len(marks))) + " |")
             continue
         have += 1
         ke = [energy_at(r, m) for m in marks]
         lines.append(f"| {code} | {n} | {r['dt'] * 1e6:.3f} | {r['relax_time']:.3f} | {'yes' if r['reached_rest'] else 'no'} | "
+                     f"{fmt(first_below(r, 'ke_per_grain', relax['kinetic_energy']))} | "
+                     f"{fmt(first_below(r, 'max_speed', relax['max_speed']))} | "
                      + " | ".join(f"{x:.2e}" if x is not None else "–" for x in ke)
                      + f" | {r['Z']:.2f} | {r['C']:.2f} | {r['steps']:,} |")
-    lines += ["", f"{have} of {len(rows)} runs done." + (" ![kinetic energy decay](settling.png)" if have else ""), "", END]
+    lines += ["", f"{have} of {len(rows)} runs done." + (" ![kinetic energy decay](settling.png)" if have else "")]
+    control = []
+    for code, n in CONTROL:
+        reps = [json.load(open(p)) for k in range(1, 100) if os.path.exists(p := summary_path(phi, code, n, k))]
+        main_run = next((r for c, m, r in rows if c == code and m == n and r is not None), None)
+        if reps and main_run is not None:
+            control.append((code, n, [main_run] + reps))
+    if control:
+        lines += ["", "### The control: the same code and step, the step changed by a part in 10^4 of n", "",
+                  "Each run again at dt = t_c/(n + 0.0001 k), k = 1, 2, …: no change of physics or of numerics that "
+                  "the step study can resolve, only a different rounding history. The spread of the time to rest "
+                  "here is what the time to rest does by itself.", "",
+                  "| code | n | runs | times to rest (s) | mean ± s.d. (s) | at rest | fastest point first below the limit (s) |",
+                  "| --- | --- | --- | --- | --- | --- | --- |"]
+        for code, n, rs in control:
+            t = np.array([r["relax_time"] for r in rs])
+            lines.append(f"| {code} | {n} | {len(rs)} | " + ", ".join(f"{x:.3f}" for x in t)
+                         + f" | {t.mean():.3f} ± {t.std(ddof=1):.3f} | {sum(r['reached_rest'] for r in rs)} of {len(rs)} | "
+                         + ", ".join(fmt(first_below(r, "max_speed", relax["max_speed"])) for r in rs) + " |")
+    lines += ["", END]
     runfile.write_block(DOC, BEGIN, END, "\n".join(lines))
     if have:
         import matplotlib
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
-        fig, ax = plt.subplots(figsize=(7, 4.5))
+        fig, (ax, bx) = plt.subplots(2, 1, figsize=(7, 8), sharex=True)
         styles = {"dem": "-", "bullet": "--", "dem-explicit": ":", "lammps": "-.", "dem-frictionless": (0, (5, 1, 1, 1)),
                   "yade": (0, (1, 1))}
         for code, n, r in rows:
             if r is not None:
                 ax.semilogy(r["time"], np.maximum(r["ke_per_grain"], 1e-14), linestyle=styles[code], label=f"{code} t_c/{n}")
-        ax.axhline(1e-8, color="grey", lw=0.5)
-        ax.set_xlabel("time since the tap ended (s)")
+                bx.semilogy(r["time"], np.maximum(r["max_speed"], 1e-6), linestyle=styles[code], lw=0.8)
+        ax.axhline(relax["kinetic_energy"], color="grey", lw=0.5)
+        bx.axhline(relax["max_speed"], color="grey", lw=0.5)
+        bx.set_xlabel("time since the tap ended (s)")
         ax.set_ylabel("kinetic energy per grain (J)")
+        bx.set_ylabel("fastest point (m/s)")
         ax.set_title(f"One post-tap state relaxed by each code, φ = {phi}")
         ax.legend(fontsize=7, ncol=2)
         fig.tight_layout()
@@ -221,11 +273,16 @@ def main():
     p.add_argument("--phi", default="0.798")
     p.add_argument("--codes", nargs="+", default=list(CODES), choices=list(CODES))
     p.add_argument("--jobs", type=int, default=1)
+    p.add_argument("--replicas", type=int, default=0, metavar="K",
+                   help="run only the control: K replicas of each of CONTROL's runs whose code is in --codes")
     p.add_argument("--report-only", action="store_true")
     a = p.parse_args()
     if not a.report_only:
         make_state(a.phi)
-        jobs = [(code, n) for code in a.codes for n in CODES[code]["steps"]]
+        if a.replicas:
+            jobs = [(code, n, k) for code, n in CONTROL if code in a.codes for k in range(1, a.replicas + 1)]
+        else:
+            jobs = [(code, n, 0) for code in a.codes for n in CODES[code]["steps"]]
         with concurrent.futures.ThreadPoolExecutor(a.jobs) as pool:
             list(pool.map(lambda job: run_one(a.phi, *job), jobs))
     report(a.phi)

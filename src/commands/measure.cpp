@@ -25,7 +25,10 @@ int measureRun(const MeasureOptions& o, std::ostream& out, std::ostream& err) {
                                (record.damaged.size() > 1 ? " and " + std::to_string(record.damaged.size() - 1) + " more" : "") +
                                "; not measured");
     // The shape, container and observables of the run's own scene, as interlock would run it.
-    const protocol::RunPlan plan = protocol::plan(scene::parseScene(record.sceneText, o.file + ":/scene", {}));
+    const scene::Scene recorded = scene::parseScene(record.sceneText, o.file + ":/scene", {});
+    const protocol::RunPlan plan = protocol::plan(recorded);
+    // The file keeps the child-sphere view only if its scene asks for it (docs/output.md).
+    record.childSpheres = recorded.output.childSpheres;
     const std::optional<engine::ContainerSpec>& container = plan.world.container;
     if (!container) throw scene::SceneError(o.file + ": the recorded scene has no [container]: no packing fraction");
     const geometry::GrainShape& shape = plan.world.shape;
