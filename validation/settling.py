@@ -65,6 +65,7 @@ CODES = {"dem": dict(engine="dem", sets=[], steps=[10, 20, 40]),
 SAMPLE = 0.002  # s of simulated time between samples of the kinetic energy
 # The control's runs (--replicas): the engines' shipped step and the one LAMMPS's step study chose.
 CONTROL = [("dem", 10), ("dem", 20), ("bullet", 10), ("lammps", 40)]
+PLACES = ["wall", "surface", "floor", "interior"]
 
 
 def state_path(phi):
@@ -125,15 +126,49 @@ def kinetic_trace(path):
     return t.tolist(), ke, fastest
 
 
+def last_movers(path, speed_limit, after):
+    """Who keeps a relaxation from rest, from an engine's trajectory: at each sample later than
+    `after` (s) at which some point is faster than `speed_limit`, where the fastest grain is (at
+    the wall: within 1 mm of touching the cylinder; at the surface: its centre within one diameter
+    of the mean height of the 50 highest centres; at the floor: within one diameter of it; else
+    in the interior), how many grains are that fast, and the share of each place among all grains
+    at the end (what chance alone would give)."""
+    f = runfile.open_run(path)["file"]
+    tr = f["trajectory"]
+    t, x, v, w = tr["time"][...], tr["position"][...], tr["velocity"][...], tr["angular_velocity"][...]
+    radii, centres = f["grain/child_radii"][...], f["grain/child_centers"][...]
+    bound = float(np.max(np.linalg.norm(centres, axis=1) + radii))
+    radius, floor = float(f["container/radius"][0]), float(f["container/floor_z"][0])
+    diameter = float(f["grain"].attrs["diameter"])
+    f.close()
+    top = np.sort(x[-1][:, 2])[-50:].mean()
+
+    def place(p):
+        r = np.hypot(p[..., 0], p[..., 1])
+        return np.where(r > radius - bound - 1e-3, 0, np.where(p[..., 2] > top - diameter, 1,
+                                                              np.where(p[..., 2] < floor + diameter, 2, 3)))
+    counts, moving = np.zeros(4), []
+    for s in range(len(t)):
+        speed = np.linalg.norm(v[s], axis=1) + np.linalg.norm(w[s], axis=1) * bound
+        if t[s] <= after or speed.max() < speed_limit:
+            continue
+        counts[place(x[s][int(np.argmax(speed))])] += 1
+        moving.append(int((speed >= speed_limit).sum()))
+    base = np.bincount(place(x[-1]), minlength=4) / len(x[-1])
+    return dict(places=PLACES, samples=int(counts.sum()), fastest_at=(counts / max(counts.sum(), 1)).tolist(),
+                share=base.tolist(), median_moving=float(np.median(moving)) if moving else 0.0)
+
+
 def run_one(phi, code, n, k=0):
     out = summary_path(phi, code, n, k)
-    if os.path.exists(out):
+    spec = CODES[code]
+    h5 = os.path.join(RUNS, name(phi, code, n, k) + ".h5")
+    if os.path.exists(out) and (spec["engine"] in ("lammps", "yade") or "last_movers" in json.load(open(out))
+                                or not complete(h5)):  # an engine's summary from before last_movers: redone
         return out
     state = state_path(phi)
-    spec = CODES[code]
     plan = runfile.plan(SCENE, sets=[f"grain.sphericity={phi}", f"integration.dt_fraction={fraction(n, k)}"])
     every = max(1, round(SAMPLE / plan["dt"]))
-    h5 = os.path.join(RUNS, name(phi, code, n, k) + ".h5")
     os.makedirs(RUNS, exist_ok=True)
     sets = [f"grain.sphericity={phi}", f"integration.dt_fraction={fraction(n, k)}", "output.child_spheres=false",
             "integration.threads=1"] + spec["sets"]
@@ -159,12 +194,15 @@ def run_one(phi, code, n, k=0):
     if spec["engine"] in ("lammps", "yade"):
         trace = np.genfromtxt(h5 + ".trace.csv", delimiter=",", names=True)
         t, ke, fastest = trace["time_s"].tolist(), trace["ke_per_grain_J"].tolist(), trace["max_speed_m_per_s"].tolist()
+        movers = None
     else:
         t, ke, fastest = kinetic_trace(h5)
+        settled = first_below(dict(time=t, ke=ke), "ke", plan["relax"]["kinetic_energy"])
+        movers = last_movers(h5, plan["relax"]["max_speed"], settled or 0.0)
     result = dict(phi=float(phi), code=code, n=n, replica=k, dt=r["dt"], relax_time=float(taps["relax_time"][0]),
                   reached_rest=bool(taps["relax_reached_rest"][0] > 0.5), steps=int(taps["steps"][0]),
                   wall_seconds=float(taps["wall_seconds"][0]), Z=float(taps["Z"][0]), C=float(taps["C"][0]),
-                  eta=float(taps["eta"][0]), time=t, ke_per_grain=ke, max_speed=fastest)
+                  eta=float(taps["eta"][0]), time=t, ke_per_grain=ke, max_speed=fastest, last_movers=movers)
     json.dump(result, open(out, "w"))
     return out
 
@@ -243,6 +281,30 @@ def report(phi):
             lines.append(f"| {code} | {n} | {len(rs)} | " + ", ".join(f"{x:.3f}" for x in t)
                          + f" | {t.mean():.3f} ± {t.std(ddof=1):.3f} | {sum(r['reached_rest'] for r in rs)} of {len(rs)} | "
                          + ", ".join(fmt(first_below(r, "max_speed", relax["max_speed"])) for r in rs) + " |")
+    movers = {}
+    for code, spec in CODES.items():
+        for n in spec["steps"]:
+            for k in range(0, 100):
+                p = summary_path(phi, code, n, k)
+                if os.path.exists(p) and (m := json.load(open(p)).get("last_movers")):
+                    movers.setdefault((code, n), []).append(m)
+    if movers:
+        share = np.mean([m["share"] for ms in movers.values() for m in ms], axis=0)
+        lines += ["", "### Who keeps the pile from rest", "",
+                  "The engines' runs (the control's replicas pooled with each main run): from the first sample "
+                  "with the kinetic energy below its limit, every sample at which some point is still faster than "
+                  f"{relax['max_speed']:g} m/s, where the fastest grain is — at the wall (within 1 mm of touching "
+                  "the cylinder), at the surface (its centre within one diameter of the mean height of the 50 "
+                  "highest centres), at the floor (within one diameter), or in the interior — and how many grains "
+                  "are that fast. The last row: each place's share of the grains, what chance alone would give.", "",
+                  "| code | n | runs | samples | " + " | ".join(f"fastest {'in' if p == 'interior' else 'at'} the {p}" for p in PLACES)
+                  + " | grains faster than the limit (median) |", "| --- " * (5 + len(PLACES)) + "|"]
+        for (code, n), ms in movers.items():
+            samples = sum(m["samples"] for m in ms)
+            at = np.sum([np.array(m["fastest_at"]) * m["samples"] for m in ms], axis=0) / max(samples, 1)
+            lines.append(f"| {code} | {n} | {len(ms)} | {samples} | " + " | ".join(f"{x:.2f}" for x in at)
+                         + f" | {np.median([m['median_moving'] for m in ms]):g} |")
+        lines.append("| share of the grains | | | | " + " | ".join(f"{x:.2f}" for x in share) + " | |")
     lines += ["", END]
     runfile.write_block(DOC, BEGIN, END, "\n".join(lines))
     if have:
