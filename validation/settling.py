@@ -20,6 +20,9 @@ velocity and angular momentum, `interlock export lammps --keep-velocities`). The
 - `yade`: YADE (validation/peers/yade_run.py --from --keep-velocities), n = 20, 40, 80, without a
   tangential force (YADE cannot bound a viscous one by Coulomb) and with the clamped normal law:
   the law of docs/validation.md section 4, whose YADE piles took longer to settle than the engines';
+  at t_c/80 YADE relaxes for 0.5 s only (relax.max_time): a 2 s relaxation there costs about 3 h
+  of a core, and this law's piles do not come to rest within 2 s at any step of the DEM, so the
+  run compares the decay, over the part of it where the kinetic energy falls by 2.5 decades;
 - `dem-frictionless`: the DEM with that same law, n = 10, 20, 40, YADE's counterpart.
 The kinetic energy per grain and the fastest point every 2 ms of simulated time: the engines from
 their trajectory (`output.trajectory_every`; the fastest point |v| + |omega| r_bound), LAMMPS from
@@ -61,7 +64,7 @@ CODES = {"dem": dict(engine="dem", sets=[], steps=[10, 20, 40]),
                               steps=[10, 20, 40]),
          "lammps": dict(engine="lammps", sets=[], steps=[20, 40, 80]),
          "dem-frictionless": dict(engine="dem", sets=FRICTIONLESS, steps=[10, 20, 40]),
-         "yade": dict(engine="yade", sets=FRICTIONLESS, steps=[20, 40, 80])}
+         "yade": dict(engine="yade", sets=FRICTIONLESS, steps=[20, 40, 80], max_time={80: 0.5})}
 SAMPLE = 0.002  # s of simulated time between samples of the kinetic energy
 # The control's runs (--replicas): the engines' shipped step and the one LAMMPS's step study chose.
 CONTROL = [("dem", 10), ("dem", 20), ("bullet", 10), ("lammps", 40)]
@@ -172,6 +175,8 @@ def run_one(phi, code, n, k=0):
     os.makedirs(RUNS, exist_ok=True)
     sets = [f"grain.sphericity={phi}", f"integration.dt_fraction={fraction(n, k)}", "output.child_spheres=false",
             "integration.threads=1"] + spec["sets"]
+    if n in spec.get("max_time", {}):  # a relaxation cut short for its cost (the docstring says why)
+        sets.append(f"relax.max_time={spec['max_time'][n]}")
     if spec["engine"] == "yade":  # its own step (--dt-fraction) and checkpoints: run again, it resumes
         cmd = ["nice", "yade", "-n", "-j", "1", "-x", os.path.join(ROOT, "validation", "peers", "yade_run.py"), SCENE, h5,
                "--from", state, "--keep-velocities", "--taps", "0", "--trace-every", str(every), "--dt-fraction", fraction(n, k),
@@ -262,7 +267,10 @@ def report(phi):
                      f"{fmt(first_below(r, 'max_speed', relax['max_speed']))} | "
                      + " | ".join(f"{x:.2e}" if x is not None else "–" for x in ke)
                      + f" | {r['Z']:.2f} | {r['C']:.2f} | {r['steps']:,} |")
-    lines += ["", f"{have} of {len(rows)} runs done." + (" ![kinetic energy decay](settling.png)" if have else "")]
+    capped = [f"{code} at t_c/{n} relaxes for {t:g} s only (relax.max_time; validation/settling.py says why)"
+              for code, spec in CODES.items() for n, t in spec.get("max_time", {}).items()]
+    lines += ["", f"{have} of {len(rows)} runs done. " + "; ".join(capped) + "."
+              + (" ![kinetic energy decay](settling.png)" if have else "")]
     control = []
     for code, n in CONTROL:
         reps = [json.load(open(p)) for k in range(1, 100) if os.path.exists(p := summary_path(phi, code, n, k))]
