@@ -132,7 +132,7 @@ def verdict(fractions):
                      "of the relaxation) passes as within 2 s.e.; a trend smaller than that over the range is not "
                      "excluded. The settling restart test (validation/settling.py, below) restarts one "
                      "post-tap state at each step, without the pile-to-pile scatter, and its control measures "
-                     "the scatter that remains: that of one relaxation under a change of the step by a part in 10^4.")
+                     "the scatter that remains: that of one relaxation under a change of the step by a few parts in 10^5.")
     if chosen is not None:
         with open(STEP, "w") as f:
             f.write(f"# LAMMPS's step for data/scenes/paper.toml (validation/lammps_step.py, from "

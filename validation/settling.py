@@ -29,9 +29,9 @@ their trajectory (`output.trajectory_every`; the fastest point |v| + |omega| r_b
 its thermo output (each child's |v| + |omega| r), YADE at its checks of the rest criterion (every
 50 steps, the first past each 2 ms).
 
-The control (--replicas K): the same code at the same n relaxed K more times with the step changed
-by a part in 10^4 of n (dt_fraction n + 0.0001 k, k = 1..K), a change far below any truncation
-error the step study resolves. Its spread of the time to rest is what the time to rest does
+The control (--replicas K): the same code at the same n relaxed K more times with n changed by
+0.0001 k (dt_fraction n + 0.0001 k, k = 1..K: at most 5 parts in 10^5 of dt), far below any
+truncation error the step study resolves. Its spread of the time to rest is what the time to rest does
 without any change of physics or numerics that matters; a difference between codes or steps
 smaller than it says nothing about them. Each run leaves a summary in data/settling/
 (committed; the run files stay in out/settling/); the report goes to docs/lammps.md between the
@@ -278,7 +278,7 @@ def report(phi):
         if reps and main_run is not None:
             control.append((code, n, [main_run] + reps))
     if control:
-        lines += ["", "### The control: the same code and step, the step changed by a part in 10^4 of n", "",
+        lines += ["", "### The control: the same code and step, dt changed by at most 5 parts in 10^5", "",
                   "Each run again at dt = t_c/(n + 0.0001 k), k = 1, 2, …: no change of physics or of numerics that "
                   "the step study can resolve, only a different rounding history. The spread of the time to rest "
                   "here is what the time to rest does by itself.", "",
