@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """Where the settling differs: one post-tap state relaxed by each code at several steps.
 
-    /usr/bin/python3 validation/settling.py [--phi 0.798] [--codes dem bullet dem-explicit lammps]
+    /usr/bin/python3 validation/settling.py [--state phi0.798] [--codes dem bullet dem-explicit lammps]
                                             [--jobs 1] [--replicas K] [--report-only]
 
 The codes part on how long a pile takes to come to rest after a tap (docs/validation.md,
@@ -10,10 +10,17 @@ positions, orientations and velocities right after a tap, is relaxed to the scen
 criterion by each code at each of its steps, and the codes are compared on the time to rest and
 on the kinetic energy's decay.
 
-The state: data/packings/settled-phi{PHI}-n1000.h5 tapped once by the DEM (data/scenes/paper.toml,
+The states (STATES below), each a packing at rest tapped once by the DEM (data/scenes/paper.toml,
 the tap's last step then one more: relax.max_time of half a step), kept in data/settling/ with its
 velocities (`interlock run --from ... --keep-velocities` restarts it; LAMMPS gets each body's
-velocity and angular momentum, `interlock export lammps --keep-velocities`). Then, at dt = t_c/n:
+velocity and angular momentum, `interlock export lammps --keep-velocities`):
+- `phi0.798`: data/packings/settled-phi0.798-n1000.h5 (1000 grains, the paper's law), every code;
+- `phi0.798-n200-frictionless`: 200 grains in a 6 D cylinder with the law YADE can run (below),
+  the fill and taps of docs/validation.md section 4, where YADE's piles took 1.25-1.40 s per tap
+  to settle against the engines' 0.79-0.91 s; the DEM's fill of seed 1 under that law is the
+  packing. The frictionless codes only: a 1000-grain pile under that law does not come to rest
+  within 2 s at any step, so only this smaller one can compare times to rest.
+Then, at dt = t_c/n:
 - `dem`, `bullet`: the engines as shipped (implicit dashpots), n = 10, 20, 40;
 - `dem-explicit`: the DEM with LAMMPS's dashpots (explicit, the continuum gamma_n), n = 10, 20, 40;
 - `lammps`: the exported deck (validation/peers/lammps_run.py), n = 20, 40, 80;
@@ -23,7 +30,8 @@ velocity and angular momentum, `interlock export lammps --keep-velocities`). The
   at t_c/80 YADE relaxes for 0.5 s only (relax.max_time): a 2 s relaxation there costs about 3 h
   of a core, and this law's piles do not come to rest within 2 s at any step of the DEM, so the
   run compares the decay, over the part of it where the kinetic energy falls by 2.5 decades;
-- `dem-frictionless`: the DEM with that same law, n = 10, 20, 40, YADE's counterpart.
+- `dem-frictionless`, `bullet-frictionless`: the engines with that same law, n = 10, 20, 40,
+  YADE's counterparts.
 The kinetic energy per grain and the fastest point every 2 ms of simulated time: the engines from
 their trajectory (`output.trajectory_every`; the fastest point |v| + |omega| r_bound), LAMMPS from
 its thermo output (each child's |v| + |omega| r), YADE at its checks of the rest criterion (every
@@ -35,7 +43,8 @@ truncation error the step study resolves. Its spread of the time to rest is what
 without any change of physics or numerics that matters; a difference between codes or steps
 smaller than it says nothing about them. Each run leaves a summary in data/settling/
 (committed; the run files stay in out/settling/); the report goes to docs/lammps.md between the
-markers it owns, with the decay curves in docs/settling.png.
+markers each state owns, with the decay curves in docs/settling.png (phi0.798) and
+docs/settling-STATE.png.
 """
 import argparse
 import concurrent.futures
@@ -54,8 +63,6 @@ SCENE = os.path.join(ROOT, "data", "scenes", "paper.toml")
 DATA = os.path.join(ROOT, "data", "settling")
 RUNS = os.path.join(ROOT, "out", "settling")
 DOC = os.path.join(ROOT, "docs", "lammps.md")
-FIGURE = os.path.join(ROOT, "docs", "settling.png")
-BEGIN, END = "<!-- settling.py: begin -->", "<!-- settling.py: end -->"
 # The law YADE can run (docs/validation.md section 4): no tangential force, F_n >= 0.
 FRICTIONLESS = ["contact.clamp_attractive=true", "friction.tangential_damping=0"]
 CODES = {"dem": dict(engine="dem", sets=[], steps=[10, 20, 40]),
@@ -64,29 +71,60 @@ CODES = {"dem": dict(engine="dem", sets=[], steps=[10, 20, 40]),
                               steps=[10, 20, 40]),
          "lammps": dict(engine="lammps", sets=[], steps=[20, 40, 80]),
          "dem-frictionless": dict(engine="dem", sets=FRICTIONLESS, steps=[10, 20, 40]),
-         "yade": dict(engine="yade", sets=FRICTIONLESS, steps=[20, 40, 80], max_time={80: 0.5})}
+         "bullet-frictionless": dict(engine="bullet", sets=FRICTIONLESS, steps=[10, 20, 40]),
+         "yade": dict(engine="yade", sets=FRICTIONLESS, steps=[20, 40, 80])}
 SAMPLE = 0.002  # s of simulated time between samples of the kinetic energy
-# The control's runs (--replicas): the engines' shipped step and the one LAMMPS's step study chose.
-CONTROL = [("dem", 10), ("dem", 20), ("bullet", 10), ("lammps", 40)]
+# Each state: its scene overrides, the packing it is tapped from (None: the DEM's fill of seed 1
+# with the state's overrides), its codes, the control's runs (--replicas: the shipped step of the
+# engines, the step LAMMPS's study chose, YADE's step of section 4), relaxations cut short for
+# their cost ((code, n): max_time; the docstring says why), and where its report goes.
+STATES = {
+    "phi0.798": dict(phi="0.798", sets=[], packing=os.path.join(ROOT, "data", "packings", "settled-phi0.798-n1000.h5"),
+                     codes=["dem", "bullet", "dem-explicit", "lammps", "dem-frictionless", "yade"],
+                     control=[("dem", 10), ("dem", 20), ("bullet", 10), ("lammps", 40)],
+                     max_time={("yade", 80): 0.5}, figure="settling.png", title="1000 grains"),
+    "phi0.798-n200-frictionless": dict(
+        phi="0.798", sets=["fill.count=200", "container.radius=0.03"] + FRICTIONLESS, packing=None,
+        codes=["dem-frictionless", "bullet-frictionless", "yade"],
+        control=[("dem-frictionless", 10), ("bullet-frictionless", 10), ("yade", 20)], max_time={},
+        figure="settling-n200-frictionless.png", title="200 grains, no tangential force"),
+}
 PLACES = ["wall", "surface", "floor", "interior"]
 
 
-def state_path(phi):
-    return os.path.join(DATA, f"post-tap-phi{phi}.h5")
+def scene_sets(state):
+    st = STATES[state]
+    return [f"grain.sphericity={st['phi']}"] + st["sets"]
 
 
-def make_state(phi):
-    """The post-tap state: the stored packing tapped once by the DEM, cut half a step into its
+def markers(state):
+    tag = "" if state == "phi0.798" else f" {state}"
+    return f"<!-- settling.py{tag}: begin -->", f"<!-- settling.py{tag}: end -->"
+
+
+def state_path(state):
+    return os.path.join(DATA, f"post-tap-{state}.h5")
+
+
+def make_state(state):
+    """The post-tap state: the state's packing tapped once by the DEM, cut half a step into its
     relaxation (so the state right after the tap's last step, one step more)."""
-    out = state_path(phi)
+    out = state_path(state)
     if os.path.exists(out):
         return out
     os.makedirs(DATA, exist_ok=True)
-    plan = runfile.plan(SCENE, sets=[f"grain.sphericity={phi}"])
-    cmd = [BIN, "run", SCENE, "--engine", "dem", "--from", os.path.join(ROOT, "data", "packings", f"settled-phi{phi}-n1000.h5"),
-           "--taps", "1", "--no-progress", "-o", out + ".part", "--set", f"grain.sphericity={phi}",
-           "--set", f"relax.max_time={0.5 * plan['dt']!r}", "--set", "output.child_spheres=false",
-           "--set", "integration.threads=1"]
+    sets = scene_sets(state) + ["output.child_spheres=false", "integration.threads=1"]
+    packing = STATES[state]["packing"]
+    if packing is None:  # the DEM's fill of seed 1, at rest by the scene's criterion
+        packing = os.path.join(DATA, f"settled-{state}.h5")
+        if not os.path.exists(packing):
+            subprocess.run(["nice", BIN, "run", SCENE, "--engine", "dem", "--seed", "1", "--taps", "0", "--no-progress",
+                            "-o", packing + ".part"] + sum((["--set", x] for x in sets), []),
+                           check=True, stdout=subprocess.DEVNULL)
+            os.replace(packing + ".part", packing)
+    plan = runfile.plan(SCENE, sets=sets)
+    cmd = [BIN, "run", SCENE, "--engine", "dem", "--from", packing, "--taps", "1", "--no-progress", "-o", out + ".part",
+           "--set", f"relax.max_time={0.5 * plan['dt']!r}"] + sum((["--set", x] for x in sets), [])
     subprocess.run(["nice"] + cmd, check=True, stdout=subprocess.DEVNULL)
     os.replace(out + ".part", out)
     return out
@@ -97,12 +135,12 @@ def fraction(n, k):
     return str(n) if k == 0 else f"{n + 1e-4 * k:.4f}"
 
 
-def name(phi, code, n, k):
-    return f"phi{phi}-{code}-n{n}" + (f"-r{k}" if k else "")
+def name(state, code, n, k):
+    return f"{state}-{code}-n{n}" + (f"-r{k}" if k else "")
 
 
-def summary_path(phi, code, n, k=0):
-    return os.path.join(DATA, name(phi, code, n, k) + ".json")
+def summary_path(state, code, n, k=0):
+    return os.path.join(DATA, name(state, code, n, k) + ".json")
 
 
 def kinetic_trace(path):
@@ -162,30 +200,30 @@ def last_movers(path, speed_limit, after):
                 share=base.tolist(), median_moving=float(np.median(moving)) if moving else 0.0)
 
 
-def run_one(phi, code, n, k=0):
-    out = summary_path(phi, code, n, k)
+def run_one(state, code, n, k=0):
+    out = summary_path(state, code, n, k)
     spec = CODES[code]
-    h5 = os.path.join(RUNS, name(phi, code, n, k) + ".h5")
+    h5 = os.path.join(RUNS, name(state, code, n, k) + ".h5")
     if os.path.exists(out) and (spec["engine"] in ("lammps", "yade") or "last_movers" in json.load(open(out))
                                 or not complete(h5)):  # an engine's summary from before last_movers: redone
         return out
-    state = state_path(phi)
-    plan = runfile.plan(SCENE, sets=[f"grain.sphericity={phi}", f"integration.dt_fraction={fraction(n, k)}"])
+    start = state_path(state)
+    sets = scene_sets(state) + [f"integration.dt_fraction={fraction(n, k)}", "output.child_spheres=false",
+                                "integration.threads=1"] + [x for x in spec["sets"] if x not in STATES[state]["sets"]]
+    if (code, n) in STATES[state]["max_time"]:  # a relaxation cut short for its cost (the docstring says why)
+        sets.append(f"relax.max_time={STATES[state]['max_time'][(code, n)]}")
+    plan = runfile.plan(SCENE, sets=sets)
     every = max(1, round(SAMPLE / plan["dt"]))
     os.makedirs(RUNS, exist_ok=True)
-    sets = [f"grain.sphericity={phi}", f"integration.dt_fraction={fraction(n, k)}", "output.child_spheres=false",
-            "integration.threads=1"] + spec["sets"]
-    if n in spec.get("max_time", {}):  # a relaxation cut short for its cost (the docstring says why)
-        sets.append(f"relax.max_time={spec['max_time'][n]}")
     if spec["engine"] == "yade":  # its own step (--dt-fraction) and checkpoints: run again, it resumes
         cmd = ["nice", "yade", "-n", "-j", "1", "-x", os.path.join(ROOT, "validation", "peers", "yade_run.py"), SCENE, h5,
-               "--from", state, "--keep-velocities", "--taps", "0", "--trace-every", str(every), "--dt-fraction", fraction(n, k),
+               "--from", start, "--keep-velocities", "--taps", "0", "--trace-every", str(every), "--dt-fraction", fraction(n, k),
                "--interlock", BIN]
     elif spec["engine"] == "lammps":
         cmd = ["nice", "/usr/bin/python3", os.path.join(ROOT, "validation", "peers", "lammps_run.py"), SCENE, "-o", h5,
-               "--from", state, "--keep-velocities", "--taps", "0", "--trace-every", str(every), "--interlock", BIN]
+               "--from", start, "--keep-velocities", "--taps", "0", "--trace-every", str(every), "--interlock", BIN]
     else:
-        cmd = ["nice", BIN, "run", SCENE, "--engine", spec["engine"], "--from", state, "--keep-velocities", "--taps", "0",
+        cmd = ["nice", BIN, "run", SCENE, "--engine", spec["engine"], "--from", start, "--keep-velocities", "--taps", "0",
                "--force", "--no-progress", "-o", h5, "--set", f"output.trajectory_every={every}"]
     cmd += sum((["--set", s] for s in sets), [])
     if not complete(h5):  # a complete run file whose summary is missing is summarised, not run again
@@ -204,7 +242,7 @@ def run_one(phi, code, n, k=0):
         t, ke, fastest = kinetic_trace(h5)
         settled = first_below(dict(time=t, ke=ke), "ke", plan["relax"]["kinetic_energy"])
         movers = last_movers(h5, plan["relax"]["max_speed"], settled or 0.0)
-    result = dict(phi=float(phi), code=code, n=n, replica=k, dt=r["dt"], relax_time=float(taps["relax_time"][0]),
+    result = dict(state=state, phi=float(STATES[state]["phi"]), code=code, n=n, replica=k, dt=r["dt"], relax_time=float(taps["relax_time"][0]),
                   reached_rest=bool(taps["relax_reached_rest"][0] > 0.5), steps=int(taps["steps"][0]),
                   wall_seconds=float(taps["wall_seconds"][0]), Z=float(taps["Z"][0]), C=float(taps["C"][0]),
                   eta=float(taps["eta"][0]), time=t, ke_per_grain=ke, max_speed=fastest, last_movers=movers)
@@ -233,25 +271,39 @@ def first_below(r, key, limit):
     return float(np.array(r["time"])[np.argmax(below)]) if below.any() else None
 
 
-def report(phi):
+def report(state):
+    st = STATES[state]
+    phi = st["phi"]
+    begin, end = markers(state)
     rows = []
-    for code, spec in CODES.items():
-        for n in spec["steps"]:
-            p = summary_path(phi, code, n)
+    for code in st["codes"]:
+        for n in CODES[code]["steps"]:
+            p = summary_path(state, code, n)
             rows.append((code, n, json.load(open(p)) if os.path.exists(p) else None))
-    relax = runfile.plan(SCENE, sets=[f"grain.sphericity={phi}"])["relax"]
+    plan = runfile.plan(SCENE, sets=scene_sets(state))
+    relax = plan["relax"]
     marks = [0.02, 0.05, 0.1, 0.2]
     ke_col, v_col = f"KE < {relax['kinetic_energy']:g} J from (s)", f"fastest < {relax['max_speed']:g} m/s from (s)"
-    lines = [BEGIN, "", "## Where the settling differs (validation/settling.py)", "",
-             f"One state, the stored φ = {phi} packing right after a tap by the DEM (data/settling/post-tap-phi{phi}.h5, "
-             "velocities included), relaxed by each code at dt = t_c/n to the scene's rest criterion "
-             f"(data/scenes/paper.toml: kinetic energy below {relax['kinetic_energy']:g} J a grain and no point faster "
-             f"than {relax['max_speed']:g} m/s for {relax['min_duration']:g} s). `dem`, `bullet`, `dem-explicit` (the DEM "
-             "with LAMMPS's explicit dashpots) and `lammps` "
-             "with the paper's law; `yade` and `dem-frictionless` with the law YADE can run (no tangential force, "
-             "F_n ≥ 0: docs/validation.md section 4), so that YADE is judged against the DEM under its own law. "
-             "The time to rest, the first sample at which each half of the criterion holds, the kinetic energy per "
-             "grain at four times of the decay, and the pile at rest.", "",
+    if state == "phi0.798":
+        heading = "## Where the settling differs (validation/settling.py)"
+        what = (f"One state, the stored φ = {phi} packing of {plan['grains']} grains right after a tap by the DEM "
+                f"(data/settling/post-tap-{state}.h5, velocities included), relaxed by each code at dt = t_c/n to the "
+                "scene's rest criterion")
+        codes = ("`dem`, `bullet`, `dem-explicit` (the DEM with LAMMPS's explicit dashpots) and `lammps` with the paper's "
+                 "law; `yade` and `dem-frictionless` with the law YADE can run (no tangential force, F_n ≥ 0: "
+                 "docs/validation.md section 4), so that YADE is judged against the DEM under its own law. ")
+    else:
+        heading = f"### The same test on {st['title']} (validation/settling.py --state {state})"
+        what = (f"A pile of {plan['grains']} grains, φ = {phi} ({', '.join(st['sets'][:2])}: docs/validation.md "
+                "section 4's scene, a 6 D cylinder), the DEM's fill of seed 1 "
+                f"tapped once by the DEM, all under the law YADE can run (data/settling/post-tap-{state}.h5), relaxed by "
+                "each code at dt = t_c/n to the scene's rest criterion")
+        codes = "The engines and YADE, each with that law (no tangential force, F_n ≥ 0). "
+    lines = [begin, "", heading, "",
+             what + f" (data/scenes/paper.toml: kinetic energy below {relax['kinetic_energy']:g} J a grain and no point "
+             f"faster than {relax['max_speed']:g} m/s for {relax['min_duration']:g} s, at most {relax['max_time']:g} s). "
+             + codes + "The time to rest, the first sample at which each half of the criterion holds, the kinetic "
+             "energy per grain at four times of the decay, and the pile at rest.", "",
              f"| code | n | dt (µs) | time to rest (s) | at rest | {ke_col} | {v_col} | "
              + " | ".join(f"KE at {m:g} s (J)" for m in marks) + " | Z | C | steps |", "| --- " * (10 + len(marks)) + "|"]
     have = 0
@@ -267,13 +319,13 @@ def report(phi):
                      f"{fmt(first_below(r, 'max_speed', relax['max_speed']))} | "
                      + " | ".join(f"{x:.2e}" if x is not None else "–" for x in ke)
                      + f" | {r['Z']:.2f} | {r['C']:.2f} | {r['steps']:,} |")
-    capped = [f"{code} at t_c/{n} relaxes for {t:g} s only (relax.max_time; validation/settling.py says why)"
-              for code, spec in CODES.items() for n, t in spec.get("max_time", {}).items()]
-    lines += ["", f"{have} of {len(rows)} runs done. " + "; ".join(capped) + "."
-              + (" ![kinetic energy decay](settling.png)" if have else "")]
+    capped = [f" {code} at t_c/{n} relaxes for {t:g} s only (relax.max_time; validation/settling.py says why)."
+              for (code, n), t in st["max_time"].items()]
+    lines += ["", f"{have} of {len(rows)} runs done." + "".join(capped)
+              + (f" ![kinetic energy decay]({st['figure']})" if have else "")]
     control = []
-    for code, n in CONTROL:
-        reps = [json.load(open(p)) for k in range(1, 100) if os.path.exists(p := summary_path(phi, code, n, k))]
+    for code, n in st["control"]:
+        reps = [json.load(open(p)) for k in range(1, 100) if os.path.exists(p := summary_path(state, code, n, k))]
         main_run = next((r for c, m, r in rows if c == code and m == n and r is not None), None)
         if reps and main_run is not None:
             control.append((code, n, [main_run] + reps))
@@ -290,10 +342,10 @@ def report(phi):
                          + f" | {t.mean():.3f} ± {t.std(ddof=1):.3f} | {sum(r['reached_rest'] for r in rs)} of {len(rs)} | "
                          + ", ".join(fmt(first_below(r, "max_speed", relax["max_speed"])) for r in rs) + " |")
     movers = {}
-    for code, spec in CODES.items():
-        for n in spec["steps"]:
+    for code in st["codes"]:
+        for n in CODES[code]["steps"]:
             for k in range(0, 100):
-                p = summary_path(phi, code, n, k)
+                p = summary_path(state, code, n, k)
                 if os.path.exists(p) and (m := json.load(open(p)).get("last_movers")):
                     movers.setdefault((code, n), []).append(m)
     if movers:
@@ -313,15 +365,15 @@ def report(phi):
             lines.append(f"| {code} | {n} | {len(ms)} | {samples} | " + " | ".join(f"{x:.2f}" for x in at)
                          + f" | {np.median([m['median_moving'] for m in ms]):g} |")
         lines.append("| share of the grains | | | | " + " | ".join(f"{x:.2f}" for x in share) + " | |")
-    lines += ["", END]
-    runfile.write_block(DOC, BEGIN, END, "\n".join(lines))
+    lines += ["", end]
+    runfile.write_block(DOC, begin, end, "\n".join(lines))
     if have:
         import matplotlib
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         fig, (ax, bx) = plt.subplots(2, 1, figsize=(7, 8), sharex=True)
         styles = {"dem": "-", "bullet": "--", "dem-explicit": ":", "lammps": "-.", "dem-frictionless": (0, (5, 1, 1, 1)),
-                  "yade": (0, (1, 1))}
+                  "bullet-frictionless": (0, (3, 1, 1, 1, 1, 1)), "yade": (0, (1, 1))}
         for code, n, r in rows:
             if r is not None:
                 ax.semilogy(r["time"], np.maximum(r["ke_per_grain"], 1e-14), linestyle=styles[code], label=f"{code} t_c/{n}")
@@ -331,31 +383,33 @@ def report(phi):
         bx.set_xlabel("time since the tap ended (s)")
         ax.set_ylabel("kinetic energy per grain (J)")
         bx.set_ylabel("fastest point (m/s)")
-        ax.set_title(f"One post-tap state relaxed by each code, φ = {phi}")
+        ax.set_title(f"One post-tap state relaxed by each code, φ = {phi}, {st['title']}")
         ax.legend(fontsize=7, ncol=2)
         fig.tight_layout()
-        fig.savefig(FIGURE, dpi=110)
+        fig.savefig(os.path.join(ROOT, "docs", st["figure"]), dpi=110)
     sys.stderr.write(f"settling: {DOC}: {have} of {len(rows)} runs\n")
 
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--phi", default="0.798")
-    p.add_argument("--codes", nargs="+", default=list(CODES), choices=list(CODES))
+    p.add_argument("--state", default="phi0.798", choices=list(STATES))
+    p.add_argument("--codes", nargs="+", choices=list(CODES), help="default: the state's codes")
     p.add_argument("--jobs", type=int, default=1)
     p.add_argument("--replicas", type=int, default=0, metavar="K",
-                   help="run only the control: K replicas of each of CONTROL's runs whose code is in --codes")
+                   help="run only the control: K replicas of each of the state's control runs whose code is in --codes")
     p.add_argument("--report-only", action="store_true")
     a = p.parse_args()
+    st = STATES[a.state]
+    codes = a.codes or st["codes"]
     if not a.report_only:
-        make_state(a.phi)
+        make_state(a.state)
         if a.replicas:
-            jobs = [(code, n, k) for code, n in CONTROL if code in a.codes for k in range(1, a.replicas + 1)]
+            jobs = [(code, n, k) for code, n in st["control"] if code in codes for k in range(1, a.replicas + 1)]
         else:
-            jobs = [(code, n, 0) for code in a.codes for n in CODES[code]["steps"]]
+            jobs = [(code, n, 0) for code in codes for n in CODES[code]["steps"]]
         with concurrent.futures.ThreadPoolExecutor(a.jobs) as pool:
-            list(pool.map(lambda job: run_one(a.phi, *job), jobs))
-    report(a.phi)
+            list(pool.map(lambda job: run_one(a.state, *job), jobs))
+    report(a.state)
 
 
 if __name__ == "__main__":
