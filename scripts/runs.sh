@@ -16,7 +16,8 @@
 #                                          # priority; log in out/dynamics.log
 #   bash scripts/runs.sh lammps [--cores N]    # the LAMMPS comparison in the background, in its
 #                                          # order: the step study (validation/lammps_step.py),
-#                                          # the settling restart test (validation/settling.py),
+#                                          # the settling restart test (validation/settling.py,
+#                                          # both states and their controls),
 #                                          # then Snakemake lammps_codes; below the grid's
 #                                          # priority; log in out/lammps.log
 #   bash scripts/runs.sh sensitivity [ARG ...]  # the sensitivity study's missing runs in the
@@ -149,7 +150,7 @@ status)
   done
   [ "$waiting" -eq 0 ] || echo "  $waiting not begun"
   echo
-  echo "LAMMPS comparison: step study $(ls data/lammps/step-*.h5 2> /dev/null | wc -l) of 9 runs$( [ -f data/lammps/step.toml ] && echo ", step chosen: t_c/$(sed -n 's/^fraction = //p' data/lammps/step.toml)" ), settling $(ls data/settling/*.json 2> /dev/null | grep -vc -- '-r[0-9]*\.json$') of 18 (control: $(ls data/settling/*-r[0-9]*.json 2> /dev/null | wc -l) replicas), lammps_codes $(ls data/validation/lammps-codes/*.json 2> /dev/null | wc -l) of 55 summaries"
+  echo "LAMMPS comparison: step study $(ls data/lammps/step-*.h5 2> /dev/null | wc -l) of 9 runs$( [ -f data/lammps/step.toml ] && echo ", step chosen: t_c/$(sed -n 's/^fraction = //p' data/lammps/step.toml)" ), settling $(ls data/settling/phi0.798-*.json 2> /dev/null | grep -v n200 | grep -vc -- '-r[0-9]*\.json$') of 18 at 1000 grains and $(ls data/settling/phi0.798-n200-*.json 2> /dev/null | grep -vc -- '-r[0-9]*\.json$') of 9 at 200 (control: $(ls data/settling/*-r[0-9]*.json 2> /dev/null | wc -l) replicas), lammps_codes $(ls data/validation/lammps-codes/*.json 2> /dev/null | wc -l) of 55 summaries"
   echo
   echo "relaxation study (data/dynamics): $(/usr/bin/python3 validation/dynamics.py --runs | wc -l) runs not complete"
   ls data/dynamics/*.h5 > /dev/null 2>&1 && /usr/bin/python3 validation/runfile.py status data/dynamics/*.h5
@@ -167,9 +168,10 @@ lammps)
   binary
   [ -x build/app/interlock ] || { echo "runs.sh: the LAMMPS comparison exports with this checkout's build: bash scripts/build.sh first" >&2; exit 2; }
   # The order of the issue: the step first (its verdict, data/lammps/step.toml, is the
-  # comparison's step), the settling test, then the comparison; each part skips what is done.
+  # comparison's step), the settling test (each state, then its control), then the comparison;
+  # each part skips what is done.
   # Below the grid's priority (the long runs' order: Bullet's protocol first).
-  nohup nice -n 9 bash -c 'exec -a "runs.sh lammps-chain" bash -c "/usr/bin/python3 validation/lammps_step.py --jobs $0 && /usr/bin/python3 validation/settling.py --jobs $0 && snakemake -s validation/Snakefile --cores $0 --rerun-incomplete --keep-going lammps_codes"' "$cores" \
+  nohup nice -n 9 bash -c 'exec -a "runs.sh lammps-chain" bash -c "/usr/bin/python3 validation/lammps_step.py --jobs $0 && for state in phi0.798 phi0.798-n200-frictionless; do /usr/bin/python3 validation/settling.py --state \$state --jobs $0 && /usr/bin/python3 validation/settling.py --state \$state --replicas 5 --jobs $0 || exit 1; done && snakemake -s validation/Snakefile --cores $0 --rerun-incomplete --keep-going lammps_codes"' "$cores" \
     >> out/lammps.log 2>&1 &
   echo "runs.sh: LAMMPS comparison started (pid $!); progress: bash scripts/runs.sh status, log out/lammps.log"
   ;;
