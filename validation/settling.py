@@ -19,7 +19,10 @@ velocity and angular momentum, `interlock export lammps --keep-velocities`):
   the fill and taps of docs/validation.md section 4, where YADE's piles took 1.25-1.40 s per tap
   to settle against the engines' 0.79-0.91 s; the DEM's fill of seed 1 under that law is the
   packing. The frictionless codes only: a 1000-grain pile under that law does not come to rest
-  within 2 s at any step, so only this smaller one can compare times to rest.
+  within 2 s at any step, so only this smaller one can compare times to rest;
+- `phi0.798-n200-frictionless-yade-tap`: the same packing tapped once by YADE instead (its
+  container of moving facets, at its step t_c/20), relaxed by the DEM and YADE: whether what
+  differs is YADE's relaxation or the state its tap leaves.
 Then, at dt = t_c/n:
 - `dem`, `bullet`: the engines as shipped (implicit dashpots), n = 10, 20, 40;
 - `dem-explicit`: the DEM with LAMMPS's dashpots (explicit, the continuum gamma_n), n = 10, 20, 40;
@@ -88,7 +91,17 @@ STATES = {
         codes=["dem-frictionless", "bullet-frictionless", "yade"],
         control=[("dem-frictionless", 10), ("bullet-frictionless", 10), ("yade", 20)], max_time={},
         figure="settling-n200-frictionless.png", title="200 grains, no tangential force"),
+    "phi0.798-n200-frictionless-yade-tap": dict(
+        phi="0.798", sets=["fill.count=200", "container.radius=0.03"] + FRICTIONLESS,
+        packing=os.path.join(DATA, "settled-phi0.798-n200-frictionless.h5"), tapper=("yade", 20),
+        codes=["dem-frictionless", "yade"], steps={"dem-frictionless": [10], "yade": [20]},
+        control=[("dem-frictionless", 10), ("yade", 20)], max_time={},
+        figure="settling-n200-frictionless-yade-tap.png", title="200 grains, no tangential force, tapped by YADE"),
 }
+
+
+def steps_of(state, code):
+    return STATES[state].get("steps", {}).get(code, CODES[code]["steps"])
 PLACES = ["wall", "surface", "floor", "interior"]
 
 
@@ -122,9 +135,16 @@ def make_state(state):
                             "-o", packing + ".part"] + sum((["--set", x] for x in sets), []),
                            check=True, stdout=subprocess.DEVNULL)
             os.replace(packing + ".part", packing)
+    tapper, n = STATES[state].get("tapper", ("dem", None))
+    if n is not None:
+        sets.append(f"integration.dt_fraction={n}")
     plan = runfile.plan(SCENE, sets=sets)
-    cmd = [BIN, "run", SCENE, "--engine", "dem", "--from", packing, "--taps", "1", "--no-progress", "-o", out + ".part",
-           "--set", f"relax.max_time={0.5 * plan['dt']!r}"] + sum((["--set", x] for x in sets), [])
+    cut = ["--set", f"relax.max_time={0.5 * plan['dt']!r}"] + sum((["--set", x] for x in sets), [])
+    if tapper == "yade":  # YADE's own tap (its moving facets), checked every step so that it stops after one
+        cmd = ["yade", "-n", "-j", "1", "-x", os.path.join(ROOT, "validation", "peers", "yade_run.py"), SCENE, out + ".part",
+               "--from", packing, "--taps", "1", "--check-every", "1", "--dt-fraction", str(n), "--interlock", BIN] + cut
+    else:
+        cmd = [BIN, "run", SCENE, "--engine", "dem", "--from", packing, "--taps", "1", "--no-progress", "-o", out + ".part"] + cut
     subprocess.run(["nice"] + cmd, check=True, stdout=subprocess.DEVNULL)
     os.replace(out + ".part", out)
     return out
@@ -277,7 +297,7 @@ def report(state):
     begin, end = markers(state)
     rows = []
     for code in st["codes"]:
-        for n in CODES[code]["steps"]:
+        for n in steps_of(state, code):
             p = summary_path(state, code, n)
             rows.append((code, n, json.load(open(p)) if os.path.exists(p) else None))
     plan = runfile.plan(SCENE, sets=scene_sets(state))
@@ -296,7 +316,8 @@ def report(state):
         heading = f"### The same test on {st['title']} (validation/settling.py --state {state})"
         what = (f"A pile of {plan['grains']} grains, φ = {phi} ({', '.join(st['sets'][:2])}: docs/validation.md "
                 "section 4's scene, a 6 D cylinder), the DEM's fill of seed 1 "
-                f"tapped once by the DEM, all under the law YADE can run (data/settling/post-tap-{state}.h5), relaxed by "
+                f"tapped once by {'YADE (its own moving facets, at t_c/20)' if st.get('tapper', ('dem',))[0] == 'yade' else 'the DEM'}, "
+                f"all under the law YADE can run (data/settling/post-tap-{state}.h5), relaxed by "
                 "each code at dt = t_c/n to the scene's rest criterion")
         codes = "The engines and YADE, each with that law (no tangential force, F_n ≥ 0). "
     lines = [begin, "", heading, "",
@@ -343,7 +364,7 @@ def report(state):
                          + ", ".join(fmt(first_below(r, "max_speed", relax["max_speed"])) for r in rs) + " |")
     movers = {}
     for code in st["codes"]:
-        for n in CODES[code]["steps"]:
+        for n in steps_of(state, code):
             for k in range(0, 100):
                 p = summary_path(state, code, n, k)
                 if os.path.exists(p) and (m := json.load(open(p)).get("last_movers")):
@@ -406,7 +427,7 @@ def main():
         if a.replicas:
             jobs = [(code, n, k) for code, n in st["control"] if code in codes for k in range(1, a.replicas + 1)]
         else:
-            jobs = [(code, n, 0) for code in codes for n in CODES[code]["steps"]]
+            jobs = [(code, n, 0) for code in codes for n in steps_of(state=a.state, code=code)]
         with concurrent.futures.ThreadPoolExecutor(a.jobs) as pool:
             list(pool.map(lambda job: run_one(a.state, *job), jobs))
     report(a.state)
