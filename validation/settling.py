@@ -22,7 +22,10 @@ velocity and angular momentum, `interlock export lammps --keep-velocities`):
   within 2 s at any step, so only this smaller one can compare times to rest;
 - `phi0.798-n200-frictionless-yade-tap`: the same packing tapped once by YADE instead (its
   container of moving facets, at its step t_c/20), relaxed by the DEM and YADE: whether what
-  differs is YADE's relaxation or the state its tap leaves.
+  differs is YADE's relaxation or the state its tap leaves;
+- `phi0.798-n200-frictionless-dem-tap-n20`: the same packing tapped by the DEM at YADE's step
+  t_c/20 (the others' DEM taps are at the shipped t_c/10): whether a state that settles longer
+  comes from YADE's tap or from the step of the tap.
 Then, at dt = t_c/n:
 - `dem`, `bullet`: the engines as shipped (implicit dashpots), n = 10, 20, 40;
 - `dem-explicit`: the DEM with LAMMPS's dashpots (explicit, the continuum gamma_n), n = 10, 20, 40;
@@ -53,6 +56,7 @@ import argparse
 import concurrent.futures
 import json
 import os
+import re
 import subprocess
 import sys
 
@@ -97,16 +101,38 @@ STATES = {
         codes=["dem-frictionless", "yade"], steps={"dem-frictionless": [10], "yade": [20]},
         control=[("dem-frictionless", 10), ("yade", 20)], max_time={},
         figure="settling-n200-frictionless-yade-tap.png", title="200 grains, no tangential force, tapped by YADE"),
+    "phi0.798-n200-frictionless-dem-tap-n20": dict(
+        phi="0.798", sets=["fill.count=200", "container.radius=0.03"] + FRICTIONLESS,
+        packing=os.path.join(DATA, "settled-phi0.798-n200-frictionless.h5"), tapper=("dem", 20),
+        codes=["dem-frictionless", "yade"], steps={"dem-frictionless": [10], "yade": [20]},
+        control=[("dem-frictionless", 10), ("yade", 20)], max_time={},
+        figure="settling-n200-frictionless-dem-tap-n20.png",
+        title="200 grains, no tangential force, tapped by the DEM at t_c/20"),
 }
 
 
+def split(state):
+    """A state's name and its tap replica: STATE-tT is STATE tapped at dt_fraction n + 0.0001 T."""
+    m = re.fullmatch(r"(.*)-t(\d+)", state)
+    return (m[1], int(m[2])) if m and m[1] in STATES else (state, 0)
+
+
+def spec(state):
+    return STATES[split(state)[0]]
+
+
+def tapper_text(st):
+    code, n = st.get("tapper", ("dem", None))
+    return ("YADE (its own moving facets)" if code == "yade" else "the DEM") + (f" at t_c/{n}" if n else " at t_c/10")
+
+
 def steps_of(state, code):
-    return STATES[state].get("steps", {}).get(code, CODES[code]["steps"])
+    return spec(state).get("steps", {}).get(code, CODES[code]["steps"])
 PLACES = ["wall", "surface", "floor", "interior"]
 
 
 def scene_sets(state):
-    st = STATES[state]
+    st = spec(state)
     return [f"grain.sphericity={st['phi']}"] + st["sets"]
 
 
@@ -127,22 +153,23 @@ def make_state(state):
         return out
     os.makedirs(DATA, exist_ok=True)
     sets = scene_sets(state) + ["output.child_spheres=false", "integration.threads=1"]
-    packing = STATES[state]["packing"]
+    packing = spec(state)["packing"]
     if packing is None:  # the DEM's fill of seed 1, at rest by the scene's criterion
-        packing = os.path.join(DATA, f"settled-{state}.h5")
+        packing = os.path.join(DATA, f"settled-{split(state)[0]}.h5")
         if not os.path.exists(packing):
             subprocess.run(["nice", BIN, "run", SCENE, "--engine", "dem", "--seed", "1", "--taps", "0", "--no-progress",
                             "-o", packing + ".part"] + sum((["--set", x] for x in sets), []),
                            check=True, stdout=subprocess.DEVNULL)
             os.replace(packing + ".part", packing)
-    tapper, n = STATES[state].get("tapper", ("dem", None))
-    if n is not None:
-        sets.append(f"integration.dt_fraction={n}")
+    tapper, n = spec(state).get("tapper", ("dem", None))
+    t = split(state)[1]
+    if n is not None or t:  # the tapper's step, changed by 0.0001 t in n for tap replica t
+        sets.append(f"integration.dt_fraction={fraction(n or 10, t)}")
     plan = runfile.plan(SCENE, sets=sets)
     cut = ["--set", f"relax.max_time={0.5 * plan['dt']!r}"] + sum((["--set", x] for x in sets), [])
     if tapper == "yade":  # YADE's own tap (its moving facets), checked every step so that it stops after one
         cmd = ["yade", "-n", "-j", "1", "-x", os.path.join(ROOT, "validation", "peers", "yade_run.py"), SCENE, out + ".part",
-               "--from", packing, "--taps", "1", "--check-every", "1", "--dt-fraction", str(n), "--interlock", BIN] + cut
+               "--from", packing, "--taps", "1", "--check-every", "1", "--dt-fraction", fraction(n, t), "--interlock", BIN] + cut
     else:
         cmd = [BIN, "run", SCENE, "--engine", "dem", "--from", packing, "--taps", "1", "--no-progress", "-o", out + ".part"] + cut
     subprocess.run(["nice"] + cmd, check=True, stdout=subprocess.DEVNULL)
@@ -222,28 +249,28 @@ def last_movers(path, speed_limit, after):
 
 def run_one(state, code, n, k=0):
     out = summary_path(state, code, n, k)
-    spec = CODES[code]
+    code_spec = CODES[code]
     h5 = os.path.join(RUNS, name(state, code, n, k) + ".h5")
-    if os.path.exists(out) and (spec["engine"] in ("lammps", "yade") or "last_movers" in json.load(open(out))
+    if os.path.exists(out) and (code_spec["engine"] in ("lammps", "yade") or "last_movers" in json.load(open(out))
                                 or not complete(h5)):  # an engine's summary from before last_movers: redone
         return out
     start = state_path(state)
     sets = scene_sets(state) + [f"integration.dt_fraction={fraction(n, k)}", "output.child_spheres=false",
-                                "integration.threads=1"] + [x for x in spec["sets"] if x not in STATES[state]["sets"]]
-    if (code, n) in STATES[state]["max_time"]:  # a relaxation cut short for its cost (the docstring says why)
-        sets.append(f"relax.max_time={STATES[state]['max_time'][(code, n)]}")
+                                "integration.threads=1"] + [x for x in code_spec["sets"] if x not in spec(state)["sets"]]
+    if (code, n) in spec(state)["max_time"]:  # a relaxation cut short for its cost (the docstring says why)
+        sets.append(f"relax.max_time={spec(state)['max_time'][(code, n)]}")
     plan = runfile.plan(SCENE, sets=sets)
     every = max(1, round(SAMPLE / plan["dt"]))
     os.makedirs(RUNS, exist_ok=True)
-    if spec["engine"] == "yade":  # its own step (--dt-fraction) and checkpoints: run again, it resumes
+    if code_spec["engine"] == "yade":  # its own step (--dt-fraction) and checkpoints: run again, it resumes
         cmd = ["nice", "yade", "-n", "-j", "1", "-x", os.path.join(ROOT, "validation", "peers", "yade_run.py"), SCENE, h5,
                "--from", start, "--keep-velocities", "--taps", "0", "--trace-every", str(every), "--dt-fraction", fraction(n, k),
                "--interlock", BIN]
-    elif spec["engine"] == "lammps":
+    elif code_spec["engine"] == "lammps":
         cmd = ["nice", "/usr/bin/python3", os.path.join(ROOT, "validation", "peers", "lammps_run.py"), SCENE, "-o", h5,
                "--from", start, "--keep-velocities", "--taps", "0", "--trace-every", str(every), "--interlock", BIN]
     else:
-        cmd = ["nice", BIN, "run", SCENE, "--engine", spec["engine"], "--from", start, "--keep-velocities", "--taps", "0",
+        cmd = ["nice", BIN, "run", SCENE, "--engine", code_spec["engine"], "--from", start, "--keep-velocities", "--taps", "0",
                "--force", "--no-progress", "-o", h5, "--set", f"output.trajectory_every={every}"]
     cmd += sum((["--set", s] for s in sets), [])
     if not complete(h5):  # a complete run file whose summary is missing is summarised, not run again
@@ -254,7 +281,7 @@ def run_one(state, code, n, k=0):
             return None
     r = runfile.read_run(h5)
     taps = r["taps"]
-    if spec["engine"] in ("lammps", "yade"):
+    if code_spec["engine"] in ("lammps", "yade"):
         trace = np.genfromtxt(h5 + ".trace.csv", delimiter=",", names=True)
         t, ke, fastest = trace["time_s"].tolist(), trace["ke_per_grain_J"].tolist(), trace["max_speed_m_per_s"].tolist()
         movers = None
@@ -262,7 +289,7 @@ def run_one(state, code, n, k=0):
         t, ke, fastest = kinetic_trace(h5)
         settled = first_below(dict(time=t, ke=ke), "ke", plan["relax"]["kinetic_energy"])
         movers = last_movers(h5, plan["relax"]["max_speed"], settled or 0.0)
-    result = dict(state=state, phi=float(STATES[state]["phi"]), code=code, n=n, replica=k, dt=r["dt"], relax_time=float(taps["relax_time"][0]),
+    result = dict(state=state, phi=float(spec(state)["phi"]), code=code, n=n, replica=k, dt=r["dt"], relax_time=float(taps["relax_time"][0]),
                   reached_rest=bool(taps["relax_reached_rest"][0] > 0.5), steps=int(taps["steps"][0]),
                   wall_seconds=float(taps["wall_seconds"][0]), Z=float(taps["Z"][0]), C=float(taps["C"][0]),
                   eta=float(taps["eta"][0]), time=t, ke_per_grain=ke, max_speed=fastest, last_movers=movers)
@@ -292,7 +319,7 @@ def first_below(r, key, limit):
 
 
 def report(state):
-    st = STATES[state]
+    st = spec(state)
     phi = st["phi"]
     begin, end = markers(state)
     rows = []
@@ -316,7 +343,7 @@ def report(state):
         heading = f"### The same test on {st['title']} (validation/settling.py --state {state})"
         what = (f"A pile of {plan['grains']} grains, φ = {phi} ({', '.join(st['sets'][:2])}: docs/validation.md "
                 "section 4's scene, a 6 D cylinder), the DEM's fill of seed 1 "
-                f"tapped once by {'YADE (its own moving facets, at t_c/20)' if st.get('tapper', ('dem',))[0] == 'yade' else 'the DEM'}, "
+                f"tapped once by {tapper_text(st)}, "
                 f"all under the law YADE can run (data/settling/post-tap-{state}.h5), relaxed by "
                 "each code at dt = t_c/n to the scene's rest criterion")
         codes = "The engines and YADE, each with that law (no tangential force, F_n ≥ 0). "
@@ -362,6 +389,20 @@ def report(state):
             lines.append(f"| {code} | {n} | {len(rs)} | " + ", ".join(f"{x:.3f}" for x in t)
                          + f" | {t.mean():.3f} ± {t.std(ddof=1):.3f} | {sum(r['reached_rest'] for r in rs)} of {len(rs)} | "
                          + ", ".join(fmt(first_below(r, "max_speed", relax["max_speed"])) for r in rs) + " |")
+    code0, n0 = st["control"][0]
+    taps = [json.load(open(p)) for t in range(0, 100)
+            if os.path.exists(p := summary_path(f"{state}-t{t}" if t else state, code0, n0))]
+    if len(taps) > 1:
+        t = np.array([r["relax_time"] for r in taps])
+        lines += ["", f"### The tap's scatter: the tap made again, each state relaxed by {code0} at t_c/{n0}", "",
+                  f"The packing tapped {len(taps)} times by {tapper_text(st)}, its step changed by 0.0001 t in n "
+                  "(t = 0, 1, …), each post-tap state relaxed once: the scatter of the tap and of the relaxation "
+                  "together, what a pile-to-pile comparison of these tappers sees.", "",
+                  "| tapper | relaxed by | states | times to rest (s) | mean ± s.e. (s) | s.d. (s) | at rest |",
+                  "| --- | --- | --- | --- | --- | --- | --- |",
+                  f"| {tapper_text(st)} | {code0} t_c/{n0} | {len(t)} | " + ", ".join(f"{x:.3f}" for x in t)
+                  + f" | {t.mean():.3f} ± {t.std(ddof=1) / np.sqrt(len(t)):.3f} | {t.std(ddof=1):.3f} | "
+                  f"{sum(r['reached_rest'] for r in taps)} of {len(taps)} |"]
     movers = {}
     for code in st["codes"]:
         for n in steps_of(state, code):
@@ -418,18 +459,27 @@ def main():
     p.add_argument("--jobs", type=int, default=1)
     p.add_argument("--replicas", type=int, default=0, metavar="K",
                    help="run only the control: K replicas of each of the state's control runs whose code is in --codes")
+    p.add_argument("--tap-replicas", type=int, default=0, metavar="T",
+                   help="the tap's scatter: the state's tap made T more times (its step changed by 0.0001 t in n), "
+                        "each relaxed by the first of the state's control runs")
     p.add_argument("--report-only", action="store_true")
     a = p.parse_args()
     st = STATES[a.state]
     codes = a.codes or st["codes"]
     if not a.report_only:
         make_state(a.state)
-        if a.replicas:
+        if a.tap_replicas:
+            code, n = st["control"][0]
+            jobs = [(f"{a.state}-t{t}", code, n, 0) for t in range(1, a.tap_replicas + 1)]
+            with concurrent.futures.ThreadPoolExecutor(a.jobs) as pool:
+                list(pool.map(lambda job: (make_state(job[0]), run_one(*job)), jobs))
+            jobs = []
+        elif a.replicas:
             jobs = [(code, n, k) for code, n in st["control"] if code in codes for k in range(1, a.replicas + 1)]
         else:
             jobs = [(code, n, 0) for code in codes for n in steps_of(state=a.state, code=code)]
         with concurrent.futures.ThreadPoolExecutor(a.jobs) as pool:
-            list(pool.map(lambda job: run_one(a.state, *job), jobs))
+            list(pool.map(lambda job: run_one(a.state, *job), [j for j in jobs if len(j) == 3]))
     report(a.state)
 
 
