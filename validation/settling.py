@@ -20,6 +20,8 @@ velocity and angular momentum, `interlock export lammps --keep-velocities`):
   to settle against the engines' 0.79-0.91 s; the DEM's fill of seed 1 under that law is the
   packing. The frictionless codes only: a 1000-grain pile under that law does not come to rest
   within 2 s at any step, so only this smaller one can compare times to rest;
+- `phi0.798-n200-frictionless-strict`: the same post-tap state relaxed to section 4's own rest
+  criterion (0.001 m/s for 0.05 s, SECTION4_REST), under which that gap was measured;
 - `phi0.798-n200-frictionless-yade-tap`: the same packing tapped once by YADE instead (its
   container of moving facets, at its step t_c/20), relaxed by the DEM and YADE: whether what
   differs is YADE's relaxation or the state its tap leaves;
@@ -72,6 +74,9 @@ RUNS = os.path.join(ROOT, "out", "settling")
 DOC = os.path.join(ROOT, "docs", "lammps.md")
 # The law YADE can run (docs/validation.md section 4): no tangential force, F_n >= 0.
 FRICTIONLESS = ["contact.clamp_attractive=true", "friction.tangential_damping=0"]
+# The rest criterion of section 4's 200-grain taps (validation/Snakefile THREE_REST), under which
+# YADE's piles took 1.25-1.40 s per tap against the engines' 0.79-0.91 s.
+SECTION4_REST = ["relax.max_speed=0.001", "relax.min_duration=0.05"]
 CODES = {"dem": dict(engine="dem", sets=[], steps=[10, 20, 40]),
          "bullet": dict(engine="bullet", sets=[], steps=[10, 20, 40]),
          "dem-explicit": dict(engine="dem", sets=["contact.implicit_dashpots=false", "contact.damping_for_step=false"],
@@ -95,6 +100,14 @@ STATES = {
         codes=["dem-frictionless", "bullet-frictionless", "yade"],
         control=[("dem-frictionless", 10), ("bullet-frictionless", 10), ("yade", 20)], max_time={},
         figure="settling-n200-frictionless.png", title="200 grains, no tangential force"),
+    "phi0.798-n200-frictionless-strict": dict(
+        phi="0.798", sets=["fill.count=200", "container.radius=0.03"] + FRICTIONLESS + SECTION4_REST,
+        packing=os.path.join(DATA, "settled-phi0.798-n200-frictionless.h5"),
+        codes=["dem-frictionless", "bullet-frictionless", "yade"],
+        steps={"dem-frictionless": [10], "bullet-frictionless": [10], "yade": [20]},
+        control=[("dem-frictionless", 10), ("yade", 20), ("bullet-frictionless", 10)], max_time={},
+        figure="settling-n200-frictionless-strict.png",
+        title="200 grains, no tangential force, section 4's rest criterion"),
     "phi0.798-n200-frictionless-yade-tap": dict(
         phi="0.798", sets=["fill.count=200", "container.radius=0.03"] + FRICTIONLESS,
         packing=os.path.join(DATA, "settled-phi0.798-n200-frictionless.h5"), tapper=("yade", 20),
