@@ -16,8 +16,8 @@
 #                                          # priority; log in out/dynamics.log
 #   bash scripts/runs.sh lammps [--cores N]    # the LAMMPS comparison in the background, in its
 #                                          # order: the step study (validation/lammps_step.py),
-#                                          # the settling restart test (validation/settling.py,
-#                                          # both states and their controls),
+#                                          # the settling restart test (validation/settling.py
+#                                          # --all: every state, its control, its tap replicas),
 #                                          # then Snakemake lammps_codes; below the grid's
 #                                          # priority; log in out/lammps.log
 #   bash scripts/runs.sh sensitivity [ARG ...]  # the sensitivity study's missing runs in the
@@ -30,9 +30,10 @@
 #                                          # out/three-codes.log
 #
 # `stop` stops all of them (and validation/friction_cost.py's runs) and parks the sensitivity
-# study's unfinished runs in data/sensitivity/unfinished/ (commit them: a new machine resumes
-# them); a stopped three-code run resumes only on this machine (its files stay in out/), so start
-# those early in a session; the LAMMPS step study's and friction-cost runs are in data/ (commit
+# study's unfinished runs in data/sensitivity/unfinished/ and the settling test's stopped YADE
+# relaxations in data/settling/unfinished/ (commit them: a new machine resumes them); a stopped
+# three-code run resumes only on this machine (its files stay in out/), so start those early in
+# a session; the LAMMPS step study's and friction-cost runs are in data/ (commit
 # them), the settling and lammps_codes runs in out/.
 #
 # The runs use the campaign's engine, not the checkout's: the build of the commit named in
@@ -127,6 +128,7 @@ stop)
   if running || pgrep -f "$side_runs" > /dev/null; then echo "runs.sh: a run is still writing after 60 s" >&2; exit 1; fi
   rm -rf .snakemake/locks
   /usr/bin/python3 validation/sensitivity.py --study sensitivity --park
+  /usr/bin/python3 validation/settling.py --park  # YADE's stopped relaxations, into data/settling/unfinished
   echo "runs.sh: stopped; commit data/runs to keep their progress"
   ;;
 status)
@@ -150,7 +152,8 @@ status)
   done
   [ "$waiting" -eq 0 ] || echo "  $waiting not begun"
   echo
-  echo "LAMMPS comparison: step study $(ls data/lammps/step-*.h5 2> /dev/null | wc -l) of 9 runs$( [ -f data/lammps/step.toml ] && echo ", step chosen: t_c/$(sed -n 's/^fraction = //p' data/lammps/step.toml)" ), settling $(ls data/settling/phi0.798-*.json 2> /dev/null | grep -v n200 | grep -vc -- '-r[0-9]*\.json$') of 18 at 1000 grains and $(ls data/settling/phi0.798-n200-*.json 2> /dev/null | grep -vc -- '-r[0-9]*\.json$') of 9 at 200 (control: $(ls data/settling/*-r[0-9]*.json 2> /dev/null | wc -l) replicas), lammps_codes $(ls data/validation/lammps-codes/*.json 2> /dev/null | wc -l) of 55 summaries"
+  echo "LAMMPS comparison: step study $(ls data/lammps/step-*.h5 2> /dev/null | wc -l) of 9 runs$( [ -f data/lammps/step.toml ] && echo ", step chosen: t_c/$(sed -n 's/^fraction = //p' data/lammps/step.toml)" ), lammps_codes $(ls data/validation/lammps-codes/*.json 2> /dev/null | wc -l) of 55 summaries; the settling test:"
+  /usr/bin/python3 validation/settling.py --status
   echo
   echo "relaxation study (data/dynamics): $(/usr/bin/python3 validation/dynamics.py --runs | wc -l) runs not complete"
   ls data/dynamics/*.h5 > /dev/null 2>&1 && /usr/bin/python3 validation/runfile.py status data/dynamics/*.h5
@@ -168,10 +171,10 @@ lammps)
   binary
   [ -x build/app/interlock ] || { echo "runs.sh: the LAMMPS comparison exports with this checkout's build: bash scripts/build.sh first" >&2; exit 2; }
   # The order of the issue: the step first (its verdict, data/lammps/step.toml, is the
-  # comparison's step), the settling test (each state, then its control), then the comparison;
+  # comparison's step), the settling test (every state, its control and tap replicas), then the comparison;
   # each part skips what is done.
   # Below the grid's priority (the long runs' order: Bullet's protocol first).
-  nohup nice -n 9 bash -c 'exec -a "runs.sh lammps-chain" bash -c "/usr/bin/python3 validation/lammps_step.py --jobs $0 && for state in phi0.798 phi0.798-n200-frictionless; do /usr/bin/python3 validation/settling.py --state \$state --jobs $0 && /usr/bin/python3 validation/settling.py --state \$state --replicas 5 --jobs $0 || exit 1; done && snakemake -s validation/Snakefile --cores $0 --rerun-incomplete --keep-going lammps_codes"' "$cores" \
+  nohup nice -n 9 bash -c 'exec -a "runs.sh lammps-chain" bash -c "/usr/bin/python3 validation/lammps_step.py --jobs $0 && /usr/bin/python3 validation/settling.py --all --jobs $0 && snakemake -s validation/Snakefile --cores $0 --rerun-incomplete --keep-going lammps_codes"' "$cores" \
     >> out/lammps.log 2>&1 &
   echo "runs.sh: LAMMPS comparison started (pid $!); progress: bash scripts/runs.sh status, log out/lammps.log"
   ;;

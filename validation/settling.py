@@ -50,7 +50,8 @@ The control (--replicas K): the same code at the same n relaxed K more times wit
 truncation error the step study resolves. Its spread of the time to rest is what the time to rest does
 without any change of physics or numerics that matters; a difference between codes or steps
 smaller than it says nothing about them. Each run leaves a summary in data/settling/
-(committed; the run files stay in out/settling/); the report goes to docs/lammps.md between the
+(committed; the run files stay in out/settling/, a stopped YADE relaxation's checkpoint is parked
+in data/settling/unfinished/ by --park and resumed from there); the report goes to docs/lammps.md between the
 markers each state owns, with the decay curves in docs/settling.png (phi0.798) and
 docs/settling-STATE.png.
 """
@@ -59,6 +60,7 @@ import concurrent.futures
 import json
 import os
 import re
+import shutil
 import subprocess
 import sys
 
@@ -71,6 +73,9 @@ from runfile import BIN, ROOT  # noqa: E402
 SCENE = os.path.join(ROOT, "data", "scenes", "paper.toml")
 DATA = os.path.join(ROOT, "data", "settling")
 RUNS = os.path.join(ROOT, "out", "settling")
+# A stopped YADE relaxation's checkpoint (its .ckpt.json, the scene it names, its trace), parked
+# by --park to be committed, so that a new machine resumes it (YADE's relaxations run for hours).
+PARKED = os.path.join(DATA, "unfinished")
 DOC = os.path.join(ROOT, "docs", "lammps.md")
 # The law YADE can run (docs/validation.md section 4): no tangential force, F_n >= 0.
 FRICTIONLESS = ["contact.clamp_attractive=true", "friction.tangential_damping=0"]
@@ -86,39 +91,42 @@ CODES = {"dem": dict(engine="dem", sets=[], steps=[10, 20, 40]),
          "bullet-frictionless": dict(engine="bullet", sets=FRICTIONLESS, steps=[10, 20, 40]),
          "yade": dict(engine="yade", sets=FRICTIONLESS, steps=[20, 40, 80])}
 SAMPLE = 0.002  # s of simulated time between samples of the kinetic energy
+PLACES = ["wall", "surface", "floor", "interior"]  # where the fastest grain of a tail is (last_movers)
 # Each state: its scene overrides, the packing it is tapped from (None: the DEM's fill of seed 1
-# with the state's overrides), its codes, the control's runs (--replicas: the shipped step of the
-# engines, the step LAMMPS's study chose, YADE's step of section 4), relaxations cut short for
-# their cost ((code, n): max_time; the docstring says why), and where its report goes.
+# with the state's overrides), its tapper ((code, n); default the DEM at the scene's step), its
+# codes and their steps, the control's runs (the shipped step of the engines, the step LAMMPS's
+# study chose, YADE's step of section 4) and how many replicas each gets, how many times the tap
+# is made again (tap_replicas), relaxations cut short for their cost ((code, n): max_time; the
+# docstring says why), and where its report goes. `--all` runs all of it.
 STATES = {
     "phi0.798": dict(phi="0.798", sets=[], packing=os.path.join(ROOT, "data", "packings", "settled-phi0.798-n1000.h5"),
                      codes=["dem", "bullet", "dem-explicit", "lammps", "dem-frictionless", "yade"],
-                     control=[("dem", 10), ("dem", 20), ("bullet", 10), ("lammps", 40)],
+                     control=[("dem", 10), ("dem", 20), ("bullet", 10), ("lammps", 40)], replicas=5, tap_replicas=0,
                      max_time={("yade", 80): 0.5}, figure="settling.png", title="1000 grains"),
     "phi0.798-n200-frictionless": dict(
         phi="0.798", sets=["fill.count=200", "container.radius=0.03"] + FRICTIONLESS, packing=None,
         codes=["dem-frictionless", "bullet-frictionless", "yade"],
-        control=[("dem-frictionless", 10), ("bullet-frictionless", 10), ("yade", 20)], max_time={},
-        figure="settling-n200-frictionless.png", title="200 grains, no tangential force"),
+        control=[("dem-frictionless", 10), ("bullet-frictionless", 10), ("yade", 20)], replicas=5, tap_replicas=5,
+        max_time={}, figure="settling-n200-frictionless.png", title="200 grains, no tangential force"),
     "phi0.798-n200-frictionless-strict": dict(
         phi="0.798", sets=["fill.count=200", "container.radius=0.03"] + FRICTIONLESS + SECTION4_REST,
         packing=os.path.join(DATA, "settled-phi0.798-n200-frictionless.h5"),
         codes=["dem-frictionless", "bullet-frictionless", "yade"],
         steps={"dem-frictionless": [10], "bullet-frictionless": [10], "yade": [20]},
-        control=[("dem-frictionless", 10), ("yade", 20), ("bullet-frictionless", 10)], max_time={},
-        figure="settling-n200-frictionless-strict.png",
+        control=[("dem-frictionless", 10), ("yade", 20), ("bullet-frictionless", 10)], replicas=3, tap_replicas=0,
+        max_time={}, figure="settling-n200-frictionless-strict.png",
         title="200 grains, no tangential force, section 4's rest criterion"),
     "phi0.798-n200-frictionless-yade-tap": dict(
         phi="0.798", sets=["fill.count=200", "container.radius=0.03"] + FRICTIONLESS,
         packing=os.path.join(DATA, "settled-phi0.798-n200-frictionless.h5"), tapper=("yade", 20),
         codes=["dem-frictionless", "yade"], steps={"dem-frictionless": [10], "yade": [20]},
-        control=[("dem-frictionless", 10), ("yade", 20)], max_time={},
+        control=[("dem-frictionless", 10), ("yade", 20)], replicas=5, tap_replicas=5, max_time={},
         figure="settling-n200-frictionless-yade-tap.png", title="200 grains, no tangential force, tapped by YADE"),
     "phi0.798-n200-frictionless-dem-tap-n20": dict(
         phi="0.798", sets=["fill.count=200", "container.radius=0.03"] + FRICTIONLESS,
         packing=os.path.join(DATA, "settled-phi0.798-n200-frictionless.h5"), tapper=("dem", 20),
         codes=["dem-frictionless", "yade"], steps={"dem-frictionless": [10], "yade": [20]},
-        control=[("dem-frictionless", 10), ("yade", 20)], max_time={},
+        control=[("dem-frictionless", 10), ("yade", 20)], replicas=5, tap_replicas=5, max_time={},
         figure="settling-n200-frictionless-dem-tap-n20.png",
         title="200 grains, no tangential force, tapped by the DEM at t_c/20"),
 }
@@ -134,14 +142,22 @@ def spec(state):
     return STATES[split(state)[0]]
 
 
-def tapper_text(st):
-    code, n = st.get("tapper", ("dem", None))
-    return ("YADE (its own moving facets)" if code == "yade" else "the DEM") + (f" at t_c/{n}" if n else " at t_c/10")
+def tapper(state):
+    """The state's tapper, (code, n): the DEM at the scene's own step unless the state names one."""
+    code, n = spec(state).get("tapper", ("dem", None))
+    if n is None:
+        plan = runfile.plan(SCENE, sets=scene_sets(state))
+        n = round(plan["contact_time"] / plan["dt"])
+    return code, n
+
+
+def tapper_text(state):
+    code, n = tapper(state)
+    return ("YADE (its own moving facets)" if code == "yade" else "the DEM") + f" at t_c/{n}"
 
 
 def steps_of(state, code):
     return spec(state).get("steps", {}).get(code, CODES[code]["steps"])
-PLACES = ["wall", "surface", "floor", "interior"]
 
 
 def scene_sets(state):
@@ -159,8 +175,9 @@ def state_path(state):
 
 
 def make_state(state):
-    """The post-tap state: the state's packing tapped once by the DEM, cut half a step into its
-    relaxation (so the state right after the tap's last step, one step more)."""
+    """The post-tap state: the state's packing tapped once by its tapper, cut half a step into its
+    relaxation (so the state right after the tap's last step, one step more); for tap replica t
+    (STATE-tT) with the tapper's step changed by 0.0001 t in n."""
     out = state_path(state)
     if os.path.exists(out):
         return out
@@ -174,13 +191,13 @@ def make_state(state):
                             "-o", packing + ".part"] + sum((["--set", x] for x in sets), []),
                            check=True, stdout=subprocess.DEVNULL)
             os.replace(packing + ".part", packing)
-    tapper, n = spec(state).get("tapper", ("dem", None))
+    code, n = tapper(state)
     t = split(state)[1]
-    if n is not None or t:  # the tapper's step, changed by 0.0001 t in n for tap replica t
-        sets.append(f"integration.dt_fraction={fraction(n or 10, t)}")
+    if "tapper" in spec(state) or t:  # the scene's own step stays as the scene has it
+        sets.append(f"integration.dt_fraction={fraction(n, t)}")
     plan = runfile.plan(SCENE, sets=sets)
     cut = ["--set", f"relax.max_time={0.5 * plan['dt']!r}"] + sum((["--set", x] for x in sets), [])
-    if tapper == "yade":  # YADE's own tap (its moving facets), checked every step so that it stops after one
+    if code == "yade":  # YADE's own tap (its moving facets), checked every step so that it stops after one
         cmd = ["yade", "-n", "-j", "1", "-x", os.path.join(ROOT, "validation", "peers", "yade_run.py"), SCENE, out + ".part",
                "--from", packing, "--taps", "1", "--check-every", "1", "--dt-fraction", fraction(n, t), "--interlock", BIN] + cut
     else:
@@ -287,6 +304,8 @@ def run_one(state, code, n, k=0):
                "--force", "--no-progress", "-o", h5, "--set", f"output.trajectory_every={every}"]
     cmd += sum((["--set", s] for s in sets), [])
     if not complete(h5):  # a complete run file whose summary is missing is summarised, not run again
+        if code_spec["engine"] == "yade":
+            unpark(h5)
         with open(h5 + ".log", "a") as log:
             done = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT)
         if done.returncode != 0:
@@ -307,7 +326,42 @@ def run_one(state, code, n, k=0):
                   wall_seconds=float(taps["wall_seconds"][0]), Z=float(taps["Z"][0]), C=float(taps["C"][0]),
                   eta=float(taps["eta"][0]), time=t, ke_per_grain=ke, max_speed=fastest, last_movers=movers)
     json.dump(result, open(out, "w"))
+    for f in checkpoint_files(PARKED, os.path.basename(h5)):  # summarised: its parked checkpoint is done with
+        os.remove(f)
     return out
+
+
+def checkpoint_files(folder, run):
+    """A YADE run's checkpoint in `folder` (run: its file name, NAME.h5): the JSON, the scene it
+    names, and the trace and rest states so far where there are any; [] if there is none."""
+    info = os.path.join(folder, run + ".ckpt.json")
+    if not os.path.exists(info):
+        return []
+    more = [os.path.join(folder, run + x) for x in (".trace.csv", ".part")]
+    return [info, os.path.join(folder, json.load(open(info))["state"])] + [f for f in more if os.path.exists(f)]
+
+
+def park():
+    """Copy every unfinished YADE relaxation's checkpoint into data/settling/unfinished/ (the
+    scene first, the JSON naming it last, so that the parked JSON names a parked scene)."""
+    for fn in sorted(os.listdir(RUNS)) if os.path.isdir(RUNS) else []:
+        if fn.endswith(".h5.ckpt.json"):
+            files = checkpoint_files(RUNS, fn[:-len(".ckpt.json")])
+            os.makedirs(PARKED, exist_ok=True)
+            for old in os.listdir(PARKED):  # an earlier parked scene of the same run
+                if old.startswith(fn[:-len(".json")] + "-") and old.endswith(".yade.gz"):
+                    os.remove(os.path.join(PARKED, old))
+            for f in files[1:] + files[:1]:
+                shutil.copyfile(f, os.path.join(PARKED, os.path.basename(f)))
+            sys.stderr.write(f"settling: parked {fn}\n")
+
+
+def unpark(h5):
+    """Bring a parked checkpoint of run `h5` back into out/settling/ if it has none there."""
+    run = os.path.basename(h5)
+    if not checkpoint_files(RUNS, run):
+        for f in checkpoint_files(PARKED, run):
+            shutil.copyfile(f, os.path.join(RUNS, os.path.basename(f)))
 
 
 def complete(h5):
@@ -356,7 +410,7 @@ def report(state):
         heading = f"### The same test on {st['title']} (validation/settling.py --state {state})"
         what = (f"A pile of {plan['grains']} grains, φ = {phi} ({', '.join(st['sets'][:2])}: docs/validation.md "
                 "section 4's scene, a 6 D cylinder), the DEM's fill of seed 1 "
-                f"tapped once by {tapper_text(st)}, "
+                f"tapped once by {tapper_text(state)}, "
                 f"all under the law YADE can run (data/settling/post-tap-{state}.h5), relaxed by "
                 "each code at dt = t_c/n to the scene's rest criterion")
         codes = "The engines and YADE, each with that law (no tangential force, F_n ≥ 0). "
@@ -408,12 +462,12 @@ def report(state):
     if len(taps) > 1:
         t = np.array([r["relax_time"] for r in taps])
         lines += ["", f"### The tap's scatter: the tap made again, each state relaxed by {code0} at t_c/{n0}", "",
-                  f"The packing tapped {len(taps)} times by {tapper_text(st)}, its step changed by 0.0001 t in n "
+                  f"The packing tapped {len(taps)} times by {tapper_text(state)}, its step changed by 0.0001 t in n "
                   "(t = 0, 1, …), each post-tap state relaxed once: the scatter of the tap and of the relaxation "
                   "together, what a pile-to-pile comparison of these tappers sees.", "",
                   "| tapper | relaxed by | states | times to rest (s) | mean ± s.e. (s) | s.d. (s) | at rest |",
                   "| --- | --- | --- | --- | --- | --- | --- |",
-                  f"| {tapper_text(st)} | {code0} t_c/{n0} | {len(t)} | " + ", ".join(f"{x:.3f}" for x in t)
+                  f"| {tapper_text(state)} | {code0} t_c/{n0} | {len(t)} | " + ", ".join(f"{x:.3f}" for x in t)
                   + f" | {t.mean():.3f} ± {t.std(ddof=1) / np.sqrt(len(t)):.3f} | {t.std(ddof=1):.3f} | "
                   f"{sum(r['reached_rest'] for r in taps)} of {len(taps)} |"]
     movers = {}
@@ -465,9 +519,43 @@ def report(state):
     sys.stderr.write(f"settling: {DOC}: {have} of {len(rows)} runs\n")
 
 
+def jobs_of(state, codes, replicas, tap_replicas):
+    """The runs of one state, (post-tap state, code, n, k): its main runs (no replica counts), or
+    its control's `replicas`, or its `tap_replicas` (each made state relaxed by the first control run)."""
+    st = STATES[state]
+    if tap_replicas:
+        code, n = st["control"][0]
+        return [(f"{state}-t{t}", code, n, 0) for t in range(1, tap_replicas + 1)]
+    if replicas:
+        return [(state, code, n, k) for code, n in st["control"] if code in codes for k in range(1, replicas + 1)]
+    return [(state, code, n, 0) for code in codes for n in steps_of(state, code)]
+
+
+def plans_of(state):
+    """What `--all` runs of a state, as (what, replicas, tap_replicas): its main runs, then its
+    control and its tap replicas where STATES asks for them."""
+    st = STATES[state]
+    return ([("runs", 0, 0)] + [("control", st["replicas"], 0)] * bool(st["replicas"])
+            + [("tap replicas", 0, st["tap_replicas"])] * bool(st["tap_replicas"]))
+
+
+def status():
+    """Each state: its main runs, control replicas and tap replicas summarised, of those STATES
+    asks for, and its YADE relaxations parked in data/settling/unfinished/."""
+    for state, st in STATES.items():
+        counts, parked = [], 0
+        for what, r, t in plans_of(state):
+            jobs = jobs_of(state, st["codes"], r, t)
+            counts.append(f"{what} {sum(os.path.exists(summary_path(*job)) for job in jobs)} of {len(jobs)}")
+            parked += sum(os.path.exists(os.path.join(PARKED, name(*job) + ".h5.ckpt.json")) for job in jobs)
+        print(f"  {state}: " + ", ".join(counts) + (f" ({parked} YADE relaxations parked)" if parked else ""))
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--state", default="phi0.798", choices=list(STATES))
+    p.add_argument("--all", action="store_true",
+                   help="every state, each with its main runs, its control and its tap replicas (STATES), and its report")
     p.add_argument("--codes", nargs="+", choices=list(CODES), help="default: the state's codes")
     p.add_argument("--jobs", type=int, default=1)
     p.add_argument("--replicas", type=int, default=0, metavar="K",
@@ -475,25 +563,27 @@ def main():
     p.add_argument("--tap-replicas", type=int, default=0, metavar="T",
                    help="the tap's scatter: the state's tap made T more times (its step changed by 0.0001 t in n), "
                         "each relaxed by the first of the state's control runs")
+    p.add_argument("--park", action="store_true",
+                   help="copy the unfinished YADE relaxations' checkpoints into data/settling/unfinished/ "
+                        "(to commit before a machine stops) and do nothing else")
+    p.add_argument("--status", action="store_true", help="how far each state's runs are, and nothing else")
     p.add_argument("--report-only", action="store_true")
     a = p.parse_args()
-    st = STATES[a.state]
-    codes = a.codes or st["codes"]
-    if not a.report_only:
-        make_state(a.state)
-        if a.tap_replicas:
-            code, n = st["control"][0]
-            jobs = [(f"{a.state}-t{t}", code, n, 0) for t in range(1, a.tap_replicas + 1)]
-            with concurrent.futures.ThreadPoolExecutor(a.jobs) as pool:
-                list(pool.map(lambda job: (make_state(job[0]), run_one(*job)), jobs))
-            jobs = []
-        elif a.replicas:
-            jobs = [(code, n, k) for code, n in st["control"] if code in codes for k in range(1, a.replicas + 1)]
-        else:
-            jobs = [(code, n, 0) for code in codes for n in steps_of(state=a.state, code=code)]
-        with concurrent.futures.ThreadPoolExecutor(a.jobs) as pool:
-            list(pool.map(lambda job: run_one(a.state, *job), [j for j in jobs if len(j) == 3]))
-    report(a.state)
+    if a.park:
+        return park()
+    if a.status:
+        return status()
+    states = list(STATES) if a.all else [a.state]
+    for state in states:
+        st = STATES[state]
+        codes = a.codes or st["codes"]
+        if not a.report_only:
+            for _, replicas, tap_replicas in plans_of(state) if a.all else [("", a.replicas, a.tap_replicas)]:
+                make_state(state)
+                with concurrent.futures.ThreadPoolExecutor(a.jobs) as pool:
+                    list(pool.map(lambda job: (make_state(job[0]), run_one(*job)),
+                                  jobs_of(state, codes, replicas, tap_replicas)))
+        report(state)
 
 
 if __name__ == "__main__":
