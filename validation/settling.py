@@ -281,8 +281,7 @@ def run_one(state, code, n, k=0):
     out = summary_path(state, code, n, k)
     code_spec = CODES[code]
     h5 = os.path.join(RUNS, name(state, code, n, k) + ".h5")
-    if os.path.exists(out) and (code_spec["engine"] in ("lammps", "yade") or "last_movers" in json.load(open(out))
-                                or not complete(h5)):  # an engine's summary from before last_movers: redone
+    if os.path.exists(out):
         return out
     start = state_path(state)
     sets = scene_sets(state) + [f"integration.dt_fraction={fraction(n, k)}", "output.child_spheres=false",
