@@ -173,8 +173,17 @@ lammps)
   # The order of the issue: the step first (its verdict, data/lammps/step.toml, is the
   # comparison's step), the settling test (every state, its control and tap replicas), then the comparison;
   # each part skips what is done.
+  # On two or more cores the 100-tap LAMMPS run (about 6 h of a core, resumable by chunks) takes
+  # one core from the start and the rest goes on the others; the report when both lanes end.
   # Below the grid's priority (the long runs' order: Bullet's protocol first).
-  nohup nice -n 9 bash -c 'exec -a "runs.sh lammps-chain" bash -c "/usr/bin/python3 validation/lammps_step.py --jobs $0 && /usr/bin/python3 validation/settling.py --all --jobs $0 && snakemake -s validation/Snakefile --cores $0 --rerun-incomplete --keep-going lammps_codes"' "$cores" \
+  snake="snakemake -s validation/Snakefile --rerun-incomplete --keep-going"
+  rest="/usr/bin/python3 validation/lammps_step.py --jobs \$1 && /usr/bin/python3 validation/settling.py --all --jobs \$1"
+  if [ "$cores" -ge 2 ]; then
+    lanes="$snake --cores 1 lammps_codes_long & $rest && $snake --cores \$1 lammps_codes_short; wait; $snake --cores \$0 lammps_codes"
+  else
+    lanes="$rest && $snake --cores \$0 lammps_codes"
+  fi
+  nohup nice -n 9 bash -c "exec -a 'runs.sh lammps-chain' bash -c \"$lanes\" \"\$0\" \"\$1\"" "$cores" "$((cores > 1 ? cores - 1 : 1))" \
     >> out/lammps.log 2>&1 &
   echo "runs.sh: LAMMPS comparison started (pid $!); progress: bash scripts/runs.sh status, log out/lammps.log"
   ;;

@@ -302,14 +302,10 @@ def run_one(state, code, n, k=0):
         cmd = ["nice", BIN, "run", SCENE, "--engine", code_spec["engine"], "--from", start, "--keep-velocities", "--taps", "0",
                "--force", "--no-progress", "-o", h5, "--set", f"output.trajectory_every={every}"]
     cmd += sum((["--set", s] for s in sets), [])
-    if not complete(h5):  # a complete run file whose summary is missing is summarised, not run again
-        if code_spec["engine"] == "yade":
-            unpark(h5)
-        with open(h5 + ".log", "a") as log:
-            done = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT)
-        if done.returncode != 0:
-            sys.stderr.write(f"settling: {code} dt_fraction = {fraction(n, k)} failed (exit {done.returncode}): {h5}.log\n")
-            return None
+    if code_spec["engine"] == "yade" and not complete(h5):
+        unpark(h5)
+    if not run_logged(cmd, h5, f"settling: {code} dt_fraction = {fraction(n, k)}"):
+        return None
     r = runfile.read_run(h5)
     taps = r["taps"]
     if code_spec["engine"] in ("lammps", "yade"):
@@ -361,6 +357,19 @@ def unpark(h5):
     if not checkpoint_files(RUNS, run):
         for f in checkpoint_files(PARKED, run):
             shutil.copyfile(f, os.path.join(RUNS, os.path.basename(f)))
+
+
+def run_logged(cmd, h5, what):
+    """Run `cmd`, which writes the run file `h5`, its output appended to H5.log, unless `h5` is
+    complete already (a complete run file whose summary is missing is summarised, not run again).
+    False, with a line naming `what` and the log, if it failed."""
+    if complete(h5):
+        return True
+    with open(h5 + ".log", "a") as log:
+        done = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT)
+    if done.returncode != 0:
+        sys.stderr.write(f"{what} failed (exit {done.returncode}): {h5}.log\n")
+    return done.returncode == 0
 
 
 def complete(h5):
