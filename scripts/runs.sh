@@ -16,9 +16,9 @@
 #                                          # priority; log in out/dynamics.log
 #   bash scripts/runs.sh lammps [--cores N]    # the LAMMPS comparison in the background, in its
 #                                          # order: the step study (validation/lammps_step.py),
-#                                          # the settling restart test (validation/settling.py
-#                                          # --all: every state, its control, its tap replicas),
-#                                          # then Snakemake lammps_codes; below the grid's
+#                                          # Snakemake lammps_codes, then the settling restart
+#                                          # test (validation/settling.py --all: every state, its
+#                                          # control, its tap replicas); below the grid's
 #                                          # priority; log in out/lammps.log
 #   bash scripts/runs.sh sensitivity [ARG ...]  # the sensitivity study's missing runs in the
 #                                          # background (validation/sensitivity.py --jobs 1 ARG ...,
@@ -171,17 +171,18 @@ lammps)
   binary
   [ -x build/app/interlock ] || { echo "runs.sh: the LAMMPS comparison exports with this checkout's build: bash scripts/build.sh first" >&2; exit 2; }
   # The order of the issue: the step first (its verdict, data/lammps/step.toml, is the
-  # comparison's step), the settling test (every state, its control and tap replicas), then the comparison;
-  # each part skips what is done.
+  # comparison's step), then the comparison's runs (what its acceptance counts), then the settling
+  # test (every state, its control and tap replicas); each part skips what is done.
   # On two or more cores the 100-tap LAMMPS run (about 6 h of a core, resumable by chunks) takes
   # one core from the start and the rest goes on the others; the report when both lanes end.
   # Below the grid's priority (the long runs' order: Bullet's protocol first).
   snake="snakemake -s validation/Snakefile --rerun-incomplete --keep-going"
-  rest="/usr/bin/python3 validation/lammps_step.py --jobs \$1 && /usr/bin/python3 validation/settling.py --all --jobs \$1"
+  step="/usr/bin/python3 validation/lammps_step.py --jobs \$1"
+  settle="/usr/bin/python3 validation/settling.py --all --jobs \$1"
   if [ "$cores" -ge 2 ]; then
-    lanes="$snake --cores 1 lammps_codes_long & $rest && $snake --cores \$1 lammps_codes_short; wait; $snake --cores \$0 lammps_codes"
+    lanes="$snake --cores 1 lammps_codes_long & $step && $snake --cores \$1 lammps_codes_short && $settle; wait; $snake --cores \$0 lammps_codes"
   else
-    lanes="$rest && $snake --cores \$0 lammps_codes"
+    lanes="$step && $snake --cores \$0 lammps_codes && $settle"
   fi
   nohup nice -n 9 bash -c "exec -a 'runs.sh lammps-chain' bash -c \"$lanes\" \"\$0\" \"\$1\"" "$cores" "$((cores > 1 ? cores - 1 : 1))" \
     >> out/lammps.log 2>&1 &

@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """YADE's facet wall: whether the polygon that stands for the cylinder keeps a frictionless pile from rest.
 
-    /usr/bin/python3 validation/facets.py [--jobs 1] [--report-only]
+    /usr/bin/python3 validation/facets.py [--jobs 1] [--only PATTERN ...] [--report-only]
 
 docs/validation.md section 4: YADE's 200-grain piles take longer to settle after each tap than
 the engines' (1.25-1.40 s against 0.79-0.91 s per tap, without a tangential force), and
@@ -23,12 +23,15 @@ own (0.001 m/s for 0.05 s):
 - `cycles`: 10 taps and relaxations from that packing (at rest, velocities zero, as section 4's
   taps start from a fill), YADE with 128 and 1024 facets, the DEM at t_c/10 and t_c/20: the
   relaxation time per tap, section 4's measure.
+`--only` runs just the runs whose names match the glob patterns, in the patterns' order (names as
+the summaries': TEST-CRITERION-CODE-nN[-fFACETS], e.g. `--only 'cycles-section4-yade-*' 'rest-section4-*'`).
 Each run leaves a summary in data/settling/facets/ (committed; the run files stay in
 out/settling/facets/, YADE's resume from their checkpoints when the command is given again);
 the report goes to docs/lammps.md between its markers, the figure to docs/facets.png.
 """
 import argparse
 import concurrent.futures
+import fnmatch
 import json
 import math
 import os
@@ -205,13 +208,20 @@ def figure(radius, have):
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--jobs", type=int, default=1)
+    p.add_argument("--only", nargs="+", metavar="PATTERN", help="only the runs whose names match, in this order")
     p.add_argument("--report-only", action="store_true")
     a = p.parse_args()
+    todo = runs()
+    if a.only:
+        todo = [r for pat in a.only for r in runs() if fnmatch.fnmatchcase(name(*r), pat)]
+        todo = list(dict.fromkeys(todo))
+        if not todo:
+            p.error(f"--only {' '.join(a.only)}: no run matches (names such as {name(*runs()[0])})")
     if not a.report_only:
         if not os.path.exists(PACKING):
             settling.make_state(STATE)  # makes the packing on the way
         with concurrent.futures.ThreadPoolExecutor(a.jobs) as pool:
-            list(pool.map(run_one, runs()))
+            list(pool.map(run_one, todo))
     report()
 
 
