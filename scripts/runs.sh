@@ -29,9 +29,10 @@
 #                                          # fill-phi0.494-yade-seed1) goes first; log in
 #                                          # out/three-codes.log
 #
-# `stop` stops all of them (and validation/friction_cost.py's runs) and parks the sensitivity
-# study's unfinished runs in data/sensitivity/unfinished/ and the settling test's stopped YADE
-# relaxations in data/settling/unfinished/ (commit them: a new machine resumes them); a stopped
+# `stop` stops all of them (and validation/friction_cost.py's and validation/facets.py's runs) and
+# parks the sensitivity study's unfinished runs in data/sensitivity/unfinished/, the settling
+# test's stopped YADE relaxations in data/settling/unfinished/ and the facet test's in
+# data/settling/facets/unfinished/ (commit them: a new machine resumes them); a stopped
 # three-code run resumes only on this machine (its files stay in out/), so start those early in
 # a session; the LAMMPS step study's and friction-cost runs are in data/ (commit
 # them), the settling and lammps_codes runs in out/.
@@ -72,7 +73,7 @@ pattern="interlock run .*$root/data/runs/"
 running() { pgrep -f "$pattern" > /dev/null; }
 # The side studies: the sensitivity driver and its runs (out/sensitivity), the three-code runs
 # (out/validation/three-codes: interlock's and YADE's; their Snakemake stops with the grid's).
-side_drivers="validation/sensitivity.py --study sensitivity|validation/lammps_step.py|validation/settling.py|runs.sh lammps-chain|validation/friction_cost.py"
+side_drivers="validation/sensitivity.py --study sensitivity|validation/lammps_step.py|validation/settling.py|validation/facets.py|runs.sh lammps-chain|validation/friction_cost.py"
 side_runs="interlock run .*$root/out/sensitivity/|$root/out/validation/three-codes/|interlock run .*$root/data/dynamics/|validation/peers/lammps_run.py|lmp -in in.interlock|yade_run.py .*$root/out/settling/|interlock run .*$root/(data/lammps|data/friction|out/settling|out/validation/lammps-codes)/"
 
 # The three-code runs Snakemake would still run, from its dry run (the list lives in the Snakefile).
@@ -129,6 +130,7 @@ stop)
   rm -rf .snakemake/locks
   /usr/bin/python3 validation/sensitivity.py --study sensitivity --park
   /usr/bin/python3 validation/settling.py --park  # YADE's stopped relaxations, into data/settling/unfinished
+  /usr/bin/python3 validation/facets.py --park  # and the facet test's, into data/settling/facets/unfinished
   echo "runs.sh: stopped; commit data/runs to keep their progress"
   ;;
 status)

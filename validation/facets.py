@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """YADE's facet wall: whether the polygon that stands for the cylinder keeps a frictionless pile from rest.
 
-    /usr/bin/python3 validation/facets.py [--jobs 1] [--only PATTERN ...] [--report-only]
+    /usr/bin/python3 validation/facets.py [--jobs 1] [--only PATTERN ...] [--report-only | --park]
 
 docs/validation.md section 4: YADE's 200-grain piles take longer to settle after each tap than
 the engines' (1.25-1.40 s against 0.79-0.91 s per tap, without a tangential force), and
@@ -26,7 +26,9 @@ own (0.001 m/s for 0.05 s):
 `--only` runs just the runs whose names match the glob patterns, in the patterns' order (names as
 the summaries': TEST-CRITERION-CODE-nN[-fFACETS], e.g. `--only 'cycles-section4-yade-*' 'rest-section4-*'`).
 Each run leaves a summary in data/settling/facets/ (committed; the run files stay in
-out/settling/facets/, YADE's resume from their checkpoints when the command is given again);
+out/settling/facets/, YADE's resume from their checkpoints when the command is given again; `--park`,
+which `scripts/runs.sh stop` calls, copies a stopped YADE run's checkpoint to data/settling/facets/unfinished/,
+from which a new machine resumes it);
 the report goes to docs/lammps.md between its markers, the figure to docs/facets.png.
 """
 import argparse
@@ -48,6 +50,7 @@ STATE = "phi0.798-n200-frictionless"  # settling.py's state whose packing (its D
 PACKING = os.path.join(settling.DATA, f"settled-{STATE}.h5")
 DATA = os.path.join(settling.DATA, "facets")
 RUNS = os.path.join(settling.RUNS, "facets")
+PARKED = os.path.join(DATA, "unfinished")
 CRITERIA = {"default": [], "section4": settling.SECTION4_REST}
 SEGMENTS = [128, 256, 512, 1024, 2048]
 TAPS = 10
@@ -94,6 +97,8 @@ def run_one(run):
         sets.append(f"integration.dt_fraction={n}")
         cmd = ["nice", BIN, "run", settling.SCENE, "--engine", code, "--force", "--no-progress", "-o", h5] + start
     cmd += sum((["--set", s] for s in sets), [])
+    if code == "yade" and not settling.complete(h5):
+        settling.unpark(h5, PARKED)
     if not settling.run_logged(cmd, h5, f"facets: {name(*run)}"):
         return None
     r = runfile.read_run(h5)
@@ -210,7 +215,10 @@ def main():
     p.add_argument("--jobs", type=int, default=1)
     p.add_argument("--only", nargs="+", metavar="PATTERN", help="only the runs whose names match, in this order")
     p.add_argument("--report-only", action="store_true")
+    p.add_argument("--park", action="store_true", help="copy stopped YADE runs' checkpoints to " + PARKED)
     a = p.parse_args()
+    if a.park:
+        return settling.park(RUNS, PARKED)
     todo = runs()
     if a.only:
         todo = [r for pat in a.only for r in runs() if fnmatch.fnmatchcase(name(*r), pat)]

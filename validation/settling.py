@@ -336,27 +336,28 @@ def checkpoint_files(folder, run):
     return [info, os.path.join(folder, json.load(open(info))["state"])] + [f for f in more if os.path.exists(f)]
 
 
-def park():
-    """Copy every unfinished YADE relaxation's checkpoint into data/settling/unfinished/ (the
-    scene first, the JSON naming it last, so that the parked JSON names a parked scene)."""
-    for fn in sorted(os.listdir(RUNS)) if os.path.isdir(RUNS) else []:
+def park(runs=RUNS, parked=PARKED):
+    """Copy every unfinished YADE run's checkpoint in `runs` (out/settling/) into `parked`
+    (data/settling/unfinished/; the scene first, the JSON naming it last, so that the parked JSON
+    names a parked scene)."""
+    for fn in sorted(os.listdir(runs)) if os.path.isdir(runs) else []:
         if fn.endswith(".h5.ckpt.json"):
-            files = checkpoint_files(RUNS, fn[:-len(".ckpt.json")])
-            os.makedirs(PARKED, exist_ok=True)
-            for old in os.listdir(PARKED):  # an earlier parked scene of the same run
+            files = checkpoint_files(runs, fn[:-len(".ckpt.json")])
+            os.makedirs(parked, exist_ok=True)
+            for old in os.listdir(parked):  # an earlier parked scene of the same run
                 if old.startswith(fn[:-len(".json")] + "-") and old.endswith(".yade.gz"):
-                    os.remove(os.path.join(PARKED, old))
+                    os.remove(os.path.join(parked, old))
             for f in files[1:] + files[:1]:
-                shutil.copyfile(f, os.path.join(PARKED, os.path.basename(f)))
+                shutil.copyfile(f, os.path.join(parked, os.path.basename(f)))
             sys.stderr.write(f"settling: parked {fn}\n")
 
 
-def unpark(h5):
-    """Bring a parked checkpoint of run `h5` back into out/settling/ if it has none there."""
-    run = os.path.basename(h5)
-    if not checkpoint_files(RUNS, run):
-        for f in checkpoint_files(PARKED, run):
-            shutil.copyfile(f, os.path.join(RUNS, os.path.basename(f)))
+def unpark(h5, parked=PARKED):
+    """Bring a parked checkpoint of run `h5` back beside `h5` if it has none there."""
+    run, runs = os.path.basename(h5), os.path.dirname(h5)
+    if not checkpoint_files(runs, run):
+        for f in checkpoint_files(parked, run):
+            shutil.copyfile(f, os.path.join(runs, os.path.basename(f)))
 
 
 def run_logged(cmd, h5, what):
