@@ -97,7 +97,7 @@ def run_one(run):
         sets.append(f"integration.dt_fraction={n}")
         cmd = ["nice", BIN, "run", settling.SCENE, "--engine", code, "--force", "--no-progress", "-o", h5] + start
     cmd += sum((["--set", s] for s in sets), [])
-    if code == "yade" and not settling.complete(h5):
+    if code == "yade":
         settling.unpark(h5, PARKED)
     if not settling.run_logged(cmd, h5, f"facets: {name(*run)}"):
         return None

@@ -302,7 +302,7 @@ def run_one(state, code, n, k=0):
         cmd = ["nice", BIN, "run", SCENE, "--engine", code_spec["engine"], "--from", start, "--keep-velocities", "--taps", "0",
                "--force", "--no-progress", "-o", h5, "--set", f"output.trajectory_every={every}"]
     cmd += sum((["--set", s] for s in sets), [])
-    if code_spec["engine"] == "yade" and not complete(h5):
+    if code_spec["engine"] == "yade":
         unpark(h5)
     if not run_logged(cmd, h5, f"settling: {code} dt_fraction = {fraction(n, k)}"):
         return None
@@ -353,9 +353,9 @@ def park(runs=RUNS, parked=PARKED):
 
 
 def unpark(h5, parked=PARKED):
-    """Bring a parked checkpoint of run `h5` back beside `h5` if it has none there."""
+    """Bring a parked checkpoint of run `h5` back beside `h5` if the run is unfinished and has none there."""
     run, runs = os.path.basename(h5), os.path.dirname(h5)
-    if not checkpoint_files(runs, run):
+    if not complete(h5) and not checkpoint_files(runs, run):
         for f in checkpoint_files(parked, run):
             shutil.copyfile(f, os.path.join(runs, os.path.basename(f)))
 
