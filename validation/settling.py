@@ -25,6 +25,9 @@ velocity and angular momentum, `interlock export lammps --keep-velocities`):
 - `phi0.798-n200-frictionless-yade-tap`: the same packing tapped once by YADE instead (its
   container of moving facets, at its step t_c/20), relaxed by the DEM and YADE: whether what
   differs is YADE's relaxation or the state its tap leaves;
+- `phi0.798-n200-frictionless-yade-tap-strict`: that YADE tap relaxed to section 4's criterion;
+  with `-strict`'s tap replicas, each relaxed by the DEM and by YADE, the crossover tapper x
+  relaxer under the criterion where the gap was measured;
 - `phi0.798-n200-frictionless-dem-tap-n20`: the same packing tapped by the DEM at YADE's step
   t_c/20 (the others' DEM taps are at the shipped t_c/10): whether a state that settles longer
   comes from YADE's tap or from the step of the tap.
@@ -96,7 +99,8 @@ PLACES = ["wall", "surface", "floor", "interior"]  # where the fastest grain of 
 # with the state's overrides), its tapper ((code, n); default the DEM at the scene's step), its
 # codes and their steps, the control's runs (the shipped step of the engines, the step LAMMPS's
 # study chose, YADE's step of section 4) and how many replicas each gets, how many times the tap
-# is made again (tap_replicas), relaxations cut short for their cost ((code, n): max_time; the
+# is made again (tap_replicas) and who relaxes those states (tap_relaxers; default the first control
+# run), relaxations cut short for their cost ((code, n): max_time; the
 # docstring says why), and where its report goes. `--all` runs all of it.
 STATES = {
     "phi0.798": dict(phi="0.798", sets=[], packing=os.path.join(ROOT, "data", "packings", "settled-phi0.798-n1000.h5"),
@@ -113,9 +117,17 @@ STATES = {
         packing=os.path.join(DATA, "settled-phi0.798-n200-frictionless.h5"),
         codes=["dem-frictionless", "bullet-frictionless", "yade"],
         steps={"dem-frictionless": [10], "bullet-frictionless": [10], "yade": [20]},
-        control=[("dem-frictionless", 10), ("yade", 20), ("bullet-frictionless", 10)], replicas=3, tap_replicas=0,
-        max_time={}, figure="settling-n200-frictionless-strict.png",
+        control=[("dem-frictionless", 10), ("yade", 20), ("bullet-frictionless", 10)], replicas=3, tap_replicas=5,
+        tap_relaxers=[("dem-frictionless", 10), ("yade", 20)], max_time={}, figure="settling-n200-frictionless-strict.png",
         title="200 grains, no tangential force, section 4's rest criterion"),
+    "phi0.798-n200-frictionless-yade-tap-strict": dict(
+        phi="0.798", sets=["fill.count=200", "container.radius=0.03"] + FRICTIONLESS + SECTION4_REST,
+        packing=os.path.join(DATA, "settled-phi0.798-n200-frictionless.h5"), tapper=("yade", 20),
+        codes=["dem-frictionless", "yade"], steps={"dem-frictionless": [10], "yade": [20]},
+        control=[("dem-frictionless", 10), ("yade", 20)], replicas=0, tap_replicas=5,
+        tap_relaxers=[("dem-frictionless", 10), ("yade", 20)], max_time={},
+        figure="settling-n200-frictionless-yade-tap-strict.png",
+        title="200 grains, no tangential force, tapped by YADE, section 4's rest criterion"),
     "phi0.798-n200-frictionless-yade-tap": dict(
         phi="0.798", sets=["fill.count=200", "container.radius=0.03"] + FRICTIONLESS,
         packing=os.path.join(DATA, "settled-phi0.798-n200-frictionless.h5"), tapper=("yade", 20),
@@ -154,6 +166,11 @@ def tapper(state):
 def tapper_text(state):
     code, n = tapper(state)
     return ("YADE (its own moving facets)" if code == "yade" else "the DEM") + f" at t_c/{n}"
+
+
+def tap_relaxers(state):
+    """Who relaxes the state's tap replicas, [(code, n)]: the state's `tap_relaxers`, else its first control run."""
+    return spec(state).get("tap_relaxers", spec(state)["control"][:1])
 
 
 def steps_of(state, code):
@@ -465,20 +482,23 @@ def report(state):
             lines.append(f"| {code} | {n} | {len(rs)} | " + ", ".join(f"{x:.3f}" for x in t)
                          + f" | {t.mean():.3f} ± {t.std(ddof=1):.3f} | {sum(r['reached_rest'] for r in rs)} of {len(rs)} | "
                          + ", ".join(fmt(first_below(r, "max_speed", relax["max_speed"])) for r in rs) + " |")
-    code0, n0 = st["control"][0]
-    taps = [json.load(open(p)) for t in range(0, 100)
-            if os.path.exists(p := summary_path(f"{state}-t{t}" if t else state, code0, n0))]
-    if len(taps) > 1:
-        t = np.array([r["relax_time"] for r in taps])
-        lines += ["", f"### The tap's scatter: the tap made again, each state relaxed by {code0} at t_c/{n0}", "",
-                  f"The packing tapped {len(taps)} times by {tapper_text(state)}, its step changed by 0.0001 t in n "
-                  "(t = 0, 1, …), each post-tap state relaxed once: the scatter of the tap and of the relaxation "
-                  "together, what a pile-to-pile comparison of these tappers sees.", "",
+    scatter = []
+    for code, n in tap_relaxers(state):
+        taps = [json.load(open(p)) for t in range(0, 100)
+                if os.path.exists(p := summary_path(f"{state}-t{t}" if t else state, code, n))]
+        if len(taps) > 1:
+            t = np.array([r["relax_time"] for r in taps])
+            scatter.append(f"| {tapper_text(state)} | {code} t_c/{n} | {len(t)} | " + ", ".join(f"{x:.3f}" for x in t)
+                           + f" | {t.mean():.3f} ± {t.std(ddof=1) / np.sqrt(len(t)):.3f} | {t.std(ddof=1):.3f} | "
+                           f"{sum(r['reached_rest'] for r in taps)} of {len(taps)} |")
+    if scatter:
+        who = " and ".join(f"{code} at t_c/{n}" for code, n in tap_relaxers(state))
+        lines += ["", f"### The tap's scatter: the tap made again, each state relaxed by {who}", "",
+                  f"The packing tapped again by {tapper_text(state)}, its step changed by 0.0001 t in n "
+                  "(t = 0, 1, …), each post-tap state relaxed once by each relaxer: the scatter of the tap and of the "
+                  "relaxation together, what a pile-to-pile comparison of these tappers sees.", "",
                   "| tapper | relaxed by | states | times to rest (s) | mean ± s.e. (s) | s.d. (s) | at rest |",
-                  "| --- | --- | --- | --- | --- | --- | --- |",
-                  f"| {tapper_text(state)} | {code0} t_c/{n0} | {len(t)} | " + ", ".join(f"{x:.3f}" for x in t)
-                  + f" | {t.mean():.3f} ± {t.std(ddof=1) / np.sqrt(len(t)):.3f} | {t.std(ddof=1):.3f} | "
-                  f"{sum(r['reached_rest'] for r in taps)} of {len(taps)} |"]
+                  "| --- | --- | --- | --- | --- | --- | --- |"] + scatter
     movers = {}
     for code in st["codes"]:
         for n in steps_of(state, code):
@@ -530,11 +550,12 @@ def report(state):
 
 def jobs_of(state, codes, replicas, tap_replicas):
     """The runs of one state, (post-tap state, code, n, k): its main runs (no replica counts), or
-    its control's `replicas`, or its `tap_replicas` (each made state relaxed by the first control run)."""
+    its control's `replicas`, or its `tap_replicas` (each made state relaxed by each of its tap relaxers),
+    those of `codes`."""
     st = STATES[state]
     if tap_replicas:
-        code, n = st["control"][0]
-        return [(f"{state}-t{t}", code, n, 0) for t in range(1, tap_replicas + 1)]
+        return [(f"{state}-t{t}", code, n, 0) for code, n in tap_relaxers(state) if code in codes
+                for t in range(1, tap_replicas + 1)]
     if replicas:
         return [(state, code, n, k) for code, n in st["control"] if code in codes for k in range(1, replicas + 1)]
     return [(state, code, n, 0) for code in codes for n in steps_of(state, code)]
@@ -571,7 +592,7 @@ def main():
                    help="run only the control: K replicas of each of the state's control runs whose code is in --codes")
     p.add_argument("--tap-replicas", type=int, default=0, metavar="T",
                    help="the tap's scatter: the state's tap made T more times (its step changed by 0.0001 t in n), "
-                        "each relaxed by the first of the state's control runs")
+                        "each relaxed by the state's tap relaxers in --codes (default: its first control run)")
     p.add_argument("--park", action="store_true",
                    help="copy the unfinished YADE relaxations' checkpoints into data/settling/unfinished/ "
                         "(to commit before a machine stops) and do nothing else")
