@@ -22,7 +22,12 @@ own (0.001 m/s for 0.05 s):
   the same; the time beyond it is what the wall's difference sets moving.
 - `cycles`: 10 taps and relaxations from that packing (at rest, velocities zero, as section 4's
   taps start from a fill), YADE with 128 and 1024 facets, the DEM at t_c/10 and t_c/20: the
-  relaxation time per tap, section 4's measure.
+  relaxation time per tap, section 4's measure;
+- `tap`: one tap from that packing, stopped half a step into its relaxation: the pile's rotation
+  about the axis it leaves (settling.axial_spin), YADE with 128 to 4096 facets, the DEM at t_c/10
+  and t_c/20. Without a tangential force the exact cylinder exerts no torque about the axis; a
+  polygon's faces, off their mid-lines, do.
+Every summary holds the pile's rotation at the wall at each rest state (`wall_spin`).
 `--only` runs just the runs whose names match the glob patterns, in the patterns' order (names as
 the summaries': TEST-CRITERION-CODE-nN[-fFACETS], e.g. `--only 'cycles-section4-yade-*' 'rest-section4-*'`).
 Each run leaves a summary in data/settling/facets/ (committed; the run files stay in
@@ -60,7 +65,7 @@ BEGIN, END = "<!-- facets.py: begin -->", "<!-- facets.py: end -->"
 
 def runs():
     """Every run, (test, criterion, code, n, facets): facets None for the DEM."""
-    out = []
+    out = [("tap", "default", "yade", 20, s) for s in SEGMENTS + [4096]] + [("tap", "default", "dem", n, None) for n in (10, 20)]
     for crit in CRITERIA:
         out += [("rest", crit, "yade", 20, s) for s in SEGMENTS] + [("rest", crit, "dem", n, None) for n in (10, 20)]
         out += [("cycles", crit, "yade", 20, s) for s in (128, 1024)] + [("cycles", crit, "dem", n, None) for n in (10, 20)]
@@ -88,11 +93,15 @@ def run_one(run):
     os.makedirs(RUNS, exist_ok=True)
     h5 = os.path.join(RUNS, name(*run) + ".h5")
     sets = settling.scene_sets(STATE) + ["output.child_spheres=false", "integration.threads=1"] + CRITERIA[crit]
-    start = ["--from", PACKING, "--taps", "0" if test == "rest" else str(TAPS)]
+    start = ["--from", PACKING, "--taps", {"rest": "0", "tap": "1", "cycles": str(TAPS)}[test]]
     start += ["--keep-velocities"] if test == "rest" else []
+    if test == "tap":  # the state right after the tap: its relaxation cut after half a step
+        plan = runfile.plan(settling.SCENE, sets=sets + [f"integration.dt_fraction={n}"])
+        sets.append(f"relax.max_time={0.5 * plan['dt']!r}")
     if code == "yade":  # its own checkpoints: given again, it resumes
         cmd = ["nice", "yade", "-n", "-j", "1", "-x", os.path.join(ROOT, "validation", "peers", "yade_run.py"),
                settling.SCENE, h5, "--dt-fraction", str(n), "--segments", str(facets), "--interlock", BIN] + start
+        cmd += ["--check-every", "1"] if test == "tap" else []
     else:
         sets.append(f"integration.dt_fraction={n}")
         cmd = ["nice", BIN, "run", settling.SCENE, "--engine", code, "--force", "--no-progress", "-o", h5] + start
@@ -105,15 +114,42 @@ def run_one(run):
     taps = r["taps"]
     keys = ("relax_time", "relax_reached_rest", "steps", "wall_seconds", "Z", "C", "eta")
     result = dict(test=test, criterion=crit, code=code, n=n, facets=facets, dt=r["dt"],
-                  **{k: [float(x) for x in taps[k]] for k in keys})
+                  **{k: [float(x) for x in taps[k]] for k in keys}, wall_spin=wall_spin(h5))
     os.makedirs(DATA, exist_ok=True)
     json.dump(result, open(out, "w"))
     return out
 
 
+def wall_spin(h5):
+    """At each rest state of a run file, the speed at the wall of the pile's rigid rotation about
+    the axis (m/s, settling.axial_spin): never damped by the engines' exact cylinder, without a
+    tangential force, and what a polygon of facets can both give and take away."""
+    import h5py
+    with h5py.File(h5, "r") as f:
+        keys = sorted(f["snapshots"])
+    return [settling.axial_spin(h5, k)[2] for k in keys]
+
+
 def load(run):
+    """A run's summary; one written before summaries had `wall_spin` gets it from its run file,
+    where that is still in out/."""
     p = summary_path(*run)
-    return json.load(open(p)) if os.path.exists(p) else None
+    if not os.path.exists(p):
+        return None
+    d = json.load(open(p))
+    h5 = os.path.join(RUNS, name(*run) + ".h5")
+    if "wall_spin" not in d and os.path.exists(h5):
+        d["wall_spin"] = wall_spin(h5)
+        json.dump(d, open(p, "w"))
+    return d
+
+
+def spin_text(d, taps=slice(None)):
+    """The pile's rotation at the wall at the rest states `taps` (mm/s): one figure, or the largest in size."""
+    if "wall_spin" not in d:
+        return "–"
+    spin = np.array(d["wall_spin"][taps]) * 1e3
+    return f"{spin[0]:+.3f}" if len(spin) == 1 else f"{np.abs(spin).max():.3f} (largest of {len(spin)})"
 
 
 def label(code, n, facets):
@@ -128,24 +164,36 @@ def report():
              "and section 4's own (0.001 m/s for 0.05 s). YADE's cylinder is a polygon whose faces touch the true radius; "
              f"its corners lie R (1/cos(π/n) − 1) beyond it (R = {radius * 1e3:g} mm).", "",
              "**At rest, relaxed again**: the packing the DEM called at rest, velocities kept, relaxed to rest once more. "
-             "The criterion's own duration is the least it can take.", "",
-             "| criterion | code | corner beyond the radius (µm) | time to rest (s) | at rest | steps | Z | C |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "The criterion's own duration is the least it can take. The rotation at the wall: the pile's angular "
+             "momentum about the axis at the rest state, as the speed at the container's radius of the rigid rotation "
+             "that carries it (settling.axial_spin); without a tangential force the exact cylinder exerts no torque "
+             "about the axis, a polygon does.", "",
+             "| criterion | code | corner beyond the radius (µm) | time to rest (s) | at rest | steps | Z | C | rotation at the wall (mm/s) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for crit in CRITERIA:
         for run in [r for r in runs() if r[0] == "rest" and r[1] == crit]:
             d = load(run)
             depth = f"{corner(radius, run[4]) * 1e6:.2f}" if run[4] else "0 (exact)"
             if d is None:
-                lines.append(f"| {crit} | {label(*run[2:])} | {depth} | not run | | | | |")
+                lines.append(f"| {crit} | {label(*run[2:])} | {depth} | not run | | | | | |")
                 continue
             lines.append(f"| {crit} | {label(*run[2:])} | {depth} | {d['relax_time'][0]:.3f} | "
                          f"{'yes' if d['relax_reached_rest'][0] > 0.5 else 'no'} | {int(d['steps'][0]):,} | "
-                         f"{d['Z'][0]:.2f} | {d['C'][0]:.2f} |")
+                         f"{d['Z'][0]:.2f} | {d['C'][0]:.2f} | {spin_text(d)} |")
+    lines += ["", "**The tap's rotation**: one tap from the packing, the state half a step after it: the pile's angular "
+              "momentum about the axis as the speed at the wall of the rigid rotation that carries it (settling.axial_spin; "
+              "section 4's criterion stops at 1 mm/s, the default at 10 mm/s).", "",
+              "| code | corner beyond the radius (µm) | rotation at the wall after the tap (mm/s) |", "| --- | --- | --- |"]
+    for run in [r for r in runs() if r[0] == "tap"]:
+        d = load(run)
+        depth = f"{corner(radius, run[4]) * 1e6:.3f}" if run[4] else "0 (exact)"
+        lines.append(f"| {label(*run[2:])} | {depth} | " + (f"{d['wall_spin'][-1] * 1e3:+.3g}" if d else "not run") + " |")
     lines += ["", f"**Cycles**: {TAPS} taps and relaxations from the packing at rest (velocities zero), each code its "
               "own; the relaxation time per tap over taps 1–10 (mean ± s.e. over the taps; the difference to the DEM "
-              "at t_c/20 in combined s.e.), the relaxations that reached rest, and η, Z, C at the last tap.", "",
-              "| criterion | code | taps | relaxation per tap (s) | vs DEM t_c/20 | at rest | η | Z | C | wall per tap (s) |",
-              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+              "at t_c/20 in combined s.e.), the relaxations that reached rest, η, Z, C at the last tap, and the largest "
+              "rotation at the wall over the rest states of taps 1–10.", "",
+              "| criterion | code | taps | relaxation per tap (s) | vs DEM t_c/20 | at rest | η | Z | C | rotation at the wall at rest (mm/s) | wall per tap (s) |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for crit in CRITERIA:
         cyc = [(run, load(run)) for run in runs() if run[0] == "cycles" and run[1] == crit]
         ref = next((d for run, d in cyc if run[2] == "dem" and run[3] == 20), None)
@@ -155,7 +203,7 @@ def report():
             return t.mean(), t.std(ddof=1) / math.sqrt(len(t)) if len(t) > 1 else float("nan")
         for run, d in cyc:
             if d is None:
-                lines.append(f"| {crit} | {label(*run[2:])} | not run | | | | | | | |")
+                lines.append(f"| {crit} | {label(*run[2:])} | not run | | | | | | | | |")
                 continue
             m, e = stats(d)
             vs = ""
@@ -165,7 +213,8 @@ def report():
             k = len(d["relax_time"]) - 1
             lines.append(f"| {crit} | {label(*run[2:])} | {k} | {m:.3f} ± {e:.3f} | {vs} | "
                          f"{int(sum(x > 0.5 for x in d['relax_reached_rest'][1:]))} of {k} | {d['eta'][-1]:.4f} | "
-                         f"{d['Z'][-1]:.2f} | {d['C'][-1]:.2f} | {np.diff(d['wall_seconds']).mean():.0f} |")
+                         f"{d['Z'][-1]:.2f} | {d['C'][-1]:.2f} | {spin_text(d, slice(1, None))} | "
+                         f"{np.diff(d['wall_seconds']).mean():.0f} |")
     have = [(run, d) for run in runs() if (d := load(run)) is not None]
     lines += ["", f"{len(have)} of {len(runs())} runs done." + (" ![YADE's facet wall](facets.png)" if have else ""), "", END]
     runfile.write_block(DOC, BEGIN, END, "\n".join(lines))

@@ -26,8 +26,11 @@ velocity and angular momentum, `interlock export lammps --keep-velocities`):
   container of moving facets, at its step t_c/20), relaxed by the DEM and YADE: whether what
   differs is YADE's relaxation or the state its tap leaves;
 - `phi0.798-n200-frictionless-yade-tap-strict`: that YADE tap relaxed to section 4's criterion;
-  with `-strict`'s tap replicas, each relaxed by the DEM and by YADE, the crossover tapper x
-  relaxer under the criterion where the gap was measured;
+  its tap replicas and `-strict`'s, each relaxed by the DEM, compare the two tappers under the
+  criterion where the gap was measured;
+- `phi0.798-n200-frictionless-yade-tap-strict-despun`: the same YADE taps with the pile's rigid
+  rotation about the cylinder's axis taken out (despin: L_z = 0), relaxed by the DEM: without a
+  tangential force nothing in the engines' exact cylinder can stop that rotation (axial_spin);
 - `phi0.798-n200-frictionless-dem-tap-n20`: the same packing tapped by the DEM at YADE's step
   t_c/20 (the others' DEM taps are at the shipped t_c/10): whether a state that settles longer
   comes from YADE's tap or from the step of the tap.
@@ -99,8 +102,8 @@ PLACES = ["wall", "surface", "floor", "interior"]  # where the fastest grain of 
 # with the state's overrides), its tapper ((code, n); default the DEM at the scene's step), its
 # codes and their steps, the control's runs (the shipped step of the engines, the step LAMMPS's
 # study chose, YADE's step of section 4) and how many replicas each gets, how many times the tap
-# is made again (tap_replicas) and who relaxes those states (tap_relaxers; default the first control
-# run), relaxations cut short for their cost ((code, n): max_time; the
+# is made again (tap_replicas; each such state relaxed by the first control run), whether the
+# tapper's rotation about the axis is taken out of the state (despin), relaxations cut short for their cost ((code, n): max_time; the
 # docstring says why), and where its report goes. `--all` runs all of it.
 STATES = {
     "phi0.798": dict(phi="0.798", sets=[], packing=os.path.join(ROOT, "data", "packings", "settled-phi0.798-n1000.h5"),
@@ -118,16 +121,22 @@ STATES = {
         codes=["dem-frictionless", "bullet-frictionless", "yade"],
         steps={"dem-frictionless": [10], "bullet-frictionless": [10], "yade": [20]},
         control=[("dem-frictionless", 10), ("yade", 20), ("bullet-frictionless", 10)], replicas=3, tap_replicas=5,
-        tap_relaxers=[("dem-frictionless", 10), ("yade", 20)], max_time={}, figure="settling-n200-frictionless-strict.png",
+        max_time={}, figure="settling-n200-frictionless-strict.png",
         title="200 grains, no tangential force, section 4's rest criterion"),
     "phi0.798-n200-frictionless-yade-tap-strict": dict(
         phi="0.798", sets=["fill.count=200", "container.radius=0.03"] + FRICTIONLESS + SECTION4_REST,
         packing=os.path.join(DATA, "settled-phi0.798-n200-frictionless.h5"), tapper=("yade", 20),
         codes=["dem-frictionless", "yade"], steps={"dem-frictionless": [10], "yade": [20]},
-        control=[("dem-frictionless", 10), ("yade", 20)], replicas=0, tap_replicas=5,
-        tap_relaxers=[("dem-frictionless", 10), ("yade", 20)], max_time={},
+        control=[("dem-frictionless", 10), ("yade", 20)], replicas=0, tap_replicas=5, max_time={},
         figure="settling-n200-frictionless-yade-tap-strict.png",
         title="200 grains, no tangential force, tapped by YADE, section 4's rest criterion"),
+    "phi0.798-n200-frictionless-yade-tap-strict-despun": dict(
+        phi="0.798", sets=["fill.count=200", "container.radius=0.03"] + FRICTIONLESS + SECTION4_REST,
+        packing=os.path.join(DATA, "settled-phi0.798-n200-frictionless.h5"), tapper=("yade", 20), despin=True,
+        codes=["dem-frictionless"], steps={"dem-frictionless": [10]},
+        control=[("dem-frictionless", 10)], replicas=0, tap_replicas=5, max_time={},
+        figure="settling-n200-frictionless-yade-tap-strict-despun.png",
+        title="200 grains, no tangential force, tapped by YADE, its rotation about the axis removed, section 4's rest criterion"),
     "phi0.798-n200-frictionless-yade-tap": dict(
         phi="0.798", sets=["fill.count=200", "container.radius=0.03"] + FRICTIONLESS,
         packing=os.path.join(DATA, "settled-phi0.798-n200-frictionless.h5"), tapper=("yade", 20),
@@ -169,8 +178,8 @@ def tapper_text(state):
 
 
 def tap_relaxers(state):
-    """Who relaxes the state's tap replicas, [(code, n)]: the state's `tap_relaxers`, else its first control run."""
-    return spec(state).get("tap_relaxers", spec(state)["control"][:1])
+    """Who relaxes the state's tap replicas, [(code, n)]: its first control run."""
+    return spec(state)["control"][:1]
 
 
 def steps_of(state, code):
@@ -189,6 +198,46 @@ def markers(state):
 
 def state_path(state):
     return os.path.join(DATA, f"post-tap-{state}.h5")
+
+
+def axial_spin(path, snapshot=None):
+    """The pile's angular momentum about the cylinder's axis (x = y = 0) in a run file's
+    `snapshot` (its key, e.g. "00003"), by default its last state (the checkpoint's last rest state
+    if it has one, as `interlock run --from` reads it, else its last snapshot): L_z (kg m^2/s), the
+    rigid rotation that carries it, omega = L_z / I_z (rad/s), and that rotation's speed at the
+    container's radius (m/s). Without a tangential force the exact cylinder, the floor and the
+    grains' central forces exert no torque about the axis: L_z is conserved, a rotation once given
+    is never damped."""
+    import h5py
+    with h5py.File(path, "r") as f:
+        if snapshot is not None:
+            g = f["snapshots"][snapshot]
+        else:
+            g = f["checkpoint/last_rest"] if "checkpoint/last_rest" in f else f["snapshots"][sorted(f["snapshots"])[-1]]
+        x, v, w, q = (g[k][...] for k in ("position", "velocity", "angular_velocity", "orientation"))
+        mass, inertia = float(f["grain/mass"][0]), f["grain/inertia"][...].reshape(3, 3)
+        rim = float(f["container/radius"][0])
+    r = runfile.rotation_matrices(q)
+    i_world = np.einsum("gij,jk,glk->gil", r, inertia, r)
+    lz = float((mass * (x[:, 0] * v[:, 1] - x[:, 1] * v[:, 0]) + np.einsum("gj,gj->g", i_world[:, 2, :], w)).sum())
+    iz = float((mass * (x[:, 0] ** 2 + x[:, 1] ** 2) + i_world[:, 2, 2]).sum())
+    return lz, lz / iz, lz / iz * rim
+
+
+def despin(path):
+    """Take the rigid rotation about the axis out of a run file's last state (every group
+    `interlock run --from` may read: the checkpoint's last rest state, the last snapshot):
+    v -= omega z x r, w -= omega z, so that L_z = 0 and nothing else changes."""
+    import h5py
+    omega = axial_spin(path)[1]
+    with h5py.File(path, "r+") as f:
+        groups = [f["snapshots"][sorted(f["snapshots"])[-1]]] + ([f["checkpoint/last_rest"]] if "checkpoint/last_rest" in f else [])
+        for g in groups:
+            x, v, w = g["position"][...], g["velocity"][...], g["angular_velocity"][...]
+            v[:, 0] += omega * x[:, 1]
+            v[:, 1] -= omega * x[:, 0]
+            w[:, 2] -= omega
+            g["velocity"][...], g["angular_velocity"][...] = v, w
 
 
 def make_state(state):
@@ -220,6 +269,8 @@ def make_state(state):
     else:
         cmd = [BIN, "run", SCENE, "--engine", "dem", "--from", packing, "--taps", "1", "--no-progress", "-o", out + ".part"] + cut
     subprocess.run(["nice"] + cmd, check=True, stdout=subprocess.DEVNULL)
+    if spec(state).get("despin"):
+        despin(out + ".part")
     os.replace(out + ".part", out)
     return out
 
@@ -464,6 +515,18 @@ def report(state):
               for (code, n), t in st["max_time"].items()]
     lines += ["", f"{have} of {len(rows)} runs done." + "".join(capped)
               + (f" ![kinetic energy decay]({st['figure']})" if have else "")]
+    states = [p for t in range(0, 100) if os.path.exists(p := state_path(f"{state}-t{t}" if t else state))]
+    if states:
+        spin = np.array([axial_spin(p) for p in states])
+        which = f"states ({len(states)}: the tap and its replicas)" if len(states) > 1 else "state"
+        lines += ["", f"The pile's angular momentum about the cylinder's axis in the post-tap {which} (settling.axial_spin): "
+                  "L_z = " + ", ".join(f"{x:.3g}" for x in spin[:, 0])
+                  + " kg m²/s; as a rigid rotation its speed at the wall is " + ", ".join(f"{x * 1e3:.3g}" for x in spin[:, 2])
+                  + f" mm/s (the criterion's limit: {relax['max_speed'] * 1e3:g} mm/s)."
+                  + (" The tapper's rotation is taken out of these states (despin)." if st.get("despin") else "")
+                  + (" Without a tangential force nothing in the engines' exact cylinder exerts a torque about the axis: "
+                     "a rotation the state carries is never damped there." if set(FRICTIONLESS) <= set(st["sets"]) else
+                     " With the tangential force the floor and the wall exert torques about the axis: the rotation is damped.")]
     control = []
     for code, n in st["control"]:
         reps = [json.load(open(p)) for k in range(1, 100) if os.path.exists(p := summary_path(state, code, n, k))]
@@ -495,7 +558,7 @@ def report(state):
         who = " and ".join(f"{code} at t_c/{n}" for code, n in tap_relaxers(state))
         lines += ["", f"### The tap's scatter: the tap made again, each state relaxed by {who}", "",
                   f"The packing tapped again by {tapper_text(state)}, its step changed by 0.0001 t in n "
-                  "(t = 0, 1, …), each post-tap state relaxed once by each relaxer: the scatter of the tap and of the "
+                  "(t = 0, 1, …), each post-tap state relaxed once: the scatter of the tap and of the "
                   "relaxation together, what a pile-to-pile comparison of these tappers sees.", "",
                   "| tapper | relaxed by | states | times to rest (s) | mean ± s.e. (s) | s.d. (s) | at rest |",
                   "| --- | --- | --- | --- | --- | --- | --- |"] + scatter
@@ -550,7 +613,7 @@ def report(state):
 
 def jobs_of(state, codes, replicas, tap_replicas):
     """The runs of one state, (post-tap state, code, n, k): its main runs (no replica counts), or
-    its control's `replicas`, or its `tap_replicas` (each made state relaxed by each of its tap relaxers),
+    its control's `replicas`, or its `tap_replicas` (each made state relaxed by its tap relaxer),
     those of `codes`."""
     st = STATES[state]
     if tap_replicas:
@@ -592,7 +655,7 @@ def main():
                    help="run only the control: K replicas of each of the state's control runs whose code is in --codes")
     p.add_argument("--tap-replicas", type=int, default=0, metavar="T",
                    help="the tap's scatter: the state's tap made T more times (its step changed by 0.0001 t in n), "
-                        "each relaxed by the state's tap relaxers in --codes (default: its first control run)")
+                        "each relaxed by the state's first control run (if its code is in --codes)")
     p.add_argument("--park", action="store_true",
                    help="copy the unfinished YADE relaxations' checkpoints into data/settling/unfinished/ "
                         "(to commit before a machine stops) and do nothing else")

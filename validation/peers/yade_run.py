@@ -276,6 +276,18 @@ class Run:
             fastest = max(fastest, v + w * reach)
         return energy / len(self.clumps), fastest
 
+    def wall_rotation(self):
+        """The pile's angular momentum about the cylinder's axis, as the speed at the wall (m/s) of
+        the rigid rotation that carries it (validation/settling.py axial_spin; the clumps' inertia
+        is isotropic here, as YADE integrates them)."""
+        lz = iz = 0.0
+        for cid in self.clumps:
+            s = O.bodies[cid].state
+            x, v = s.pos, s.vel
+            lz += self.mass * (x[0] * v[1] - x[1] * v[0]) + self.moment * s.angVel[2]
+            iz += self.mass * (x[0] ** 2 + x[1] ** 2) + self.moment
+        return lz / iz * self.plan["container"]["radius"] if iz > 0 else 0.0
+
     def relax(self, tap, cursor=None):
         """interlock's criterion (docs/physics.md), checked every --check-every steps; `cursor`
         continues a relaxation saved by a checkpoint (its start, rest_since and fastest)."""
@@ -293,7 +305,8 @@ class Run:
             if time.perf_counter() - printed >= 60.0:  # a long relaxation reports once a minute
                 printed = time.perf_counter()
                 sys.stderr.write(f"  relaxing: t = {O.time:.3f} s  steps {O.iter}  kinetic energy {energy:.2e} J per grain"
-                                 f"  fastest point {speed:.3f} m/s  wall {printed - self.wall_start:.0f} s\n")
+                                 f"  fastest point {speed:.3f} m/s  rotation at the wall {self.wall_rotation() * 1e3:+.3f} mm/s"
+                                 f"  wall {printed - self.wall_start:.0f} s\n")
                 sys.stderr.flush()
             if not (math.isfinite(energy) and math.isfinite(speed)):
                 fail(f"non-finite state at t = {O.time} s")
