@@ -21,8 +21,9 @@ own (0.001 m/s for 0.05 s):
   the DEM holds at rest is at rest again after the criterion's duration in a code whose wall is
   the same; the time beyond it is what the wall's difference sets moving.
 - `cycles`: 10 taps and relaxations from that packing (at rest, velocities zero, as section 4's
-  taps start from a fill), YADE with 128 and 1024 facets, the DEM at t_c/10 and t_c/20: the
-  relaxation time per tap, section 4's measure;
+  taps start from a fill), YADE (128 facets under the default criterion, 1024 under section 4's,
+  whose own runs are the 128-facet cycles), the DEM at t_c/10 and t_c/20: the relaxation time per
+  tap, section 4's measure;
 - `tap`: one tap from that packing, stopped half a step into its relaxation: the pile's rotation
   about the axis it leaves (settling.axial_spin), YADE with 128 to 4096 facets, the DEM at t_c/10
   and t_c/20. Without a tangential force the exact cylinder exerts no torque about the axis; a
@@ -58,6 +59,9 @@ RUNS = os.path.join(settling.RUNS, "facets")
 PARKED = os.path.join(DATA, "unfinished")
 CRITERIA = {"default": [], "section4": settling.SECTION4_REST}
 SEGMENTS = [128, 256, 512, 1024, 2048]
+# YADE's cycles: under the default criterion at section 4's 128 facets (they agree with the DEM's
+# there); under section 4's at 1024 (section 4's own runs are its 128-facet cycles, 3 seeds x 10 taps).
+CYCLE_FACETS = {"default": [128], "section4": [1024]}
 TAPS = 10
 DOC = settling.DOC
 BEGIN, END = "<!-- facets.py: begin -->", "<!-- facets.py: end -->"
@@ -68,7 +72,7 @@ def runs():
     out = [("tap", "default", "yade", 20, s) for s in SEGMENTS + [4096]] + [("tap", "default", "dem", n, None) for n in (10, 20)]
     for crit in CRITERIA:
         out += [("rest", crit, "yade", 20, s) for s in SEGMENTS] + [("rest", crit, "dem", n, None) for n in (10, 20)]
-        out += [("cycles", crit, "yade", 20, s) for s in (128, 1024)] + [("cycles", crit, "dem", n, None) for n in (10, 20)]
+        out += [("cycles", crit, "yade", 20, s) for s in CYCLE_FACETS[crit]] + [("cycles", crit, "dem", n, None) for n in (10, 20)]
     return out
 
 
