@@ -41,9 +41,10 @@ Then, at dt = t_c/n:
 - `yade`: YADE (validation/peers/yade_run.py --from --keep-velocities), n = 20, 40, 80, without a
   tangential force (YADE cannot bound a viscous one by Coulomb) and with the clamped normal law:
   the law of docs/validation.md section 4, whose YADE piles took longer to settle than the engines';
-  at t_c/80 YADE relaxes for 0.5 s only (relax.max_time): a 2 s relaxation there costs about 3 h
-  of a core, and this law's piles do not come to rest within 2 s at any step of the DEM, so the
-  run compares the decay, over the part of it where the kinetic energy falls by 2.5 decades;
+  on the 1000-grain state at t_c/20 only: YADE takes about 75 steps a second there, so a 2 s
+  relaxation costs 2.6 core-hours at t_c/20 and 5 at t_c/40, and this law's 1000-grain piles do
+  not come to rest within 2 s at any step of the DEM; YADE's steps are compared on the 200-grain
+  states, which do;
 - `dem-frictionless`, `bullet-frictionless`: the engines with that same law, n = 10, 20, 40,
   YADE's counterparts.
 The kinetic energy per grain and the fastest point every 2 ms of simulated time: the engines from
@@ -103,51 +104,51 @@ PLACES = ["wall", "surface", "floor", "interior"]  # where the fastest grain of 
 # codes and their steps, the control's runs (the shipped step of the engines, the step LAMMPS's
 # study chose, YADE's step of section 4) and how many replicas each gets, how many times the tap
 # is made again (tap_replicas; each such state relaxed by the first control run), whether the
-# tapper's rotation about the axis is taken out of the state (despin), relaxations cut short for their cost ((code, n): max_time; the
-# docstring says why), and where its report goes. `--all` runs all of it.
+# tapper's rotation about the axis is taken out of the state (despin), and where its report
+# goes. `--all` runs all of it.
 STATES = {
     "phi0.798": dict(phi="0.798", sets=[], packing=os.path.join(ROOT, "data", "packings", "settled-phi0.798-n1000.h5"),
                      codes=["dem", "bullet", "dem-explicit", "lammps", "dem-frictionless", "yade"],
                      control=[("dem", 10), ("dem", 20), ("bullet", 10), ("lammps", 40)], replicas=5, tap_replicas=0,
-                     max_time={("yade", 80): 0.5}, figure="settling.png", title="1000 grains"),
+                     steps={"yade": [20]}, figure="settling.png", title="1000 grains"),
     "phi0.798-n200-frictionless": dict(
         phi="0.798", sets=["fill.count=200", "container.radius=0.03"] + FRICTIONLESS, packing=None,
         codes=["dem-frictionless", "bullet-frictionless", "yade"],
         control=[("dem-frictionless", 10), ("bullet-frictionless", 10), ("yade", 20)], replicas=5, tap_replicas=5,
-        max_time={}, figure="settling-n200-frictionless.png", title="200 grains, no tangential force"),
+        figure="settling-n200-frictionless.png", title="200 grains, no tangential force"),
     "phi0.798-n200-frictionless-strict": dict(
         phi="0.798", sets=["fill.count=200", "container.radius=0.03"] + FRICTIONLESS + SECTION4_REST,
         packing=os.path.join(DATA, "settled-phi0.798-n200-frictionless.h5"),
         codes=["dem-frictionless", "bullet-frictionless", "yade"],
         steps={"dem-frictionless": [10], "bullet-frictionless": [10], "yade": [20]},
         control=[("dem-frictionless", 10), ("yade", 20), ("bullet-frictionless", 10)], replicas=3, tap_replicas=5,
-        max_time={}, figure="settling-n200-frictionless-strict.png",
+        figure="settling-n200-frictionless-strict.png",
         title="200 grains, no tangential force, section 4's rest criterion"),
     "phi0.798-n200-frictionless-yade-tap-strict": dict(
         phi="0.798", sets=["fill.count=200", "container.radius=0.03"] + FRICTIONLESS + SECTION4_REST,
         packing=os.path.join(DATA, "settled-phi0.798-n200-frictionless.h5"), tapper=("yade", 20),
         codes=["dem-frictionless", "yade"], steps={"dem-frictionless": [10], "yade": [20]},
-        control=[("dem-frictionless", 10), ("yade", 20)], replicas=0, tap_replicas=5, max_time={},
+        control=[("dem-frictionless", 10), ("yade", 20)], replicas=0, tap_replicas=5,
         figure="settling-n200-frictionless-yade-tap-strict.png",
         title="200 grains, no tangential force, tapped by YADE, section 4's rest criterion"),
     "phi0.798-n200-frictionless-yade-tap-strict-despun": dict(
         phi="0.798", sets=["fill.count=200", "container.radius=0.03"] + FRICTIONLESS + SECTION4_REST,
         packing=os.path.join(DATA, "settled-phi0.798-n200-frictionless.h5"), tapper=("yade", 20), despin=True,
         codes=["dem-frictionless"], steps={"dem-frictionless": [10]},
-        control=[("dem-frictionless", 10)], replicas=0, tap_replicas=5, max_time={},
+        control=[("dem-frictionless", 10)], replicas=0, tap_replicas=5,
         figure="settling-n200-frictionless-yade-tap-strict-despun.png",
         title="200 grains, no tangential force, tapped by YADE, its rotation about the axis removed, section 4's rest criterion"),
     "phi0.798-n200-frictionless-yade-tap": dict(
         phi="0.798", sets=["fill.count=200", "container.radius=0.03"] + FRICTIONLESS,
         packing=os.path.join(DATA, "settled-phi0.798-n200-frictionless.h5"), tapper=("yade", 20),
         codes=["dem-frictionless", "yade"], steps={"dem-frictionless": [10], "yade": [20]},
-        control=[("dem-frictionless", 10), ("yade", 20)], replicas=5, tap_replicas=5, max_time={},
+        control=[("dem-frictionless", 10), ("yade", 20)], replicas=5, tap_replicas=5,
         figure="settling-n200-frictionless-yade-tap.png", title="200 grains, no tangential force, tapped by YADE"),
     "phi0.798-n200-frictionless-dem-tap-n20": dict(
         phi="0.798", sets=["fill.count=200", "container.radius=0.03"] + FRICTIONLESS,
         packing=os.path.join(DATA, "settled-phi0.798-n200-frictionless.h5"), tapper=("dem", 20),
         codes=["dem-frictionless", "yade"], steps={"dem-frictionless": [10], "yade": [20]},
-        control=[("dem-frictionless", 10), ("yade", 20)], replicas=5, tap_replicas=5, max_time={},
+        control=[("dem-frictionless", 10), ("yade", 20)], replicas=5, tap_replicas=5,
         figure="settling-n200-frictionless-dem-tap-n20.png",
         title="200 grains, no tangential force, tapped by the DEM at t_c/20"),
 }
@@ -354,8 +355,6 @@ def run_one(state, code, n, k=0):
     start = state_path(state)
     sets = scene_sets(state) + [f"integration.dt_fraction={fraction(n, k)}", "output.child_spheres=false",
                                 "integration.threads=1"] + [x for x in code_spec["sets"] if x not in spec(state)["sets"]]
-    if (code, n) in spec(state)["max_time"]:  # a relaxation cut short for its cost (the docstring says why)
-        sets.append(f"relax.max_time={spec(state)['max_time'][(code, n)]}")
     plan = runfile.plan(SCENE, sets=sets)
     every = max(1, round(SAMPLE / plan["dt"]))
     os.makedirs(RUNS, exist_ok=True)
@@ -511,9 +510,7 @@ def report(state):
                      f"{fmt(first_below(r, 'max_speed', relax['max_speed']))} | "
                      + " | ".join(f"{x:.2e}" if x is not None else "–" for x in ke)
                      + f" | {r['Z']:.2f} | {r['C']:.2f} | {r['steps']:,} |")
-    capped = [f" {code} at t_c/{n} relaxes for {t:g} s only (relax.max_time; validation/settling.py says why)."
-              for (code, n), t in st["max_time"].items()]
-    lines += ["", f"{have} of {len(rows)} runs done." + "".join(capped)
+    lines += ["", f"{have} of {len(rows)} runs done."
               + (f" ![kinetic energy decay]({st['figure']})" if have else "")]
     states = [p for t in range(0, 100) if os.path.exists(p := state_path(f"{state}-t{t}" if t else state))]
     if states:
