@@ -269,12 +269,20 @@ class Run:
     def kinetic(self):
         energy, fastest = 0.0, 0.0
         reach = self.plan["bounding_radius"]
+        self.fastest_id = self.clumps[0]
         for cid in self.clumps:
             s = O.bodies[cid].state
             v, w = s.vel.norm(), s.angVel.norm()
             energy += 0.5 * self.mass * v * v + 0.5 * self.moment * w * w
-            fastest = max(fastest, v + w * reach)
+            if v + w * reach > fastest:
+                fastest, self.fastest_id = v + w * reach, cid
         return energy / len(self.clumps), fastest
+
+    def where(self, cid):
+        """Where a grain is: its centre's gap to the wall (r_wall - r - r_b) and its height above the floor (mm)."""
+        x, c = O.bodies[cid].state.pos, self.plan["container"]
+        gap = c["radius"] - math.hypot(x[0], x[1]) - self.plan["bounding_radius"]
+        return f"{gap * 1e3:.2f} mm from the wall, {(x[2] - c['floor_z']) * 1e3:.1f} mm up"
 
     def wall_rotation(self):
         """The pile's angular momentum about the cylinder's axis, as the speed at the wall (m/s) of
@@ -305,7 +313,8 @@ class Run:
             if time.perf_counter() - printed >= 60.0:  # a long relaxation reports once a minute
                 printed = time.perf_counter()
                 sys.stderr.write(f"  relaxing: t = {O.time:.3f} s  steps {O.iter}  kinetic energy {energy:.2e} J per grain"
-                                 f"  fastest point {speed:.3f} m/s  rotation at the wall {self.wall_rotation() * 1e3:+.3f} mm/s"
+                                 f"  fastest point {speed:.3f} m/s (its grain {self.where(self.fastest_id)})"
+                                 f"  rotation at the wall {self.wall_rotation() * 1e3:+.3f} mm/s"
                                  f"  wall {printed - self.wall_start:.0f} s\n")
                 sys.stderr.flush()
             if not (math.isfinite(energy) and math.isfinite(speed)):
