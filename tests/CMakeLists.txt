@@ -115,3 +115,9 @@ set_tests_properties(LammpsRun.ThirtyGrainsOnOneAndTwoRanksReadBackAsRuns PROPER
 add_test(NAME YadeRun.AStateInMotionStartsInYadeAsInTheDem
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/yade_run_test.py $<TARGET_FILE:interlock>)
 set_tests_properties(YadeRun.AStateInMotionStartsInYadeAsInTheDem PROPERTIES SKIP_RETURN_CODE 77)
+
+# The pile's angular momentum about the cylinder's axis: conserved by both engines without a
+# tangential force, changed by the walls with the paper's law, taken out by settling.despin
+# (docs/lammps.md: why YADE's polygonal cylinder keeps its frictionless piles from rest).
+add_test(NAME AxialSpin.ExactCylinderConservesItWithoutATangentialForce
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/python/axial_spin_test.py $<TARGET_FILE:interlock>)
