@@ -340,24 +340,33 @@ def reading(cmp):
 
 
 # The 1000-grain run of the paper's protocol in LAMMPS (Snakemake lammps_codes: tap100-phi0.798-
-# lammps-seed1) beside the DEM's run of the same placement, both over their first 100 taps.
+# lammps-seed1) beside the DEM's run of the same placement, both over their first 100 taps; while
+# it runs, its committed partial file (resumed from it on any machine) beside the DEM's same taps.
 TAP100_DEM = os.path.join(ROOT, "data", "runs", "phi0.798-dem-seed1.h5")
+TAP100_PART = os.path.join(ROOT, "data", "lammps", "tap100-phi0.798-lammps-seed1.h5.part")
 
 
 def tap100(runs):
-    rows = [("DEM (data/runs/phi0.798-dem-seed1.h5, taps 0–100)", runfile.read_run(TAP100_DEM)["taps"])
-            if os.path.exists(TAP100_DEM) else None]
-    rows += [(f"LAMMPS (seed {r['seed']})", r["taps"]) for r in runs if r["kind"] == "tap100" and r["code"] == "lammps"]
-    lines = ["| code | taps | τ, taps 0–100 (η0 fixed) | η∞ | η100 − η0 | Z100 | C100 | relaxation per tap (s) | at rest |",
+    dem = runfile.read_run(TAP100_DEM)["taps"] if os.path.exists(TAP100_DEM) else None
+    done = [(f"LAMMPS (seed {r['seed']})", r["taps"], 100) for r in runs if r["kind"] == "tap100" and r["code"] == "lammps"]
+    rows = [("DEM (data/runs/phi0.798-dem-seed1.h5)", dem, 100)] if dem is not None else []
+    if done:
+        rows += done
+    elif os.path.exists(TAP100_PART) and dem is not None:
+        part = runfile.read_run(TAP100_PART)["taps"]
+        k = len(part["eta"]) - 1
+        rows += [(f"LAMMPS (seed 1, running: {os.path.relpath(TAP100_PART, ROOT)})", part, k),
+                 (f"DEM, the same taps 0–{k}", dem, k)]
+    lines = ["| code | taps | τ (η0 fixed, over the taps shown) | η∞ | η_t − η0 | Z_t | C_t | relaxation per tap (s) | at rest |",
              "| --- " * 9 + "|"]
-    if len(rows) < 2:
+    if not done and len(rows) < 3:
         lines.append("| LAMMPS | not run yet | | | | | | | |")
-    for label, t in filter(None, rows):
-        n = min(len(t["eta"]) - 1, 100)
+    for label, t, most in rows:
+        n = min(len(t["eta"]) - 1, most)
         fit = runfile.fit_eq4(t["eta"][:n + 1]) if n >= 10 else None
         relax = [x for x in t["relax_time"][1:n + 1] if x is not None]
         rest = [x for x in t["relax_reached_rest"][1:n + 1] if x is not None]
-        lines.append(f"| {label} | {n} | " + (f"{fit[0]:.1f} | {fit[1]:.4f}" if fit else "– | –")
+        lines.append(f"| {label} | 0–{n} | " + (f"{fit[0]:.1f} | {fit[1]:.4f}" if fit else "– | –")
                      + f" | {t['eta'][n] - t['eta'][0]:+.4f} | {t['Z'][n]:.2f} | {t['C'][n]:.2f} | "
                      + cell(*mean_se(relax), 3) + f" | {int(sum(x > 0.5 for x in rest))}/{len(rest)} |")
     return lines
