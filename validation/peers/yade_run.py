@@ -49,7 +49,10 @@ What it shares with interlock, and what it does not:
   - YADE's ViscEl law never pulls (F_n >= 0), so the scene must set contact.clamp_attractive =
     true (interlock's engines then clamp the same way); the script refuses a scene without it.
   - The cylinder is a polygon of `--segments` facets (default 128) whose faces touch the true
-    radius; the floor is an exact plane (a YADE Wall).
+    radius; the floor is an exact plane (a YADE Wall). Off a face's mid-line its normal is not
+    radial, so without a tangential force the polygon turns the pile about the axis, which the
+    engines' exact cylinder never does; finer facets do not remove that (docs/lammps.md, the
+    facet test: 1024 facets cost 1.6 times the time of 128 and settle no faster per tap).
   - YADE's dashpots are explicit: even without a tangential force its normal dashpots alone make
     a resting pile unstable at interlock's default t_c/10 (validation/step_stability.py
     data/packings/settled-phi0.798-n1000.h5 --n 10 20 --tangential-damping 0: growth 1.51 per step
