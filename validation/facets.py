@@ -12,8 +12,8 @@ R (1/cos(pi/n) - 1) outside it: 9 um at R = 0.03 m, where a resting grain presse
 engines' exact cylinder by a fraction of a micrometre. Without a tangential force a wall grain
 pressed outward slides along its facet towards the nearest corner, whatever holds it.
 
-Two tests on section 4's scene and law (200 grains, 6 D cylinder, no tangential force, F_n >= 0),
-both from the DEM's settled packing of seed 1 (data/settling/settled-phi0.798-n200-frictionless.h5,
+Three tests on section 4's scene and law (200 grains, 6 D cylinder, no tangential force, F_n >= 0),
+all from the DEM's settled packing of seed 1 (data/settling/settled-phi0.798-n200-frictionless.h5,
 validation/settling.py makes it), under the scene's default rest criterion and under section 4's
 own (0.001 m/s for 0.05 s):
 - `rest`: the packing at rest, its velocities kept, relaxed again to rest: YADE with 128, 256,
