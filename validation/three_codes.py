@@ -270,10 +270,11 @@ def section():
          "to 14.5 µm, where the engines' own resting piles press into their wall by at most 0.2 µm). The "
          "polygon's area exceeds the circle's by (π/128)²/3 = 2e-4, so YADE's η of the same packing reads about "
          "1e-4 high (its pile spreads over the larger area and η takes the true one), far below the seeds' spread; but a YADE pile restarted in an engine's exact cylinder (the crossover "
-         "tables) starts with those overlaps and is kicked by them in its first segment. Under the taps' rest "
-         "criterion the polygon keeps a pile from rest: the DEM's resting 200-grain pile, relaxed again, is at "
-         "rest in 0.23–0.26 s in the DEM and in YADE with 1024 facets, and not within 2 s with 128 (docs/lammps.md, "
-         "validation/facets.py; the point on relaxation below).",
+         "tables) starts with those overlaps and is kicked by them in its first segment. Off a face's mid-line "
+         "its normal is not radial, so the polygon turns a frictionless pile about the axis, which the exact "
+         "cylinder cannot: YADE's tap leaves the 200-grain pile turning at 1.6 mm/s at the wall, above the taps' "
+         "rest criterion of 1 mm/s, and finer facets do not remove it (docs/lammps.md, validation/facets.py; the "
+         "point on relaxation below).",
          "- The integrator: YADE's leapfrog with an explicit normal dashpot, at dt = t_c/20: without a tangential "
          "force the explicit normal dashpots alone make a resting pile unstable at interlock's t_c/10 (the stored "
          "1000-grain φ = 0.798 pile linearised with k_t = 0: growth 1.51 per step, the network's fastest damping "
