@@ -121,6 +121,8 @@ def run_one(run):
                   **{k: [float(x) for x in taps[k]] for k in keys}, wall_spin=wall_spin(h5))
     os.makedirs(DATA, exist_ok=True)
     json.dump(result, open(out, "w"))
+    for f in settling.checkpoint_files(PARKED, os.path.basename(h5)):  # summarised: its parked checkpoint is done with
+        os.remove(f)
     return out
 
 
@@ -271,7 +273,7 @@ def main():
     p.add_argument("--park", action="store_true", help="copy stopped YADE runs' checkpoints to " + PARKED)
     a = p.parse_args()
     if a.park:
-        return settling.park(RUNS, PARKED)
+        return settling.park(RUNS, PARKED, {name(*r) + ".h5" for r in runs()})
     todo = runs()
     if a.only:
         todo = [r for pat in a.only for r in runs() if fnmatch.fnmatchcase(name(*r), pat)]

@@ -403,12 +403,20 @@ def checkpoint_files(folder, run):
     return [info, os.path.join(folder, json.load(open(info))["state"])] + [f for f in more if os.path.exists(f)]
 
 
-def park(runs=RUNS, parked=PARKED):
+def planned():
+    """The run files (NAME.h5) of every run the states ask for: main runs, control, tap replicas."""
+    return {name(*job) + ".h5" for state, st in STATES.items() for _, r, t in plans_of(state)
+            for job in jobs_of(state, st["codes"], r, t)}
+
+
+def park(runs=RUNS, parked=PARKED, wanted=None):
     """Copy every unfinished YADE run's checkpoint in `runs` (out/settling/) into `parked`
     (data/settling/unfinished/; the scene first, the JSON naming it last, so that the parked JSON
-    names a parked scene)."""
+    names a parked scene), of the runs in `wanted` (their file names; default planned()): a run
+    dropped from the plan is not parked."""
+    wanted = planned() if wanted is None else wanted
     for fn in sorted(os.listdir(runs)) if os.path.isdir(runs) else []:
-        if fn.endswith(".h5.ckpt.json"):
+        if fn.endswith(".h5.ckpt.json") and fn[:-len(".ckpt.json")] in wanted:
             files = checkpoint_files(runs, fn[:-len(".ckpt.json")])
             os.makedirs(parked, exist_ok=True)
             for old in os.listdir(parked):  # an earlier parked scene of the same run
