@@ -137,21 +137,13 @@ def wall_spin(h5):
 
 
 def load(run):
-    """A run's summary; one written before summaries had `wall_spin` gets it from its run file,
-    where that is still in out/."""
     p = summary_path(*run)
-    if not os.path.exists(p):
-        return None
-    d = json.load(open(p))
-    h5 = os.path.join(RUNS, name(*run) + ".h5")
-    if "wall_spin" not in d and os.path.exists(h5):
-        d["wall_spin"] = wall_spin(h5)
-        json.dump(d, open(p, "w"))
-    return d
+    return json.load(open(p)) if os.path.exists(p) else None
 
 
 def spin_text(d, taps=slice(None)):
-    """The pile's rotation at the wall at the rest states `taps` (mm/s): one figure, or the largest in size."""
+    """The pile's rotation at the wall at the rest states `taps` (mm/s): one figure, or the largest
+    in size; "–" for the summaries made before they held it, whose run files are gone."""
     if "wall_spin" not in d:
         return "–"
     spin = np.array(d["wall_spin"][taps]) * 1e3

@@ -178,11 +178,6 @@ def tapper_text(state):
     return ("YADE (its own moving facets)" if code == "yade" else "the DEM") + f" at t_c/{n}"
 
 
-def tap_relaxers(state):
-    """Who relaxes the state's tap replicas, [(code, n)]: its first control run."""
-    return spec(state)["control"][:1]
-
-
 def steps_of(state, code):
     return spec(state).get("steps", {}).get(code, CODES[code]["steps"])
 
@@ -550,23 +545,20 @@ def report(state):
             lines.append(f"| {code} | {n} | {len(rs)} | " + ", ".join(f"{x:.3f}" for x in t)
                          + f" | {t.mean():.3f} ± {t.std(ddof=1):.3f} | {sum(r['reached_rest'] for r in rs)} of {len(rs)} | "
                          + ", ".join(fmt(first_below(r, "max_speed", relax["max_speed"])) for r in rs) + " |")
-    scatter = []
-    for code, n in tap_relaxers(state):
-        taps = [json.load(open(p)) for t in range(0, 100)
-                if os.path.exists(p := summary_path(f"{state}-t{t}" if t else state, code, n))]
-        if len(taps) > 1:
-            t = np.array([r["relax_time"] for r in taps])
-            scatter.append(f"| {tapper_text(state)} | {code} t_c/{n} | {len(t)} | " + ", ".join(f"{x:.3f}" for x in t)
-                           + f" | {t.mean():.3f} ± {t.std(ddof=1) / np.sqrt(len(t)):.3f} | {t.std(ddof=1):.3f} | "
-                           f"{sum(r['reached_rest'] for r in taps)} of {len(taps)} |")
-    if scatter:
-        who = " and ".join(f"{code} at t_c/{n}" for code, n in tap_relaxers(state))
-        lines += ["", f"### The tap's scatter: the tap made again, each state relaxed by {who}", "",
+    code0, n0 = st["control"][0]
+    taps = [json.load(open(p)) for t in range(0, 100)
+            if os.path.exists(p := summary_path(f"{state}-t{t}" if t else state, code0, n0))]
+    if len(taps) > 1:
+        t = np.array([r["relax_time"] for r in taps])
+        lines += ["", f"### The tap's scatter: the tap made again, each state relaxed by {code0} at t_c/{n0}", "",
                   f"The packing tapped again by {tapper_text(state)}, its step changed by 0.0001 t in n "
                   "(t = 0, 1, …), each post-tap state relaxed once: the scatter of the tap and of the "
                   "relaxation together, what a pile-to-pile comparison of these tappers sees.", "",
                   "| tapper | relaxed by | states | times to rest (s) | mean ± s.e. (s) | s.d. (s) | at rest |",
-                  "| --- | --- | --- | --- | --- | --- | --- |"] + scatter
+                  "| --- | --- | --- | --- | --- | --- | --- |",
+                  f"| {tapper_text(state)} | {code0} t_c/{n0} | {len(t)} | " + ", ".join(f"{x:.3f}" for x in t)
+                  + f" | {t.mean():.3f} ± {t.std(ddof=1) / np.sqrt(len(t)):.3f} | {t.std(ddof=1):.3f} | "
+                  f"{sum(r['reached_rest'] for r in taps)} of {len(taps)} |"]
     movers = {}
     for code in st["codes"]:
         for n in steps_of(state, code):
@@ -618,12 +610,12 @@ def report(state):
 
 def jobs_of(state, codes, replicas, tap_replicas):
     """The runs of one state, (post-tap state, code, n, k): its main runs (no replica counts), or
-    its control's `replicas`, or its `tap_replicas` (each made state relaxed by its tap relaxer),
-    those of `codes`."""
+    its control's `replicas`, or its `tap_replicas` (each made state relaxed by the first control
+    run), those of `codes`."""
     st = STATES[state]
     if tap_replicas:
-        return [(f"{state}-t{t}", code, n, 0) for code, n in tap_relaxers(state) if code in codes
-                for t in range(1, tap_replicas + 1)]
+        code, n = st["control"][0]
+        return [(f"{state}-t{t}", code, n, 0) for t in range(1, tap_replicas + 1)] if code in codes else []
     if replicas:
         return [(state, code, n, k) for code, n in st["control"] if code in codes for k in range(1, replicas + 1)]
     return [(state, code, n, 0) for code in codes for n in steps_of(state, code)]
